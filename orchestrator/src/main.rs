@@ -1,1 +1,57 @@
-fn main() {}
+//! `orchestrator`: the platform's command line.
+//!
+//! A thin shell over the library crates: each subcommand parses its arguments, calls the
+//! model and the solvers, and reports. See `orchestrator --help`.
+
+mod cmd;
+mod experiment;
+mod paper;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "orchestrator",
+    version,
+    about = "Task assignment for heterogeneous UAV swarms: instances, solvers, experiments"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Generate paper instances (SPEC §2) as instance files.
+    Generate(cmd::generate::Args),
+    /// Solve instance files with one or more methods and write solution files.
+    Solve(cmd::solve::Args),
+    /// Validate a solution against its instance and recompute E(S).
+    Check(cmd::check::Args),
+    /// Run an experiment file (a TOML grid) and write its results and report.
+    Run(cmd::run::Args),
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let result = match Cli::parse().command {
+        Command::Generate(args) => cmd::generate::run(args),
+        Command::Solve(args) => cmd::solve::run(args),
+        Command::Check(args) => cmd::check::run(args),
+        Command::Run(args) => cmd::run::run(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

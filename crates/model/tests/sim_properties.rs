@@ -164,3 +164,27 @@ proptest! {
         prop_assert!((a - b).abs() <= 1e-9 * a.max(1.0));
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// A reset, at the end of an episode or in the middle, gives back the initial state.
+    #[test]
+    fn reset_is_a_fresh_episode(s in scenarios(), seed in any::<u64>(), steps in 0usize..200) {
+        let fresh = Env::new(&s);
+        let scale = FeatureScale::of(&s);
+        let mut a = vec![0.0f32; s.n_uavs() * s.n_targets() * FEATURES];
+        let mut b = a.clone();
+        fresh.write_features(&scale, &mut a);
+        let mut env = Env::new(&s);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for _ in 0..2 {
+            random_walk(&mut env, &mut rng, steps);
+            env.reset();
+            prop_assert_eq!(env.mask(), fresh.mask());
+            prop_assert_eq!(env.n_feasible(), fresh.n_feasible());
+            env.write_features(&scale, &mut b);
+            prop_assert_eq!(&a, &b);
+        }
+    }
+}

@@ -61,3 +61,32 @@ pub fn by_name(name: &str, options: &SolverOptions) -> Result<Box<dyn Solver>, U
         other => return Err(UnknownMethod(other.to_string())),
     })
 }
+
+/// A solve, timed and verified.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solved {
+    pub solution: Solution,
+    pub effectiveness: f64,
+    /// The solver's wall time, s.
+    pub seconds: f64,
+}
+
+/// Runs `solver` on `scenario`, times it, and checks that what it returns is feasible.
+pub fn solve_timed(
+    solver: &dyn Solver,
+    scenario: &Scenario,
+    seed: u64,
+) -> Result<Solved, SolveError> {
+    let start = std::time::Instant::now();
+    let solution = solver.solve(scenario, seed)?;
+    let seconds = start.elapsed().as_secs_f64();
+    uav_model::check(scenario, &solution).map_err(|v| SolveError {
+        method: solver.name(),
+        message: format!("returned an infeasible solution: {v}"),
+    })?;
+    Ok(Solved {
+        effectiveness: uav_model::effectiveness(scenario, &solution),
+        solution,
+        seconds,
+    })
+}

@@ -56,3 +56,37 @@ proptest! {
         prop_assert!((ret - e).abs() <= 1e-9 * e.max(1.0));
     }
 }
+
+/// The plain definition of greedy: scan every pair, take the largest gain, first on ties.
+fn greedy_by_full_scan(s: &Scenario) -> uav_model::Solution {
+    let nv = s.n_targets();
+    let mut env = Env::new(s);
+    while !env.is_done() {
+        let mut best = (f64::NEG_INFINITY, 0);
+        for k in 0..env.mask().len() {
+            let gain = env.value_left()[k % nv] * s.p(k / nv, k % nv);
+            if env.mask()[k] && gain > best.0 {
+                best = (gain, k);
+            }
+        }
+        env.step(uav_model::sim::Pair {
+            uav: best.1 / nv,
+            target: best.1 % nv,
+        })
+        .unwrap();
+    }
+    env.solution()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+
+    #[test]
+    fn incremental_greedy_is_the_full_scan_greedy(s in scenarios()) {
+        let fast = by_name("greedy", &SolverOptions::default()).unwrap().solve(&s, 0).unwrap();
+        let slow = greedy_by_full_scan(&s);
+        // Same plans whenever tied gains are positive; every value is positive here except
+        // under p = 1, which the generator never draws.
+        prop_assert_eq!(fast, slow);
+    }
+}

@@ -168,7 +168,7 @@ mod tests {
         );
         let (field, message) = reject(&t.replacen(r#""x":10.0"#, r#""x":NaN"#, 1));
         // A syntax error stops inside the list: the path names the list, the message the spot.
-        assert_eq!(field, "targets");
+        assert_eq!(field, "targets … x");
         assert!(
             message.contains("NaN") && message.contains("column"),
             "{message}"

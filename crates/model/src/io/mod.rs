@@ -75,8 +75,15 @@ fn parse<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, F
         };
         let inner = e.into_inner();
         let mut message = inner.to_string();
-        if inner.is_syntax() && non_json_number_at(text, inner.line(), inner.column()) {
-            message.push_str(" (NaN and infinities are not JSON numbers)");
+        let mut field = field;
+        if inner.is_syntax() {
+            // A syntax error stops the path at the enclosing list: name the key it was in.
+            if let Some(key) = key_before(text, inner.line(), inner.column()) {
+                field = format!("{field} … {key}");
+            }
+            if non_json_number_at(text, inner.line(), inner.column()) {
+                message.push_str(" (NaN and infinities are not JSON numbers)");
+            }
         }
         FileError::field(path, field, message)
     })
@@ -94,6 +101,20 @@ fn non_json_number_at(text: &str, line: usize, column: usize) -> bool {
     ["NaN", "Infinity", "-Infinity", "aN", "nfinity"]
         .iter()
         .any(|w| window.starts_with(w))
+}
+
+/// The last object key that starts before (line, column).
+fn key_before(text: &str, line: usize, column: usize) -> Option<String> {
+    let offset: usize = text
+        .lines()
+        .take(line.saturating_sub(1))
+        .map(|l| l.len() + 1)
+        .sum::<usize>()
+        + column.saturating_sub(1);
+    let before = text.get(..offset.min(text.len()))?;
+    let colon = before.rfind("\":")?;
+    let open = before[..colon].rfind('"')?;
+    Some(before[open + 1..colon].to_string())
 }
 
 /// Checks the `format` field before anything else, so a file of another kind is named as such.

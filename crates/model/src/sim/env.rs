@@ -66,6 +66,7 @@ impl<'a> Env<'a> {
         self.value_left.extend(s.targets.iter().map(|t| t.value));
         self.effectiveness = 0.0;
         self.actions.clear();
+        self.feasible.fill(false);
         self.n_feasible = 0;
         for i in 0..s.n_uavs() {
             self.refresh_row(i);
@@ -243,7 +244,12 @@ mod tests {
         let s = two_by_two(DistanceModel::Sequential);
         let mut env = Env::new(&s);
         let fresh = env.mask().to_vec();
+        // UAV 1 has one attack: the step empties its row, so the reset must refill it.
         env.step(Pair { uav: 1, target: 1 }).unwrap();
+        env.reset();
+        assert_eq!(env.mask(), &fresh[..]);
+        assert_eq!(env.n_feasible(), 4);
+        env.step(Pair { uav: 0, target: 0 }).unwrap();
         env.reset();
         assert_eq!(env.mask(), &fresh[..]);
         assert_eq!(env.effectiveness(), 0.0);

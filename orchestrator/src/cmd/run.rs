@@ -1,0 +1,278 @@
+//! `orchestrator run`: an experiment file, end to end.
+//!
+//! Generates the instances of every scale, solves each with every method across the cores
+//! (rayon), and writes `results.csv` (one row per instance and method), `{name}.md` (mean
+//! +- std and mean time per method and scale, the paper's numbers beside ours) and
+//! `manifest.json` (the resolved configuration, git revision, machine) under
+//! `{out}/{name}/{timestamp}/`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use rayon::prelude::*;
+use uav_model::generator::generate;
+use uav_model::{Scenario, swarm_cost};
+use uav_solvers::{by_name, solve_timed};
+
+use crate::experiment::{Experiment, Scale};
+use crate::paper;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The experiment file, e.g. experiments/table5.toml.
+    config: PathBuf,
+    /// Results root: the run goes to OUT/{name}/{timestamp}/.
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+}
+
+/// One solve of one instance by one method.
+struct Row {
+    scale: Scale,
+    instance: String,
+    seed: u64,
+    method: String,
+    effectiveness: f64,
+    benefit: f64,
+    seconds: f64,
+    tasks: usize,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let (exp, scales) = Experiment::read(&args.config)?;
+    let options = exp.solver_options();
+    let methods = exp.method_names();
+    let instances: Vec<(Scale, u64, Scenario)> = scales
+        .iter()
+        .flat_map(|&scale| {
+            let cfg = exp.generator(scale);
+            (0..exp.instances).map(move |k| (scale, exp.seed + k, generate(&cfg, exp.seed + k)))
+        })
+        .collect();
+    let jobs: Vec<(&(Scale, u64, Scenario), &String)> = instances
+        .iter()
+        .flat_map(|inst| methods.iter().map(move |m| (inst, m)))
+        .collect();
+
+    let started = std::time::Instant::now();
+    eprintln!(
+        "{}: {} instances x {} methods = {} solves on {} threads",
+        exp.name,
+        instances.len(),
+        methods.len(),
+        jobs.len(),
+        rayon::current_num_threads()
+    );
+    let rows = jobs
+        .par_iter()
+        .map(|((scale, seed, scenario), method)| {
+            let solver = by_name(method, &options)?;
+            let solved = solve_timed(solver.as_ref(), scenario, *seed)?;
+            Ok(Row {
+                scale: *scale,
+                instance: scenario.name.clone(),
+                seed: *seed,
+                method: (*method).clone(),
+                effectiveness: solved.effectiveness,
+                benefit: solved.effectiveness - swarm_cost(scenario),
+                seconds: solved.seconds,
+                tasks: solved.solution.n_tasks(),
+            })
+        })
+        .collect::<anyhow::Result<Vec<Row>>>()?;
+    let wall = started.elapsed().as_secs_f64();
+
+    let dir = args
+        .out
+        .join(&exp.name)
+        .join(chrono::Utc::now().format("%Y%m%d-%H%M%S").to_string());
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    write(&dir.join("results.csv"), &csv(&exp, &rows))?;
+    let table = markdown(&exp, &scales, &methods, &rows, &args.config, wall);
+    write(&dir.join(format!("{}.md", exp.name)), &table)?;
+    write(
+        &dir.join("manifest.json"),
+        &manifest(&exp, &args.config, wall)?,
+    )?;
+    print!("{table}");
+    eprintln!("wrote {}", dir.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn write(path: &Path, text: &str) -> anyhow::Result<()> {
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+fn csv(exp: &Experiment, rows: &[Row]) -> String {
+    let mut out = String::from(
+        "experiment,scale,uavs,targets,instance,seed,method,effectiveness,benefit,seconds,tasks,feasible\n",
+    );
+    for r in rows {
+        writeln!(
+            out,
+            "{},{},{},{},{},{},{},{},{},{},{},true",
+            exp.name,
+            r.scale,
+            r.scale.uavs,
+            r.scale.targets,
+            r.instance,
+            r.seed,
+            r.method,
+            r.effectiveness,
+            r.benefit,
+            r.seconds,
+            r.tasks
+        )
+        .unwrap();
+    }
+    out
+}
+
+/// Mean and sample standard deviation.
+fn mean_std(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    let var = if xs.len() > 1 {
+        xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    (mean, var.sqrt())
+}
+
+fn seconds(s: f64) -> String {
+    if s >= 1.0 {
+        format!("{s:.2} s")
+    } else if s >= 1e-3 {
+        format!("{:.2} ms", s * 1e3)
+    } else {
+        format!("{:.1} µs", s * 1e6)
+    }
+}
+
+fn markdown(
+    exp: &Experiment,
+    scales: &[Scale],
+    methods: &[String],
+    rows: &[Row],
+    config: &Path,
+    wall: f64,
+) -> String {
+    let mut md = format!(
+        "# {}\n\nFrom `orchestrator run {}`: {} instances per scale (seeds {}..{}), p mode `{:?}`, \
+         distance model `{}`, T = {} h; {:.1} s wall on {} threads. Each cell: mean ± sample std of \
+         E(S) over the instances, then the mean solve time; the best mean per scale in bold.\n\n",
+        exp.name,
+        config.display(),
+        exp.instances,
+        exp.seed,
+        exp.seed + exp.instances - 1,
+        exp.generator.p_mode,
+        exp.generator.distance_model.as_str(),
+        exp.generator.time_limit_h,
+        wall,
+        rayon::current_num_threads()
+    );
+    md.push_str("| scale |");
+    for m in methods {
+        write!(md, " {m} |").unwrap();
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|".repeat(methods.len()));
+    md.push('\n');
+    for &scale in scales {
+        let stats: Vec<(f64, f64, f64)> = methods
+            .iter()
+            .map(|m| {
+                let (e, t): (Vec<f64>, Vec<f64>) = rows
+                    .iter()
+                    .filter(|r| r.scale == scale && &r.method == m)
+                    .map(|r| (r.effectiveness, r.seconds))
+                    .unzip();
+                let (mean, std) = mean_std(&e);
+                (mean, std, t.iter().sum::<f64>() / t.len() as f64)
+            })
+            .collect();
+        let best = stats.iter().map(|s| s.0).fold(f64::NEG_INFINITY, f64::max);
+        write!(md, "| {scale} |").unwrap();
+        for (mean, std, t) in &stats {
+            let cell = format!("{mean:.2} ± {std:.2}");
+            let cell = if *mean == best {
+                format!("**{cell}**")
+            } else {
+                cell
+            };
+            write!(md, " {cell}, {} |", seconds(*t)).unwrap();
+        }
+        md.push('\n');
+    }
+
+    let with_paper: Vec<&String> = methods
+        .iter()
+        .filter(|m| paper::lookup("10x3", m).is_some())
+        .collect();
+    if !with_paper.is_empty() {
+        md.push_str(
+            "\nThe paper's Table 5 (its own instances, which are not published) beside ours, \
+             mean ± std and the ratio ours / paper:\n\n| scale |",
+        );
+        for m in &with_paper {
+            write!(md, " {m} (paper) | {m} (ours / paper) |").unwrap();
+        }
+        md.push_str("\n|---|");
+        md.push_str(&"---|---|".repeat(with_paper.len()));
+        md.push('\n');
+        for &scale in scales {
+            write!(md, "| {scale} |").unwrap();
+            for m in &with_paper {
+                let ours: Vec<f64> = rows
+                    .iter()
+                    .filter(|r| r.scale == scale && &&r.method == m)
+                    .map(|r| r.effectiveness)
+                    .collect();
+                match paper::lookup(&scale.to_string(), m) {
+                    Some((mean, std, t)) => write!(
+                        md,
+                        " {mean:.2} ± {std:.2}, {} | {:.3} |",
+                        seconds(t),
+                        mean_std(&ours).0 / mean
+                    )
+                    .unwrap(),
+                    None => md.push_str(" - | - |"),
+                }
+            }
+            md.push('\n');
+        }
+    }
+    md
+}
+
+fn manifest(exp: &Experiment, config: &Path, wall: f64) -> anyhow::Result<String> {
+    let git = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    let cpu = std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|t| {
+        t.lines()
+            .find(|l| l.starts_with("model name"))
+            .and_then(|l| l.split(':').nth(1))
+            .map(|s| s.trim().to_string())
+    });
+    let value = serde_json::json!({
+        "experiment": exp.name,
+        "config_file": config.display().to_string(),
+        "config": exp,
+        "git_revision": git,
+        "wall_seconds": wall,
+        "machine": {
+            "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+            "threads": rayon::current_num_threads(),
+            "cpu": cpu,
+        },
+    });
+    Ok(serde_json::to_string_pretty(&value)?)
+}

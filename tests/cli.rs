@@ -1,0 +1,249 @@
+//! End-to-end tests of the real `orchestrator` binary: generate, solve, check, run.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn orchestrator(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .args(args)
+        .output()
+        .expect("the orchestrator binary runs")
+}
+
+fn text(out: &[u8]) -> String {
+    String::from_utf8_lossy(out).into_owned()
+}
+
+fn examples() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/examples")
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn generate_writes_named_deterministic_instances() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    for out in [&a, &b] {
+        let o = orchestrator(&[
+            "generate",
+            "--uavs",
+            "20",
+            "--targets",
+            "6",
+            "--seed",
+            "5",
+            "--count",
+            "3",
+            "--out",
+            p(out),
+        ]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+    }
+    for seed in 5..8 {
+        let name = format!("20x6-s{seed}.json");
+        let (x, y) = (
+            std::fs::read(a.join(&name)).unwrap(),
+            std::fs::read(b.join(&name)).unwrap(),
+        );
+        assert_eq!(x, y, "{name} differs between two runs");
+    }
+    assert!(!a.join("20x6-s8.json").exists());
+    let o = orchestrator(&["generate", "--uavs", "5", "--targets", "4", "--out", p(&a)]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o.stderr).contains("--uniform-targets"),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+#[test]
+fn solve_writes_solutions_and_survives_a_bad_instance() {
+    let dir = tempfile::tempdir().unwrap();
+    let inst = dir.path().join("inst");
+    let out = dir.path().join("out");
+    let o = orchestrator(&[
+        "generate",
+        "--uavs",
+        "10",
+        "--targets",
+        "3",
+        "--seed",
+        "1",
+        "--count",
+        "2",
+        "--out",
+        p(&inst),
+    ]);
+    assert!(o.status.success());
+    let bad = inst.join("broken.json");
+    let good = std::fs::read_to_string(inst.join("10x3-s1.json")).unwrap();
+    std::fs::write(
+        &bad,
+        good.replacen("\"speed_kmh\":400.0", "\"speed_kmh\":-1.0", 1),
+    )
+    .unwrap();
+
+    let o = orchestrator(&[
+        "solve",
+        "--method",
+        "rsa,greedy",
+        "--method",
+        "ga",
+        "--out",
+        p(&out),
+        p(&inst.join("10x3-s1.json")),
+        p(&bad),
+        p(&inst.join("10x3-s2.json")),
+    ]);
+    assert!(
+        !o.status.success(),
+        "a bad instance makes the exit code non-zero"
+    );
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("broken.json") && err.contains("uavs[0].speed_kmh"),
+        "{err}"
+    );
+    let stdout = text(&o.stdout);
+    assert_eq!(
+        stdout.lines().count(),
+        6,
+        "one summary line per instance and method:\n{stdout}"
+    );
+    for stem in ["10x3-s1", "10x3-s2"] {
+        for method in ["rsa", "greedy", "ga"] {
+            let path = out.join(format!("{stem}.{method}.json"));
+            let v: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+            assert_eq!(v["format"], "uav-task-assignment/solution/v1");
+            assert_eq!(v["method"], method);
+            assert!(v["effectiveness"].as_f64().unwrap() > 0.0);
+            assert!(v["seconds"].as_f64().unwrap() >= 0.0);
+            let c = orchestrator(&["check", p(&inst.join(format!("{stem}.json"))), p(&path)]);
+            assert!(c.status.success(), "{}{}", text(&c.stdout), text(&c.stderr));
+            assert!(text(&c.stdout).starts_with("feasible"));
+        }
+    }
+}
+
+#[test]
+fn check_recomputes_the_independent_optimum_and_rejects_corruptions() {
+    let dir = tempfile::tempdir().unwrap();
+    let inst = examples().join("10x3-s101.json");
+    let exact = examples().join("10x3-s101.exact.json");
+    let o = orchestrator(&["check", p(&inst), p(&exact)]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stdout).contains("E = 118.569157"),
+        "{}",
+        text(&o.stdout)
+    );
+
+    let original = std::fs::read_to_string(&exact).unwrap();
+    let corrupt = |from: &str, to: &str| {
+        let path = dir.path().join("s.json");
+        assert!(original.contains(from));
+        std::fs::write(&path, original.replacen(from, to, 1)).unwrap();
+        orchestrator(&["check", p(&inst), p(&path)])
+    };
+    // A type I UAV (one attack) given two tasks.
+    let o = corrupt("\"plans\": [[1],", "\"plans\": [[1, 1],");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        text(&o.stdout).contains("plans[0]") && text(&o.stdout).contains("constraint 6"),
+        "{}",
+        text(&o.stdout)
+    );
+    // A target that does not exist.
+    let o = corrupt("\"plans\": [[1],", "\"plans\": [[7],");
+    assert!(!o.status.success());
+    assert!(
+        text(&o.stderr).contains("plans[0][0]"),
+        "{}",
+        text(&o.stderr)
+    );
+    // A stated value that the plans do not give.
+    let o = corrupt("\"effectiveness\": 118.5", "\"effectiveness\": 119.5");
+    assert!(!o.status.success());
+    assert!(text(&o.stdout).contains("mismatch"));
+}
+
+#[test]
+fn run_writes_a_report_and_rejects_a_bad_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("small.toml");
+    std::fs::write(
+        &config,
+        "name = \"small\"\ninstances = 3\nseed = 10\nscales = [\"10x3\", \"20x6\"]\nmethods = [\"rsa\", \"greedy\", \"ga\"]\n[ga]\ngenerations = 20\n",
+    )
+    .unwrap();
+    let results = dir.path().join("results");
+    let o = orchestrator(&["run", p(&config), "--out", p(&results)]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let runs: Vec<_> = std::fs::read_dir(results.join("small")).unwrap().collect();
+    assert_eq!(runs.len(), 1);
+    let run = runs[0].as_ref().unwrap().path();
+    let csv = std::fs::read_to_string(run.join("results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 3 * 3, "{csv}");
+    let md = std::fs::read_to_string(run.join("small.md")).unwrap();
+    assert!(
+        md.contains("| 10x3 |") && md.contains("| 20x6 |") && md.contains("(paper)"),
+        "{md}"
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["config"]["seed"], 10);
+
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "name = \"bad\"\ninstances = 3\nseed = 10\nscales = [\"10x3\"]\nmethods = [\"rsa\"]\nspeed = 3\n").unwrap();
+    let o = orchestrator(&["run", p(&bad), "--out", p(&results)]);
+    assert!(!o.status.success());
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("bad.toml") && err.contains("speed") && err.contains("line 6"),
+        "{err}"
+    );
+    assert!(
+        !results.join("bad").exists(),
+        "a rejected file writes nothing"
+    );
+}
+
+#[test]
+fn bad_json_names_the_file_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read_to_string(examples().join("10x3-s101.json")).unwrap();
+    for (from, to, field) in [
+        ("instance/v1", "instance/v2", "format"),
+        ("\"range_km\": 15, ", "", "uavs[0]"),
+        (
+            "[0.20151598162983397, 0.17418714054206222, 0.11104057078944203]",
+            "[0.2, 0.1]",
+            "p[0]",
+        ),
+        ("0.20151598162983397", "1.20151598162983397", "p[0][0]"),
+        ("\"attacks\": 1,", "\"attacks\": -1,", "uavs[0].attacks"),
+    ] {
+        assert!(good.contains(from), "{from}");
+        let path = dir.path().join("x.json");
+        std::fs::write(&path, good.replacen(from, to, 1)).unwrap();
+        let o = orchestrator(&[
+            "solve",
+            "--method",
+            "greedy",
+            "--out",
+            p(dir.path()),
+            p(&path),
+        ]);
+        assert!(!o.status.success());
+        let err = text(&o.stderr);
+        assert!(
+            err.contains("x.json") && err.contains(&format!("`{field}`")),
+            "{field}: {err}"
+        );
+    }
+}
