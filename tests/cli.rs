@@ -247,3 +247,84 @@ fn bad_json_names_the_file_and_field() {
         );
     }
 }
+
+#[test]
+fn exact_solves_an_imported_wta_instance_to_its_known_optimum() {
+    let dir = tempfile::tempdir().unwrap();
+    let inst = dir.path().join("inst");
+    let truncated = dir.path().join("cut.txt");
+    let full = std::fs::read_to_string(examples().join("wta_3x4x2.txt")).unwrap();
+    let kept: Vec<&str> = full.lines().take(10).collect();
+    std::fs::write(&truncated, kept.join("\n")).unwrap();
+    let o = orchestrator(&[
+        "import-wta",
+        p(&examples().join("wta_3x4x2.txt")),
+        p(&truncated),
+        "--out",
+        p(&inst),
+    ]);
+    assert!(!o.status.success(), "the truncated file fails the run");
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("cut.txt: line 11") && err.contains("truncated"),
+        "{err}"
+    );
+    assert!(
+        inst.join("wta_3x4x2.json").exists(),
+        "the good file is still imported"
+    );
+
+    let out = dir.path().join("sol");
+    let o = orchestrator(&[
+        "solve",
+        "--method",
+        "exact,greedy,ga",
+        "--compare",
+        "--out",
+        p(&out),
+        p(&inst.join("wta_3x4x2.json")),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let stdout = text(&o.stdout);
+    let exact = stdout.lines().find(|l| l.contains(" exact ")).unwrap();
+    // Known optimum (brute force): surviving value 35.4125, E = 107 - 35.4125.
+    assert!(
+        exact.contains("E =    71.5875") && exact.contains("surviving =    35.4125"),
+        "{exact}"
+    );
+    assert!(
+        stdout.contains("per scale") && stdout.contains("gap %"),
+        "{stdout}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("wta_3x4x2.exact.json")).unwrap())
+            .unwrap();
+    assert_eq!(v["status"], "optimal");
+    assert!(v["upper_bound"].as_f64().unwrap() >= v["lower_bound"].as_f64().unwrap());
+    assert!(v["gap"].as_f64().unwrap() <= 1e-6);
+}
+
+#[test]
+fn polish_names_methods_of_their_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sol");
+    let inst = examples().join("20x6-s102.json");
+    let o = orchestrator(&[
+        "solve",
+        "--method",
+        "greedy",
+        "--polish",
+        "--out",
+        p(&out),
+        p(&inst),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("20x6-s102.greedy+polish.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(v["method"], "greedy+polish");
+    // The independent greedy reaches 285.4838 here, the optimum 288.4947.
+    let e = v["effectiveness"].as_f64().unwrap();
+    assert!((285.4838..=288.4948).contains(&e), "{e}");
+}

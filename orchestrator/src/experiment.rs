@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use toml::Spanned;
 use uav_model::DistanceModel;
 use uav_model::generator::{Formation, GeneratorConfig, PMode};
-use uav_solvers::{GaConfig, METHODS, SolverOptions};
+use uav_solvers::{GaConfig, METHODS, SolverOptions, by_name};
 
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -127,9 +127,9 @@ impl Experiment {
             }
         }
         for m in &exp.methods {
-            if !METHODS.contains(&m.get_ref().as_str()) {
+            if by_name(m.get_ref(), &SolverOptions::default()).is_err() {
                 bail!(
-                    "{}: line {}: key `methods`: unknown method `{}` (known: {})",
+                    "{}: line {}: key `methods`: unknown method `{}` (known: {}, each also as `+polish`)",
                     path.display(),
                     at(m.span()),
                     m.get_ref(),
@@ -180,6 +180,7 @@ impl Experiment {
                 population: self.ga.population,
                 ..GaConfig::default()
             },
+            ..SolverOptions::default()
         }
     }
 

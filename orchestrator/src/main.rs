@@ -6,6 +6,7 @@
 mod cmd;
 mod experiment;
 mod paper;
+mod report;
 
 use std::process::ExitCode;
 
@@ -30,6 +31,8 @@ enum Command {
     Solve(cmd::solve::Args),
     /// Validate a solution against its instance and recompute E(S).
     Check(cmd::check::Args),
+    /// Convert public weapon-target assignment files into instance files.
+    ImportWta(cmd::import_wta::Args),
     /// Run an experiment file (a TOML grid) and write its results and report.
     Run(cmd::run::Args),
 }
@@ -45,6 +48,7 @@ fn main() -> ExitCode {
         Command::Generate(args) => cmd::generate::run(args),
         Command::Solve(args) => cmd::solve::run(args),
         Command::Check(args) => cmd::check::run(args),
+        Command::ImportWta(args) => cmd::import_wta::run(args),
         Command::Run(args) => cmd::run::run(args),
     };
     match result {

@@ -4,20 +4,27 @@
 //!   at each step of the decision process;
 //! - [`Greedy`]: greedy maximum marginal return, the feasible pair with the largest
 //!   val_j^t * p_ij at each step (ties: the first pair in UAV-major order);
-//! - [`Ga`]: a genetic algorithm over attack-slot encodings (see [`ga`]).
+//! - [`Ga`]: a genetic algorithm over attack-slot encodings (see [`ga`]);
+//! - [`Exact`]: proven optima with bounds, a MILP over task patterns solved by HiGHS (see
+//!   [`exact`]);
+//! - `{method}+polish`: any method followed by the local search of [`polish`].
 //!
 //! Every method is reachable by name through [`by_name`], so the command line, the
 //! experiment grids and the reports pick up a new method from one registry line. The RL
 //! decoders of the policy crate implement the same trait.
 
+pub mod exact;
 pub mod ga;
 mod greedy;
+pub mod polish;
 mod rsa;
 
 use uav_model::{Scenario, Solution};
 
+pub use exact::{Exact, ExactConfig};
 pub use ga::{Ga, GaConfig};
 pub use greedy::{Greedy, greedy_episode};
+pub use polish::{Polished, polish};
 pub use rsa::{Rsa, random_episode};
 
 /// A method that turns a scenario into a feasible solution.
@@ -28,6 +35,49 @@ pub trait Solver: Send + Sync {
     /// Solves `scenario`. `seed` drives all randomness: the same seed gives the same
     /// solution. Deterministic methods ignore it.
     fn solve(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError>;
+
+    /// Solves and, for methods that prove bounds, returns them too.
+    fn solve_with_bounds(
+        &self,
+        scenario: &Scenario,
+        seed: u64,
+    ) -> Result<(Solution, Option<Bounds>), SolveError> {
+        Ok((self.solve(scenario, seed)?, None))
+    }
+}
+
+/// Whether the exact solver proved its solution optimal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProofStatus {
+    /// (UB - LB) / LB is within the requested gap.
+    Optimal,
+    /// The time limit came first: the solution is the best found, UB a valid bound.
+    TimeLimit,
+}
+
+impl ProofStatus {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ProofStatus::Optimal => "optimal",
+            ProofStatus::TimeLimit => "time_limit",
+        }
+    }
+}
+
+/// What an exact method proves about its solution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bounds {
+    /// E of the returned solution.
+    pub lower: f64,
+    /// No feasible solution has a larger E.
+    pub upper: f64,
+    /// (upper - lower) / lower.
+    pub gap: f64,
+    pub status: ProofStatus,
+    /// MILP solves it took.
+    pub iterations: usize,
+    /// Pattern columns in the MILP.
+    pub patterns: usize,
 }
 
 /// A solver that could not produce a solution.
@@ -43,21 +93,43 @@ pub struct SolveError {
 #[error("unknown method `{0}` (known: {known})", known = METHODS.join(", "))]
 pub struct UnknownMethod(pub String);
 
-/// The methods [`by_name`] knows.
-pub const METHODS: &[&str] = &["rsa", "greedy", "ga"];
+/// The methods [`by_name`] knows; each also exists as `{method}+polish`.
+pub const METHODS: &[&str] = &["rsa", "greedy", "ga", "exact"];
 
 /// Settings of the methods that have any.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct SolverOptions {
     pub ga: GaConfig,
+    pub exact: ExactConfig,
+    /// Time budget of the local search of `+polish` methods.
+    pub polish_budget: std::time::Duration,
 }
 
-/// The solver called `name`.
+impl Default for SolverOptions {
+    fn default() -> Self {
+        SolverOptions {
+            ga: GaConfig::default(),
+            exact: ExactConfig::default(),
+            polish_budget: std::time::Duration::from_secs(10),
+        }
+    }
+}
+
+/// The solver called `name`: a name of [`METHODS`], optionally followed by `+polish`.
 pub fn by_name(name: &str, options: &SolverOptions) -> Result<Box<dyn Solver>, UnknownMethod> {
+    if let Some(inner) = name.strip_suffix("+polish") {
+        return Ok(Box::new(Polished {
+            inner: by_name(inner, options).map_err(|_| UnknownMethod(name.to_string()))?,
+            budget: options.polish_budget,
+        }));
+    }
     Ok(match name {
         "rsa" => Box::new(Rsa),
         "greedy" => Box::new(Greedy),
         "ga" => Box::new(Ga::new(options.ga.clone())),
+        "exact" => Box::new(Exact {
+            config: options.exact.clone(),
+        }),
         other => return Err(UnknownMethod(other.to_string())),
     })
 }
@@ -69,6 +141,8 @@ pub struct Solved {
     pub effectiveness: f64,
     /// The solver's wall time, s.
     pub seconds: f64,
+    /// Bounds, from methods that prove them.
+    pub bounds: Option<Bounds>,
 }
 
 /// Runs `solver` on `scenario`, times it, and checks that what it returns is feasible.
@@ -78,7 +152,7 @@ pub fn solve_timed(
     seed: u64,
 ) -> Result<Solved, SolveError> {
     let start = std::time::Instant::now();
-    let solution = solver.solve(scenario, seed)?;
+    let (solution, bounds) = solver.solve_with_bounds(scenario, seed)?;
     let seconds = start.elapsed().as_secs_f64();
     uav_model::check(scenario, &solution).map_err(|v| SolveError {
         method: solver.name(),
@@ -88,5 +162,6 @@ pub fn solve_timed(
         effectiveness: uav_model::effectiveness(scenario, &solution),
         solution,
         seconds,
+        bounds,
     })
 }

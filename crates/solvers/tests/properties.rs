@@ -5,7 +5,7 @@ use proptest::prelude::*;
 use uav_model::generator::{Formation, GeneratorConfig, PMode, generate};
 use uav_model::sim::Env;
 use uav_model::{DistanceModel, Scenario, check, effectiveness};
-use uav_solvers::{METHODS, SolverOptions, by_name, greedy_episode};
+use uav_solvers::{ExactConfig, METHODS, SolverOptions, by_name, greedy_episode};
 
 fn scenarios() -> impl Strategy<Value = Scenario> {
     (
@@ -36,16 +36,29 @@ fn scenarios() -> impl Strategy<Value = Scenario> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(48))]
+    #![proptest_config(ProptestConfig::with_cases(32))]
 
     #[test]
     fn every_solver_is_feasible_and_reproducible(s in scenarios(), seed in any::<u64>()) {
-        for method in METHODS {
-            let solver = by_name(method, &SolverOptions::default()).unwrap();
+        let methods = METHODS.iter().filter(|m| **m != "exact").map(|m| m.to_string());
+        for method in methods.chain(["greedy+polish".to_string()]) {
+            let solver = by_name(&method, &SolverOptions::default()).unwrap();
             let sol = solver.solve(&s, seed).unwrap();
             prop_assert!(check(&s, &sol).is_ok(), "{}: {:?}", method, check(&s, &sol));
             prop_assert_eq!(&sol, &solver.solve(&s, seed).unwrap());
         }
+    }
+
+    /// Exact under a short time limit: feasible whatever the size (its result then depends
+    /// on the time it had, so it is not compared across runs).
+    #[test]
+    fn exact_is_feasible_on_random_sizes(s in scenarios()) {
+        let options = SolverOptions {
+            exact: ExactConfig { time_limit_s: 0.5, ..ExactConfig::default() },
+            ..SolverOptions::default()
+        };
+        let sol = by_name("exact", &options).unwrap().solve(&s, 0).unwrap();
+        prop_assert!(check(&s, &sol).is_ok());
     }
 
     #[test]

@@ -2,5 +2,6 @@
 
 pub mod check;
 pub mod generate;
+pub mod import_wta;
 pub mod run;
 pub mod solve;

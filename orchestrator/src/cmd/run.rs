@@ -14,10 +14,11 @@ use anyhow::Context;
 use rayon::prelude::*;
 use uav_model::generator::generate;
 use uav_model::{Scenario, swarm_cost};
-use uav_solvers::{by_name, solve_timed};
+use uav_solvers::{Bounds, ProofStatus, by_name, solve_timed};
 
 use crate::experiment::{Experiment, Scale};
 use crate::paper;
+use crate::report::{format_seconds, mean_std};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -38,6 +39,8 @@ struct Row {
     benefit: f64,
     seconds: f64,
     tasks: usize,
+    /// From methods that prove bounds.
+    bounds: Option<Bounds>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
@@ -79,6 +82,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 benefit: solved.effectiveness - swarm_cost(scenario),
                 seconds: solved.seconds,
                 tasks: solved.solution.n_tasks(),
+                bounds: solved.bounds,
             })
         })
         .collect::<anyhow::Result<Vec<Row>>>()?;
@@ -107,12 +111,15 @@ fn write(path: &Path, text: &str) -> anyhow::Result<()> {
 
 fn csv(exp: &Experiment, rows: &[Row]) -> String {
     let mut out = String::from(
-        "experiment,scale,uavs,targets,instance,seed,method,effectiveness,benefit,seconds,tasks,feasible\n",
+        "experiment,scale,uavs,targets,instance,seed,method,effectiveness,benefit,seconds,tasks,feasible,upper_bound,status\n",
     );
     for r in rows {
+        let (ub, status) = r.bounds.as_ref().map_or((String::new(), ""), |b| {
+            (b.upper.to_string(), b.status.as_str())
+        });
         writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},true",
+            "{},{},{},{},{},{},{},{},{},{},{},true,{ub},{status}",
             exp.name,
             r.scale,
             r.scale.uavs,
@@ -128,28 +135,6 @@ fn csv(exp: &Experiment, rows: &[Row]) -> String {
         .unwrap();
     }
     out
-}
-
-/// Mean and sample standard deviation.
-fn mean_std(xs: &[f64]) -> (f64, f64) {
-    let n = xs.len() as f64;
-    let mean = xs.iter().sum::<f64>() / n;
-    let var = if xs.len() > 1 {
-        xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)
-    } else {
-        0.0
-    };
-    (mean, var.sqrt())
-}
-
-fn seconds(s: f64) -> String {
-    if s >= 1.0 {
-        format!("{s:.2} s")
-    } else if s >= 1e-3 {
-        format!("{:.2} ms", s * 1e3)
-    } else {
-        format!("{:.1} µs", s * 1e6)
-    }
 }
 
 fn markdown(
@@ -204,7 +189,7 @@ fn markdown(
             } else {
                 cell
             };
-            write!(md, " {cell}, {} |", seconds(*t)).unwrap();
+            write!(md, " {cell}, {} |", format_seconds(*t)).unwrap();
         }
         md.push('\n');
     }
@@ -236,7 +221,7 @@ fn markdown(
                     Some((mean, std, t)) => write!(
                         md,
                         " {mean:.2} ± {std:.2}, {} | {:.3} |",
-                        seconds(t),
+                        format_seconds(t),
                         mean_std(&ours).0 / mean
                     )
                     .unwrap(),
@@ -245,6 +230,70 @@ fn markdown(
             }
             md.push('\n');
         }
+    }
+    if methods.iter().any(|m| m == "exact") {
+        md.push_str(&gap_section(scales, methods, rows));
+    }
+    md
+}
+
+/// Mean gap of every method to the proven optimum, and the exact solver's own record.
+fn gap_section(scales: &[Scale], methods: &[String], rows: &[Row]) -> String {
+    let optimum = |instance: &str| {
+        rows.iter()
+            .find(|r| r.instance == instance && r.method == "exact")
+            .and_then(|r| r.bounds.as_ref())
+            .map(|b| b.lower)
+    };
+    let mut md = String::from(
+        "\nMean gap to the exact optimum, (optimum - E) / optimum in percent (max in brackets); \
+         then the exact solver: instances proven optimal, median and max solve time, max gap \
+         (UB - LB) / LB:\n\n| scale |",
+    );
+    let others: Vec<&String> = methods.iter().filter(|m| *m != "exact").collect();
+    for m in &others {
+        write!(md, " {m} |").unwrap();
+    }
+    md.push_str(" exact: optimal | median time | max time | max gap |\n|---|");
+    md.push_str(&"---|".repeat(others.len() + 4));
+    md.push('\n');
+    for &scale in scales {
+        write!(md, "| {scale} |").unwrap();
+        for m in &others {
+            let gaps: Vec<f64> = rows
+                .iter()
+                .filter(|r| r.scale == scale && &&r.method == m)
+                .filter_map(|r| optimum(&r.instance).map(|o| 100.0 * (o - r.effectiveness) / o))
+                .collect();
+            let max = gaps.iter().cloned().fold(0.0, f64::max);
+            write!(md, " {:.3} ({max:.3}) |", mean_std(&gaps).0).unwrap();
+        }
+        let exact: Vec<&Row> = rows
+            .iter()
+            .filter(|r| r.scale == scale && r.method == "exact")
+            .collect();
+        let mut times: Vec<f64> = exact.iter().map(|r| r.seconds).collect();
+        times.sort_by(f64::total_cmp);
+        let proven = exact
+            .iter()
+            .filter(|r| {
+                r.bounds
+                    .as_ref()
+                    .is_some_and(|b| b.status == ProofStatus::Optimal)
+            })
+            .count();
+        let max_gap = exact
+            .iter()
+            .filter_map(|r| r.bounds.as_ref().map(|b| b.gap))
+            .fold(0.0, f64::max);
+        writeln!(
+            md,
+            " {proven}/{} | {} | {} | {max_gap:.1e} |",
+            exact.len(),
+            format_seconds(times[times.len() / 2]),
+            format_seconds(*times.last().unwrap_or(&0.0))
+        )
+        .unwrap();
     }
     md
 }

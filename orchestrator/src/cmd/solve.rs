@@ -1,18 +1,33 @@
-//! `orchestrator solve`: solution files for instance files.
+//! `orchestrator solve`: solution files for instance files, and `--compare` summaries.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Duration;
 
-use anyhow::Context;
+use anyhow::{Context, bail};
 use uav_model::io::{SolutionFile, read_instance, write_solution};
 use uav_model::swarm_cost;
-use uav_solvers::{GaConfig, SolverOptions, by_name, solve_timed};
+use uav_solvers::{
+    Bounds, ExactConfig, GaConfig, ProofStatus, Solved, SolverOptions, by_name, solve_timed,
+};
+
+use crate::report::{format_seconds, mean};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Method(s): rsa, greedy, ga. Repeat the flag or separate with commas.
+    /// Method(s): rsa, greedy, ga, exact, or any of them with `+polish`. Repeat the flag or
+    /// separate with commas.
     #[arg(long = "method", required = true, value_delimiter = ',')]
     methods: Vec<String>,
+    /// Follow every method but `exact` by the local search (`greedy` becomes
+    /// `greedy+polish`).
+    #[arg(long)]
+    polish: bool,
+    /// Print, per instance and per scale, each method's mean E, mean gap to the exact
+    /// optimum (when `exact` is among the methods) and mean time.
+    #[arg(long)]
+    compare: bool,
     /// Output folder for `{stem}.{method}.json` (created if missing).
     #[arg(long)]
     out: PathBuf,
@@ -25,21 +40,53 @@ pub struct Args {
     /// GA: population size.
     #[arg(long, default_value_t = GaConfig::default().population)]
     ga_population: usize,
+    /// Exact: time limit per instance, s (past it: the best solution and an upper bound).
+    #[arg(long, default_value_t = ExactConfig::default().time_limit_s)]
+    exact_time_limit: f64,
+    /// Local search: time budget per solve, s.
+    #[arg(long, default_value_t = 10.0)]
+    polish_seconds: f64,
     /// Instance files.
     #[arg(required = true)]
     instances: Vec<PathBuf>,
 }
 
+/// One instance solved by one method.
+struct Record {
+    stem: String,
+    scale: String,
+    method: String,
+    solved: Solved,
+}
+
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    if !(args.exact_time_limit > 0.0 && args.polish_seconds >= 0.0) {
+        bail!("--exact-time-limit must be positive and --polish-seconds non-negative");
+    }
     let options = SolverOptions {
         ga: GaConfig {
             generations: args.ga_generations,
             population: args.ga_population,
             ..GaConfig::default()
         },
+        exact: ExactConfig {
+            time_limit_s: args.exact_time_limit,
+            ..ExactConfig::default()
+        },
+        polish_budget: Duration::from_secs_f64(args.polish_seconds),
     };
-    let solvers = args
+    let names: Vec<String> = args
         .methods
+        .iter()
+        .map(|m| {
+            if args.polish && m != "exact" && !m.ends_with("+polish") {
+                format!("{m}+polish")
+            } else {
+                m.clone()
+            }
+        })
+        .collect();
+    let solvers = names
         .iter()
         .map(|m| by_name(m, &options))
         .collect::<Result<Vec<_>, _>>()?;
@@ -47,6 +94,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("creating {}", args.out.display()))?;
 
     let mut failures = 0;
+    let mut records = Vec::new();
     for path in &args.instances {
         let scenario = match read_instance(path) {
             Ok(s) => s,
@@ -57,6 +105,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
         };
         let stem = stem(path);
+        let total_value: f64 = scenario.targets.iter().map(|t| t.value).sum();
         for solver in &solvers {
             let name = solver.name();
             let solved = match solve_timed(solver.as_ref(), &scenario, args.seed) {
@@ -68,29 +117,137 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 }
             };
             let out = args.out.join(format!("{stem}.{name}.json"));
-            let file = SolutionFile::new(
-                &scenario.name,
-                &name,
-                &solved.solution,
-                solved.effectiveness,
-                solved.seconds,
-            );
-            write_solution(&out, &file)?;
+            write_solution(&out, &solution_file(&scenario.name, &name, &solved))?;
+            let proof = solved.bounds.as_ref().map(describe).unwrap_or_default();
             println!(
-                "{stem:<24} {name:<8} E = {:>10.4}  B = {:>10.4}  {:>8} tasks  {:>12.6} s  -> {}",
+                "{stem:<24} {name:<14} E = {:>10.4}  surviving = {:>10.4}  B = {:>10.4}  {:>12}{proof}  -> {}",
                 solved.effectiveness,
+                total_value - solved.effectiveness,
                 solved.effectiveness - swarm_cost(&scenario),
-                solved.solution.n_tasks(),
-                solved.seconds,
+                format_seconds(solved.seconds),
                 out.display()
             );
+            records.push(Record {
+                stem: stem.clone(),
+                scale: format!("{}x{}", scenario.n_uavs(), scenario.n_targets()),
+                method: name,
+                solved,
+            });
         }
+    }
+    if args.compare {
+        print!("{}", compare(&records, &names));
     }
     Ok(if failures == 0 {
         ExitCode::SUCCESS
     } else {
         ExitCode::FAILURE
     })
+}
+
+fn solution_file(instance: &str, method: &str, solved: &Solved) -> SolutionFile {
+    let mut file = SolutionFile::new(
+        instance,
+        method,
+        &solved.solution,
+        solved.effectiveness,
+        solved.seconds,
+    );
+    if let Some(b) = &solved.bounds {
+        let extra = &mut file.extra;
+        extra.insert("lower_bound".into(), b.lower.into());
+        extra.insert("upper_bound".into(), b.upper.into());
+        extra.insert("gap".into(), b.gap.into());
+        extra.insert("status".into(), b.status.as_str().into());
+        extra.insert("iterations".into(), b.iterations.into());
+        extra.insert("patterns".into(), b.patterns.into());
+    }
+    file
+}
+
+fn describe(b: &Bounds) -> String {
+    format!(
+        "  [{}, UB {:.4}, gap {:.1e}, {} MILP solves]",
+        b.status.as_str(),
+        b.upper,
+        b.gap,
+        b.iterations
+    )
+}
+
+/// The optimum to measure gaps against: the exact method's proven optimum, or its upper
+/// bound when it stopped at the time limit (the gap is then an upper estimate).
+fn optimum(records: &[Record], stem: &str) -> Option<f64> {
+    records
+        .iter()
+        .find(|r| r.stem == stem && r.method == "exact")
+        .and_then(|r| r.solved.bounds.as_ref())
+        .map(|b| match b.status {
+            ProofStatus::Optimal => b.lower,
+            ProofStatus::TimeLimit => b.upper,
+        })
+}
+
+fn gap_percent(records: &[Record], r: &Record) -> Option<f64> {
+    let opt = optimum(records, &r.stem)?;
+    (opt > 0.0).then(|| 100.0 * (opt - r.solved.effectiveness) / opt)
+}
+
+fn compare(records: &[Record], methods: &[String]) -> String {
+    let has_exact = methods.iter().any(|m| m == "exact");
+    let mut out = String::from("\nper instance:\n");
+    out.push_str(&format!(
+        "{:<24} {:<14} {:>12} {:>10} {:>12}\n",
+        "instance", "method", "E", "gap %", "time"
+    ));
+    let gap_cell = |g: Option<f64>| g.map_or("-".to_string(), |g| format!("{g:.4}"));
+    for r in records {
+        out.push_str(&format!(
+            "{:<24} {:<14} {:>12.4} {:>10} {:>12}\n",
+            r.stem,
+            r.method,
+            r.solved.effectiveness,
+            gap_cell(gap_percent(records, r)),
+            format_seconds(r.solved.seconds)
+        ));
+    }
+    let mut scales: BTreeMap<(usize, usize), &str> = BTreeMap::new();
+    for r in records {
+        let (m, n) = r.scale.split_once('x').unwrap();
+        scales.insert((n.parse().unwrap(), m.parse().unwrap()), &r.scale);
+    }
+    out.push_str("\nper scale (means over instances):\n");
+    out.push_str(&format!(
+        "{:<8} {:<14} {:>4} {:>12} {:>10} {:>12}\n",
+        "scale", "method", "n", "E", "gap %", "time"
+    ));
+    for scale in scales.values() {
+        for m in methods {
+            let rows: Vec<&Record> = records
+                .iter()
+                .filter(|r| r.scale == *scale && &r.method == m)
+                .collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let e: Vec<f64> = rows.iter().map(|r| r.solved.effectiveness).collect();
+            let t: Vec<f64> = rows.iter().map(|r| r.solved.seconds).collect();
+            let gaps: Option<Vec<f64>> = rows.iter().map(|r| gap_percent(records, r)).collect();
+            out.push_str(&format!(
+                "{:<8} {:<14} {:>4} {:>12.4} {:>10} {:>12}\n",
+                scale,
+                m,
+                rows.len(),
+                mean(&e),
+                gap_cell(gaps.map(|g| mean(&g))),
+                format_seconds(mean(&t))
+            ));
+        }
+    }
+    if !has_exact {
+        out.push_str("(add --method exact for gaps to the optimum)\n");
+    }
+    out
 }
 
 /// The instance file's name without `.json`.

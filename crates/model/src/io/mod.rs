@@ -1,4 +1,5 @@
-//! Strict JSON readers and writers for instance and solution files (SPEC §8).
+//! Strict JSON readers and writers for instance and solution files (SPEC §8), and the
+//! reader of public weapon-target assignment instances ([`read_wta`]).
 //!
 //! Readers name the file and the field of anything they reject: an unknown `format`,
 //! missing fields, NaN or infinities, negative speeds, attacks, ranges, costs, values or time
@@ -7,6 +8,7 @@
 
 mod instance;
 mod solution;
+mod wta;
 
 use std::path::{Path, PathBuf};
 
@@ -16,6 +18,7 @@ pub use instance::{
 pub use solution::{
     SOLUTION_FORMAT, SolutionFile, read_solution, solution_from_str, write_solution,
 };
+pub use wta::{read_wta, wta_from_str};
 
 /// A file that could not be read, parsed or accepted.
 #[derive(Debug, thiserror::Error)]
@@ -24,6 +27,12 @@ pub enum FileError {
     Io {
         path: PathBuf,
         source: std::io::Error,
+    },
+    #[error("{}: line {line}: {message}", path.display())]
+    Line {
+        path: PathBuf,
+        line: usize,
+        message: String,
     },
     #[error("{}: field `{field}`: {message}", path.display())]
     Field {
@@ -46,7 +55,7 @@ impl FileError {
     pub fn field_name(&self) -> Option<&str> {
         match self {
             FileError::Field { field, .. } => Some(field),
-            FileError::Io { .. } => None,
+            FileError::Io { .. } | FileError::Line { .. } => None,
         }
     }
 }

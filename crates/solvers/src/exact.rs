@@ -1,0 +1,569 @@
+//! The exact solver: proven optima (or, past a time limit, the best solution and an upper
+//! bound) by a MILP over per-UAV task patterns with tangent cuts, solved by HiGHS.
+//!
+//! **Formulation.** For each UAV, its *patterns*: the task multisets it can fly (size at most
+//! a_i, feasible if some order of its tasks fits the flight budget). They are enumerated by
+//! a depth-first search over task sequences, pruned at the budget (a sequence's prefixes are
+//! flown first, so every feasible sequence is reached), then reduced to the multisets that no
+//! single extra task keeps feasible: E never falls when a task is added, so any feasible
+//! multiset is beaten by a superset on that list. Subsets are never assumed feasible: under
+//! the `sequential` model dropping a task can make a set infeasible. UAVs that never move
+//! (every target within range of the start) and every UAV under `from-start` (where the
+//! budget is a knapsack over the counts) instead get integer counts x_ij, with
+//! sum_j x_ij <= a_i and, for `from-start`, sum_j d_ij x_ij <= budget.
+//!
+//! One binary y_ik per (UAV, pattern), sum_k y_ik <= 1; for each target
+//! L_j = sum m_ijk ln(1 - p_ij) y_ik + sum ln(1 - p_ij) x_ij <= 0; maximize sum_j v_j z_j with
+//! z_j below tangents of the concave 1 - e^L. The MILP's dual bound is an upper bound UB on
+//! the optimum; the true E of its assignment a lower bound LB. Tangents are added at each
+//! MILP solution's L_j and the MILP re-solved (from the incumbent) until
+//! (UB - LB) / LB <= `rel_gap` or the time limit. The greedy solution, polished by the
+//! local search, warm-starts it and places the first tangents.
+
+use std::collections::HashMap;
+use std::time::Instant;
+
+use highs::{Col, HighsModelStatus, Model, RowProblem, Sense};
+use uav_model::geometry::{after_leg, leg};
+use uav_model::sim::Env;
+use uav_model::{BUDGET_TOLERANCE_KM, DistanceModel, Scenario, Solution, effectiveness};
+
+use crate::{Bounds, ProofStatus, SolveError, Solver, greedy_episode, polish};
+
+/// Settings of the exact solver.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExactConfig {
+    /// Wall-clock limit of the whole solve, s.
+    pub time_limit_s: f64,
+    /// Stop when (UB - LB) / LB is at most this.
+    pub rel_gap: f64,
+    /// Refuse instances whose pattern enumeration visits more task sequences than this.
+    pub max_sequences: usize,
+}
+
+impl Default for ExactConfig {
+    fn default() -> Self {
+        ExactConfig {
+            time_limit_s: 60.0,
+            rel_gap: 1e-6,
+            max_sequences: 5_000_000,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct Exact {
+    pub config: ExactConfig,
+}
+
+impl Solver for Exact {
+    fn name(&self) -> String {
+        "exact".into()
+    }
+
+    fn solve(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError> {
+        Ok(self.solve_with_bounds(scenario, seed)?.0)
+    }
+
+    fn solve_with_bounds(
+        &self,
+        scenario: &Scenario,
+        _seed: u64,
+    ) -> Result<(Solution, Option<Bounds>), SolveError> {
+        let (solution, bounds) = solve(scenario, &self.config).map_err(|message| SolveError {
+            method: self.name(),
+            message,
+        })?;
+        Ok((solution, Some(bounds)))
+    }
+}
+
+/// ln(1 - p), kept finite for p = 1 (a survival of 1e-15 is zero to every digit of E).
+fn log_miss(p: f64) -> f64 {
+    (1.0 - p).max(1e-15).ln()
+}
+
+/// A task multiset of one UAV and an order in which it fits the budget.
+struct Pattern {
+    /// (target, times), each target once.
+    counts: Vec<(usize, u32)>,
+    order: Vec<usize>,
+}
+
+/// How one UAV enters the MILP.
+enum UavPart {
+    /// One binary per pattern (columns `first..first + patterns.len()`).
+    Patterns {
+        first: usize,
+        patterns: Vec<Pattern>,
+    },
+    /// Integer counts per target (`cols[j]`, `None` where the target is out of reach).
+    Counts {
+        cols: Vec<Option<usize>>,
+        /// For UAVs that move: a flyable order of every full-size multiset. A smaller
+        /// multiset the MILP picks is filled up to full size (E only grows) and flown in
+        /// that order. `None` when any order of any allowed multiset flies.
+        orders: Option<Orders>,
+        attacks: usize,
+    },
+}
+
+/// Sorted multiset -> an order that flies it.
+type Orders = HashMap<Vec<usize>, Vec<usize>>;
+
+/// How a UAV's choices are modelled.
+enum UavForm {
+    /// Every multiset over the reachable targets of up to a_i tasks flies (subject, under
+    /// `from-start`, to the knapsack row): integer counts describe the UAV exactly.
+    Counts {
+        reach: Vec<bool>,
+        knapsack: bool,
+        orders: Option<Orders>,
+    },
+    Patterns(Vec<Pattern>),
+}
+
+/// How UAV `i` enters the MILP: counts where they are exact, else its patterns.
+fn uav_form(s: &Scenario, i: usize, max_sequences: usize) -> Result<UavForm, String> {
+    let uav = &s.uavs[i];
+    let start = [uav.x, uav.y];
+    let room = s.budget_km(i) + BUDGET_TOLERANCE_KM;
+    let singles: Vec<f64> = s
+        .targets
+        .iter()
+        .map(|t| leg(start, [t.x, t.y], uav.range_km).0)
+        .collect();
+    // Flying straight to a target is the cheapest way to reach it, so these are the
+    // targets any plan can contain.
+    let reach: Vec<bool> = singles
+        .iter()
+        .map(|&d| uav.attacks > 0 && d <= room)
+        .collect();
+    if s.distance_model == DistanceModel::FromStart || singles.iter().all(|&d| d == 0.0) {
+        return Ok(UavForm::Counts {
+            knapsack: s.distance_model == DistanceModel::FromStart,
+            reach,
+            orders: None,
+        });
+    }
+    let mut found: HashMap<Vec<usize>, Vec<usize>> = HashMap::new();
+    let mut visited = 0usize;
+    let mut seq = Vec::with_capacity(uav.attacks as usize);
+    #[allow(clippy::too_many_arguments)]
+    fn dfs(
+        s: &Scenario,
+        i: usize,
+        pos: [f64; 2],
+        flown: f64,
+        room: f64,
+        seq: &mut Vec<usize>,
+        found: &mut HashMap<Vec<usize>, Vec<usize>>,
+        visited: &mut usize,
+        limit: usize,
+    ) -> Result<(), String> {
+        let uav = &s.uavs[i];
+        for (j, t) in s.targets.iter().enumerate() {
+            let (d, end) = leg(pos, [t.x, t.y], uav.range_km);
+            if flown + d > room {
+                continue;
+            }
+            *visited += 1;
+            if *visited > limit {
+                return Err(format!(
+                    "UAV {i}: more than {limit} feasible task sequences; the instance is too large for the pattern formulation"
+                ));
+            }
+            seq.push(j);
+            let mut key = seq.clone();
+            key.sort_unstable();
+            found.entry(key).or_insert_with(|| seq.clone());
+            if seq.len() < uav.attacks as usize {
+                let next = after_leg(s.distance_model, [uav.x, uav.y], end);
+                dfs(s, i, next, flown + d, room, seq, found, visited, limit)?;
+            }
+            seq.pop();
+        }
+        Ok(())
+    }
+    if uav.attacks > 0 {
+        dfs(
+            s,
+            i,
+            start,
+            0.0,
+            room,
+            &mut seq,
+            &mut found,
+            &mut visited,
+            max_sequences,
+        )?;
+    }
+    let a = uav.attacks as usize;
+    let reachable = reach.iter().filter(|&&r| r).count();
+    let full = found.keys().filter(|k| k.len() == a).count();
+    if a > 0 && full as f64 == multisets(reachable, a) {
+        return Ok(UavForm::Counts {
+            reach,
+            knapsack: false,
+            orders: Some(found),
+        });
+    }
+    let mut keys: Vec<&Vec<usize>> = found.keys().collect();
+    keys.sort();
+    let mut patterns = Vec::new();
+    for key in keys {
+        let extendable = key.len() < uav.attacks as usize
+            && (0..s.n_targets()).any(|j| {
+                let mut bigger = key.clone();
+                bigger.push(j);
+                bigger.sort_unstable();
+                found.contains_key(&bigger)
+            });
+        if !extendable {
+            let mut counts: Vec<(usize, u32)> = Vec::new();
+            for &j in key {
+                match counts.last_mut() {
+                    Some((t, c)) if *t == j => *c += 1,
+                    _ => counts.push((j, 1)),
+                }
+            }
+            patterns.push(Pattern {
+                counts,
+                order: found[key].clone(),
+            });
+        }
+    }
+    Ok(UavForm::Patterns(patterns))
+}
+
+/// Number of multisets of size k over n kinds: C(n + k - 1, k).
+fn multisets(n: usize, k: usize) -> f64 {
+    (1..=k).map(|t| (n + t - 1) as f64 / t as f64).product()
+}
+
+/// The MILP's columns and what they mean.
+struct Milp {
+    parts: Vec<UavPart>,
+    /// L_j and z_j columns.
+    l: Vec<Col>,
+    z: Vec<Col>,
+    n_cols: usize,
+    n_patterns: usize,
+}
+
+fn tangent_rhs(t: f64) -> f64 {
+    1.0 - t.exp() + t * t.exp()
+}
+
+fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), String> {
+    let (nu, nv) = (s.n_uavs(), s.n_targets());
+    let mut pb = RowProblem::default();
+    let mut cols: Vec<Col> = Vec::new();
+    let mut parts = Vec::with_capacity(nu);
+    // Terms of each L_j definition: (column, coefficient).
+    let mut l_terms: Vec<Vec<(Col, f64)>> = vec![Vec::new(); nv];
+    let mut n_patterns = 0;
+    for i in 0..nu {
+        match uav_form(s, i, config.max_sequences)? {
+            UavForm::Patterns(patterns) => {
+                let first = cols.len();
+                for pat in &patterns {
+                    let y = pb.add_integer_column(0.0, 0.0..=1.0);
+                    for &(j, m) in &pat.counts {
+                        l_terms[j].push((y, m as f64 * log_miss(s.p(i, j))));
+                    }
+                    cols.push(y);
+                }
+                if !patterns.is_empty() {
+                    let row: Vec<(Col, f64)> = cols[first..].iter().map(|&c| (c, 1.0)).collect();
+                    pb.add_row(..=1.0, &row);
+                }
+                n_patterns += patterns.len();
+                parts.push(UavPart::Patterns { first, patterns });
+            }
+            UavForm::Counts {
+                reach,
+                knapsack,
+                orders,
+            } => {
+                let uav = &s.uavs[i];
+                let start = [uav.x, uav.y];
+                let room = s.budget_km(i) + BUDGET_TOLERANCE_KM;
+                let mut count_cols = vec![None; nv];
+                let mut attacks_row = Vec::new();
+                let mut budget_row = Vec::new();
+                for (j, t) in s.targets.iter().enumerate() {
+                    if !reach[j] {
+                        continue;
+                    }
+                    let x = pb.add_integer_column(0.0, 0.0..=uav.attacks as f64);
+                    l_terms[j].push((x, log_miss(s.p(i, j))));
+                    attacks_row.push((x, 1.0));
+                    let d = leg(start, [t.x, t.y], uav.range_km).0;
+                    if knapsack && d > 0.0 {
+                        budget_row.push((x, d));
+                    }
+                    count_cols[j] = Some(cols.len());
+                    cols.push(x);
+                }
+                if !attacks_row.is_empty() {
+                    pb.add_row(..=uav.attacks as f64, &attacks_row);
+                }
+                if !budget_row.is_empty() {
+                    pb.add_row(..=room, &budget_row);
+                }
+                parts.push(UavPart::Counts {
+                    cols: count_cols,
+                    orders,
+                    attacks: uav.attacks as usize,
+                });
+            }
+        }
+    }
+    let mut l = Vec::with_capacity(nv);
+    let mut z = Vec::with_capacity(nv);
+    for (j, t) in s.targets.iter().enumerate() {
+        let lj = pb.add_column(0.0, ..=0.0);
+        let zj = pb.add_column(t.value, 0.0..=1.0);
+        let mut row = vec![(lj, 1.0)];
+        row.extend(l_terms[j].iter().map(|&(c, a)| (c, -a)));
+        pb.add_row(0.0..=0.0, &row);
+        l.push(lj);
+        z.push(zj);
+    }
+    let n_cols = cols.len() + 2 * nv;
+    Ok((
+        pb,
+        Milp {
+            parts,
+            l,
+            z,
+            n_cols,
+            n_patterns,
+        },
+    ))
+}
+
+/// Starting tangents: spread over the L a target can reach.
+const INITIAL_TANGENTS: [f64; 12] = [
+    0.0, -0.05, -0.1, -0.2, -0.35, -0.5, -0.75, -1.0, -1.5, -2.0, -3.0, -5.0,
+];
+
+fn add_tangent(model: &mut Model, milp: &Milp, j: usize, t: f64) {
+    model.add_row(..=tangent_rhs(t), [(milp.z[j], 1.0), (milp.l[j], t.exp())]);
+}
+
+/// The plans an assignment of the MILP's integer columns describes.
+fn plans_of(s: &Scenario, milp: &Milp, values: &[f64]) -> Solution {
+    let plans = milp
+        .parts
+        .iter()
+        .enumerate()
+        .map(|(i, part)| match part {
+            UavPart::Patterns { first, patterns } => patterns
+                .iter()
+                .enumerate()
+                .find(|(k, _)| values[first + k] > 0.5)
+                .map(|(_, p)| p.order.clone())
+                .unwrap_or_default(),
+            UavPart::Counts {
+                cols,
+                orders,
+                attacks,
+            } => {
+                let mut tasks: Vec<usize> = cols
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(j, c)| {
+                        let n = c.map_or(0, |c| values[c].round().max(0.0) as usize);
+                        std::iter::repeat_n(j, n)
+                    })
+                    .collect();
+                match orders {
+                    None => tasks,
+                    Some(orders) => {
+                        // Fill up with the reachable target this UAV hits best.
+                        let fill = (0..cols.len())
+                            .filter(|&j| cols[j].is_some())
+                            .max_by(|&a, &b| s.p(i, a).total_cmp(&s.p(i, b)));
+                        while let Some(j) =
+                            fill.filter(|_| !tasks.is_empty() && tasks.len() < *attacks)
+                        {
+                            tasks.push(j);
+                        }
+                        tasks.sort_unstable();
+                        orders.get(&tasks).cloned().unwrap_or(tasks)
+                    }
+                }
+            }
+        })
+        .collect();
+    Solution::new(plans)
+}
+
+/// Column values that encode a feasible solution (for warm starts), if the patterns hold it.
+fn columns_of(s: &Scenario, milp: &Milp, solution: &Solution) -> Option<Vec<f64>> {
+    let mut values = vec![0.0; milp.n_cols];
+    let mut log_survival = vec![0.0; s.n_targets()];
+    for (i, (part, plan)) in milp.parts.iter().zip(&solution.plans).enumerate() {
+        let mut counts = vec![0u32; s.n_targets()];
+        plan.iter().for_each(|&j| counts[j] += 1);
+        match part {
+            UavPart::Patterns { first, patterns } => {
+                if plan.is_empty() {
+                    continue;
+                }
+                // The first listed pattern that contains the plan's multiset.
+                let k = patterns.iter().position(|p| {
+                    let mut have = vec![0u32; s.n_targets()];
+                    p.counts.iter().for_each(|&(j, m)| have[j] = m);
+                    counts.iter().zip(&have).all(|(c, h)| c <= h)
+                })?;
+                values[first + k] = 1.0;
+                for &(j, m) in &patterns[k].counts {
+                    log_survival[j] += m as f64 * log_miss(s.p(i, j));
+                }
+            }
+            UavPart::Counts { cols, .. } => {
+                for (j, &c) in counts.iter().enumerate() {
+                    if c > 0 {
+                        values[cols[j]?] = c as f64;
+                        log_survival[j] += c as f64 * log_miss(s.p(i, j));
+                    }
+                }
+            }
+        }
+    }
+    for j in 0..s.n_targets() {
+        let base = milp.parts_cols();
+        values[base + 2 * j] = log_survival[j];
+        values[base + 2 * j + 1] = 1.0 - log_survival[j].exp();
+    }
+    Some(values)
+}
+
+impl Milp {
+    /// Number of integer columns (they come first; L_j, z_j follow in pairs).
+    fn parts_cols(&self) -> usize {
+        self.n_cols - 2 * self.z.len()
+    }
+}
+
+fn log_survival_of(s: &Scenario, solution: &Solution) -> Vec<f64> {
+    let mut ls = vec![0.0; s.n_targets()];
+    for (i, plan) in solution.plans.iter().enumerate() {
+        for &j in plan {
+            ls[j] += log_miss(s.p(i, j));
+        }
+    }
+    ls
+}
+
+fn mip_dual_bound(solved: &highs::SolvedModel) -> Option<f64> {
+    let name = c"mip_dual_bound";
+    let mut value = f64::NAN;
+    // SAFETY: the pointer is the live HiGHS instance of `solved`, the name a valid C string
+    // and `value` a valid f64 to write; the call only reads the solver's info table.
+    let status =
+        unsafe { highs_sys::Highs_getDoubleInfoValue(solved.as_ptr(), name.as_ptr(), &mut value) };
+    (status == 0 && value.is_finite()).then_some(value)
+}
+
+fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), String> {
+    let started = Instant::now();
+    let mut env = Env::new(s);
+    greedy_episode(&mut env);
+    // The polished greedy solution is the incumbent the MILP starts from.
+    let mut best = polish(s, &env.solution(), std::time::Duration::from_secs(1));
+    let mut lower = effectiveness(s, &best);
+    let total_value: f64 = s.targets.iter().map(|t| t.value).sum();
+    let mut upper = total_value;
+
+    let (pb, milp) = build(s, config)?;
+    let mut model = pb.optimise(Sense::Maximise);
+    model.make_quiet();
+    model.set_option("mip_rel_gap", config.rel_gap * 0.1);
+    model.set_option("mip_abs_gap", 1e-9);
+    model.set_option("random_seed", 0);
+    let start_ls = log_survival_of(s, &best);
+    for (j, &l) in start_ls.iter().enumerate() {
+        for t in INITIAL_TANGENTS {
+            add_tangent(&mut model, &milp, j, t);
+        }
+        add_tangent(&mut model, &milp, j, l);
+    }
+
+    let mut iterations = 0;
+    let status = loop {
+        if lower > 0.0 && upper - lower <= config.rel_gap * lower || upper <= lower {
+            break ProofStatus::Optimal;
+        }
+        let left = config.time_limit_s - started.elapsed().as_secs_f64();
+        if left <= 0.0 {
+            break ProofStatus::TimeLimit;
+        }
+        model.set_option("time_limit", left);
+        if let Some(start) = columns_of(s, &milp, &best) {
+            // A warm start HiGHS rejects only costs it the hint.
+            let _ = model.try_set_solution(Some(&start), None, None, None);
+        }
+        iterations += 1;
+        let solved = model
+            .try_solve()
+            .map_err(|e| format!("HiGHS failed: {e:?}"))?;
+        let status = solved.status();
+        if !matches!(
+            status,
+            HighsModelStatus::Optimal | HighsModelStatus::ReachedTimeLimit
+        ) {
+            return Err(format!("HiGHS ended with status {status:?}"));
+        }
+        if let Some(bound) = mip_dual_bound(&solved) {
+            upper = upper.min(bound);
+        }
+        let values = solved.get_solution().columns().to_vec();
+        let candidate = plans_of(s, &milp, &values);
+        let e = effectiveness(s, &candidate);
+        if e > lower && uav_model::check(s, &candidate).is_ok() {
+            lower = e;
+            best = candidate.clone();
+        }
+        if status == HighsModelStatus::ReachedTimeLimit {
+            break if upper - lower <= config.rel_gap * lower {
+                ProofStatus::Optimal
+            } else {
+                ProofStatus::TimeLimit
+            };
+        }
+        model = Model::from(solved);
+        let ls = log_survival_of(s, &candidate);
+        let mut cut = false;
+        for j in 0..s.n_targets() {
+            let zj = values[milp.parts_cols() + 2 * j + 1];
+            if zj > 1.0 - ls[j].exp() + 1e-12 {
+                add_tangent(&mut model, &milp, j, ls[j]);
+                cut = true;
+            }
+        }
+        if !cut {
+            // The MILP's value is its assignment's true E: nothing above it remains.
+            upper = upper.min(lower.max(e));
+        }
+    };
+    let gap = if lower > 0.0 {
+        ((upper - lower) / lower).max(0.0)
+    } else {
+        0.0
+    };
+    Ok((
+        best,
+        Bounds {
+            lower,
+            upper: upper.max(lower),
+            gap,
+            status,
+            iterations,
+            patterns: milp.n_patterns,
+        },
+    ))
+}
