@@ -17,12 +17,12 @@
 //! z_j below tangents of the concave 1 - e^L. The MILP's dual bound is an upper bound UB on
 //! the optimum; the true E of its assignment a lower bound LB. Tangents are added at each
 //! MILP solution's L_j and the MILP re-solved (from the incumbent) until
-//! (UB - LB) / LB <= `rel_gap` or the time limit.
+//! (UB - LB) / LB <= `rel_gap` or the time limit. The greedy solution, polished by the
+//! local search, warm-starts it and places the first tangents.
 //!
 //! Known limit: instances where many targets look alike to every UAV (p_mode `uav`, where a
 //! UAV's p is the same on every target) leave HiGHS a near-flat search tree; at 15x10 such
-//! instances end at the time limit with a gap of about 2e-4. The bound stays valid. The greedy solution, polished by the
-//! local search, warm-starts it and places the first tangents.
+//! instances end at the time limit with a gap of about 2e-4. The bound stays valid.
 
 use std::collections::HashMap;
 use std::time::Instant;
