@@ -1,0 +1,100 @@
+//! RL greedy and RL sampling (K) (Sec. 3.3), as solvers.
+//!
+//! Both run under no-grad with batch norm in evaluation mode. Sampling plays its K rollouts
+//! as one batch: one forward pass per step for all K.
+
+use std::sync::Mutex;
+
+use tch::{Kind, Tensor};
+use uav_model::sim::{EnvBatch, FEATURES, Pair};
+use uav_model::{Scenario, Solution, effectiveness};
+use uav_solvers::{SolveError, Solver};
+
+use crate::policy::Policy;
+
+/// How the decoder picks each step's pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Decoding {
+    /// The most probable pair.
+    Greedy,
+    /// K sampled rollouts, the best kept.
+    Sample(usize),
+}
+
+/// A trained policy used as a solver. The policy sits behind a mutex because libtorch
+/// tensors may not be shared between threads.
+pub struct RlSolver {
+    pub policy: Mutex<Policy>,
+    pub decoding: Decoding,
+}
+
+impl Solver for RlSolver {
+    fn name(&self) -> String {
+        match self.decoding {
+            Decoding::Greedy => "rl-greedy".into(),
+            Decoding::Sample(k) => format!("rl-sample-{k}"),
+        }
+    }
+
+    fn solve(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError> {
+        let policy = self.policy.lock().map_err(|_| SolveError {
+            method: self.name(),
+            message: "the policy's lock is poisoned".into(),
+        })?;
+        Ok(decode(&policy, scenario, self.decoding, seed))
+    }
+}
+
+/// Plays the decoder's rollouts and returns the best solution.
+pub fn decode(policy: &Policy, scenario: &Scenario, decoding: Decoding, seed: u64) -> Solution {
+    let k = match decoding {
+        Decoding::Greedy => 1,
+        Decoding::Sample(k) => k.max(1),
+    };
+    tch::manual_seed(seed as i64);
+    let mut batch = EnvBatch::repeat(scenario, k);
+    let (u, v) = (scenario.n_uavs() as i64, scenario.n_targets() as i64);
+    let mut features = vec![0f32; k * (u * v) as usize * FEATURES];
+    let mut mask = vec![false; k * (u * v) as usize];
+    let mut rewards = vec![0.0; k];
+    tch::no_grad(|| {
+        while !batch.all_done() {
+            batch.write_features(&mut features);
+            for (m, env) in mask.chunks_exact_mut((u * v) as usize).zip(batch.envs()) {
+                m.copy_from_slice(env.mask());
+            }
+            let x = Tensor::from_slice(&features)
+                .view([k as i64, u, v, FEATURES as i64])
+                .to_device(policy.device);
+            let m = Tensor::from_slice(&mask)
+                .view([k as i64, u * v])
+                .to_device(policy.device);
+            let log_p = policy.net.log_probs(&x, &m, false);
+            let chosen = match decoding {
+                Decoding::Greedy => log_p.argmax(-1, false),
+                Decoding::Sample(_) => log_p
+                    .exp()
+                    .to_kind(Kind::Float)
+                    .multinomial(1, true)
+                    .squeeze_dim(-1),
+            };
+            let chosen = Vec::<i64>::try_from(chosen.to_device(tch::Device::Cpu)).expect("indices");
+            let actions: Vec<Pair> = chosen
+                .iter()
+                .map(|&a| Pair {
+                    uav: a as usize / v as usize,
+                    target: a as usize % v as usize,
+                })
+                .collect();
+            batch
+                .step(&actions, &mut rewards)
+                .expect("the policy picks feasible pairs");
+        }
+    });
+    batch
+        .envs()
+        .iter()
+        .map(|e| e.solution())
+        .max_by(|a, b| effectiveness(scenario, a).total_cmp(&effectiveness(scenario, b)))
+        .expect("at least one rollout")
+}

@@ -1,0 +1,229 @@
+//! The policy network of Sec. 3.1 (SPEC §4) and its critic.
+//!
+//! Input `[B, N_U, N_V, 12]` (the features of [`uav_model::sim::features`]). A feed-forward
+//! embedding 12 -> H of every pair; N stacks of an agent-wise communication layer
+//! (self-attention among the N_U UAVs, separately for each target) and a task-wise one
+//! (among the N_V targets, separately for each UAV); each communication layer is
+//! Z = BN(E + MHA(E)), C = BN(Z + FF(Z)) with h heads of d_k = d_v = H/h and
+//! FF = Linear-ReLU-Linear. The policy ends in a linear layer to one logit per pair, masked
+//! with -inf where infeasible, log-softmax over all N_U * N_V pairs; the critic, with a trunk
+//! of its own, averages the pairs and maps them to one scalar. Nothing depends on N_U or N_V,
+//! so one set of weights serves every scale. Weights start random normal with standard
+//! deviation 1/sqrt(fan-in); batch norms start at scale 1, shift 0.
+
+use tch::nn::{self, Module, ModuleT};
+use tch::{Kind, Tensor};
+use uav_model::sim::FEATURES;
+
+/// Sizes of the network (Table 4 defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NetworkConfig {
+    pub hidden: i64,
+    pub stacks: i64,
+    pub heads: i64,
+    pub ff: i64,
+}
+
+impl Default for NetworkConfig {
+    fn default() -> Self {
+        NetworkConfig {
+            hidden: 128,
+            stacks: 2,
+            heads: 4,
+            ff: 512,
+        }
+    }
+}
+
+fn linear(p: nn::Path, i: i64, o: i64) -> nn::Linear {
+    let cfg = nn::LinearConfig {
+        ws_init: nn::Init::Randn {
+            mean: 0.0,
+            stdev: 1.0 / (i as f64).sqrt(),
+        },
+        bs_init: Some(nn::Init::Const(0.0)),
+        bias: true,
+    };
+    nn::linear(p, i, o, cfg)
+}
+
+/// Multi-head self-attention over the middle axis of `[G, S, H]`.
+#[derive(Debug)]
+struct SelfAttention {
+    q: nn::Linear,
+    k: nn::Linear,
+    v: nn::Linear,
+    out: nn::Linear,
+    heads: i64,
+}
+
+impl SelfAttention {
+    fn new(p: nn::Path, c: &NetworkConfig) -> Self {
+        SelfAttention {
+            q: linear(&p / "q", c.hidden, c.hidden),
+            k: linear(&p / "k", c.hidden, c.hidden),
+            v: linear(&p / "v", c.hidden, c.hidden),
+            out: linear(&p / "out", c.hidden, c.hidden),
+            heads: c.heads,
+        }
+    }
+
+    fn forward(&self, x: &Tensor) -> Tensor {
+        let (g, s, h) = x.size3().expect("[groups, set, hidden]");
+        let dk = h / self.heads;
+        let split = |t: Tensor| t.view([g, s, self.heads, dk]).transpose(1, 2);
+        let (q, k, v) = (
+            split(self.q.forward(x)),
+            split(self.k.forward(x)),
+            split(self.v.forward(x)),
+        );
+        let att = (q.matmul(&k.transpose(-2, -1)) / (dk as f64).sqrt()).softmax(-1, Kind::Float);
+        let mixed = att.matmul(&v).transpose(1, 2).contiguous().view([g, s, h]);
+        self.out.forward(&mixed)
+    }
+}
+
+/// Z = BN(E + MHA(E)), C = BN(Z + FF(Z)), over sets of shape `[G, S, H]`.
+#[derive(Debug)]
+struct CommunicationLayer {
+    attention: SelfAttention,
+    bn1: nn::BatchNorm,
+    ff1: nn::Linear,
+    ff2: nn::Linear,
+    bn2: nn::BatchNorm,
+}
+
+fn batch_norm(p: nn::Path, h: i64) -> nn::BatchNorm {
+    nn::batch_norm1d(p, h, Default::default())
+}
+
+/// Batch norm over the last axis of any tensor.
+fn bn(layer: &nn::BatchNorm, x: &Tensor, train: bool) -> Tensor {
+    let shape = x.size();
+    let h = *shape.last().unwrap();
+    layer.forward_t(&x.reshape([-1, h]), train).reshape(shape)
+}
+
+impl CommunicationLayer {
+    fn new(p: nn::Path, c: &NetworkConfig) -> Self {
+        CommunicationLayer {
+            attention: SelfAttention::new(&p / "attention", c),
+            bn1: batch_norm(&p / "bn1", c.hidden),
+            ff1: linear(&p / "ff1", c.hidden, c.ff),
+            ff2: linear(&p / "ff2", c.ff, c.hidden),
+            bn2: batch_norm(&p / "bn2", c.hidden),
+        }
+    }
+
+    fn forward_t(&self, e: &Tensor, train: bool) -> Tensor {
+        let z = bn(&self.bn1, &(e + self.attention.forward(e)), train);
+        let ff = self.ff2.forward(&self.ff1.forward(&z).relu());
+        bn(&self.bn2, &(&z + ff), train)
+    }
+}
+
+/// Embedding and stacks: `[B, U, V, 12]` -> `[B, U, V, H]`.
+#[derive(Debug)]
+pub struct Trunk {
+    embedding: nn::Linear,
+    /// (agent-wise, task-wise) per stack.
+    stacks: Vec<(CommunicationLayer, CommunicationLayer)>,
+}
+
+impl Trunk {
+    pub fn new(p: nn::Path, c: &NetworkConfig) -> Self {
+        assert!(
+            c.hidden % c.heads == 0,
+            "hidden size must be a multiple of the heads"
+        );
+        Trunk {
+            embedding: linear(&p / "embedding", FEATURES as i64, c.hidden),
+            stacks: (0..c.stacks)
+                .map(|k| {
+                    let s = &p / format!("stack{k}");
+                    (
+                        CommunicationLayer::new(&s / "agent_wise", c),
+                        CommunicationLayer::new(&s / "task_wise", c),
+                    )
+                })
+                .collect(),
+        }
+    }
+
+    pub fn forward_t(&self, x: &Tensor, train: bool) -> Tensor {
+        let (b, u, v, _) = x.size4().expect("[batch, uavs, targets, features]");
+        let mut e = self.embedding.forward(x);
+        let h = e.size()[3];
+        for (agent_wise, task_wise) in &self.stacks {
+            // Among UAVs, for each target: sets of U.
+            let per_target = e.permute([0, 2, 1, 3]).reshape([b * v, u, h]);
+            e = agent_wise
+                .forward_t(&per_target, train)
+                .view([b, v, u, h])
+                .permute([0, 2, 1, 3]);
+            // Among targets, for each UAV: sets of V.
+            let per_uav = e.reshape([b * u, v, h]);
+            e = task_wise.forward_t(&per_uav, train).view([b, u, v, h]);
+        }
+        e
+    }
+}
+
+/// The policy: log-probabilities over all pairs.
+#[derive(Debug)]
+pub struct PolicyNet {
+    trunk: Trunk,
+    head: nn::Linear,
+}
+
+impl PolicyNet {
+    pub fn new(p: nn::Path, c: &NetworkConfig) -> Self {
+        PolicyNet {
+            trunk: Trunk::new(&p / "trunk", c),
+            head: linear(&p / "head", c.hidden, 1),
+        }
+    }
+
+    /// Logits `[B, U * V]` with infeasible pairs at -inf. `mask` is `[B, U * V]` bool, true =
+    /// feasible; a row with no feasible pair is left unmasked (a finished episode).
+    pub fn logits(&self, x: &Tensor, mask: &Tensor, train: bool) -> Tensor {
+        let b = x.size()[0];
+        let raw = self
+            .head
+            .forward(&self.trunk.forward_t(x, train))
+            .view([b, -1]);
+        let any = mask.any_dim(1, true);
+        let keep = mask.logical_or(&any.logical_not());
+        raw.masked_fill(&keep.logical_not(), f64::NEG_INFINITY)
+    }
+
+    /// Log-probabilities `[B, U * V]` (log-softmax over all pairs).
+    pub fn log_probs(&self, x: &Tensor, mask: &Tensor, train: bool) -> Tensor {
+        self.logits(x, mask, train).log_softmax(-1, Kind::Float)
+    }
+}
+
+/// The critic: the expected return from a state.
+#[derive(Debug)]
+pub struct CriticNet {
+    trunk: Trunk,
+    head: nn::Linear,
+}
+
+impl CriticNet {
+    pub fn new(p: nn::Path, c: &NetworkConfig) -> Self {
+        CriticNet {
+            trunk: Trunk::new(&p / "trunk", c),
+            head: linear(&p / "head", c.hidden, 1),
+        }
+    }
+
+    /// Values `[B]`.
+    pub fn value(&self, x: &Tensor, train: bool) -> Tensor {
+        let pooled =
+            self.trunk
+                .forward_t(x, train)
+                .mean_dim([1i64, 2].as_slice(), false, Kind::Float);
+        self.head.forward(&pooled).squeeze_dim(-1)
+    }
+}

@@ -1,0 +1,144 @@
+//! A policy and its critic on one device, with safetensors checkpoints.
+//!
+//! A checkpoint is one `.safetensors` file: the policy's tensors under `policy.`, the
+//! critic's under `critic.` (PyTorch-style dotted names, batch-norm running statistics
+//! included) and the network sizes as the int64 tensor `config` = [hidden, stacks, heads,
+//! ff], so `safetensors.torch.load_file` opens it as it is.
+
+use std::path::Path;
+
+use tch::{Device, Kind, Tensor, nn};
+use uav_model::sim::{Env, FEATURES, FeatureScale};
+
+use crate::network::{CriticNet, NetworkConfig, PolicyNet};
+
+/// Errors of the policy crate.
+#[derive(Debug, thiserror::Error)]
+pub enum PolicyError {
+    #[error("{path}: {message}")]
+    Checkpoint { path: String, message: String },
+    #[error(transparent)]
+    Torch(#[from] tch::TchError),
+}
+
+pub struct Policy {
+    pub config: NetworkConfig,
+    pub device: Device,
+    pub policy_vs: nn::VarStore,
+    pub critic_vs: nn::VarStore,
+    pub net: PolicyNet,
+    pub critic: CriticNet,
+}
+
+impl Policy {
+    /// A freshly initialized policy and critic.
+    pub fn new(config: NetworkConfig, device: Device) -> Self {
+        let policy_vs = nn::VarStore::new(device);
+        let critic_vs = nn::VarStore::new(device);
+        let net = PolicyNet::new(policy_vs.root(), &config);
+        let critic = CriticNet::new(critic_vs.root(), &config);
+        Policy {
+            config,
+            device,
+            policy_vs,
+            critic_vs,
+            net,
+            critic,
+        }
+    }
+
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<(), PolicyError> {
+        let c = self.config;
+        let mut named: Vec<(String, Tensor)> = vec![(
+            "config".into(),
+            Tensor::from_slice(&[c.hidden, c.stacks, c.heads, c.ff]),
+        )];
+        for (prefix, vs) in [("policy", &self.policy_vs), ("critic", &self.critic_vs)] {
+            let mut vars: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+            vars.sort_by(|a, b| a.0.cmp(&b.0));
+            named.extend(
+                vars.into_iter()
+                    .map(|(n, t)| (format!("{prefix}.{n}"), t.to_device(Device::Cpu))),
+            );
+        }
+        Tensor::write_safetensors(&named, path.as_ref())?;
+        Ok(())
+    }
+
+    pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self, PolicyError> {
+        let path = path.as_ref();
+        let err = |message: String| PolicyError::Checkpoint {
+            path: path.display().to_string(),
+            message,
+        };
+        let tensors = Tensor::read_safetensors(path).map_err(|e| err(e.to_string()))?;
+        let get = |name: &str| tensors.iter().find(|(n, _)| n == name).map(|(_, t)| t);
+        let config = get("config")
+            .ok_or_else(|| err("no `config` tensor: not a policy checkpoint".into()))?;
+        let sizes = Vec::<i64>::try_from(config).map_err(|e| err(e.to_string()))?;
+        let [hidden, stacks, heads, ff] = sizes[..] else {
+            return Err(err(format!(
+                "`config` has {} entries, expected 4",
+                sizes.len()
+            )));
+        };
+        let policy = Policy::new(
+            NetworkConfig {
+                hidden,
+                stacks,
+                heads,
+                ff,
+            },
+            device,
+        );
+        tch::no_grad(|| -> Result<(), PolicyError> {
+            for (prefix, vs) in [("policy", &policy.policy_vs), ("critic", &policy.critic_vs)] {
+                for (name, mut var) in vs.variables() {
+                    let src = get(&format!("{prefix}.{name}"))
+                        .ok_or_else(|| err(format!("missing tensor `{prefix}.{name}`")))?;
+                    if src.size() != var.size() {
+                        return Err(err(format!(
+                            "`{prefix}.{name}` has shape {:?}, expected {:?}",
+                            src.size(),
+                            var.size()
+                        )));
+                    }
+                    var.copy_(&src.to_device(device).to_kind(var.kind()));
+                }
+            }
+            Ok(())
+        })?;
+        Ok(policy)
+    }
+}
+
+/// The features of one environment as a `[1, U, V, 12]` tensor and its mask `[1, U * V]`.
+pub fn state_tensors(
+    env: &Env,
+    scale: &FeatureScale,
+    buf: &mut Vec<f32>,
+    device: Device,
+) -> (Tensor, Tensor) {
+    let s = env.scenario();
+    let (u, v) = (s.n_uavs() as i64, s.n_targets() as i64);
+    buf.resize((u * v) as usize * FEATURES, 0.0);
+    env.write_features(scale, buf);
+    let x = Tensor::from_slice(buf)
+        .view([1, u, v, FEATURES as i64])
+        .to_device(device);
+    let mask = Tensor::from_slice(env.mask())
+        .view([1, u * v])
+        .to_device(device);
+    (x, mask)
+}
+
+/// Probabilities of every pair, for inspection and tests.
+pub fn probabilities(policy: &Policy, x: &Tensor, mask: &Tensor) -> Tensor {
+    tch::no_grad(|| {
+        policy
+            .net
+            .log_probs(x, mask, false)
+            .exp()
+            .to_kind(Kind::Float)
+    })
+}

@@ -1,0 +1,160 @@
+//! The network's contract: shapes at any scale, masking, permutation equivariance, the
+//! direction of the REINFORCE gradient, checkpoint round trips, and feasible decoding.
+
+use tch::nn::OptimizerConfig;
+use tch::{Device, Kind, Tensor, nn};
+use uav_model::generator::{GeneratorConfig, generate};
+use uav_model::sim::{Env, FEATURES, FeatureScale};
+use uav_model::{Scenario, check};
+use uav_policy::policy::{probabilities, state_tensors};
+use uav_policy::{Decoding, NetworkConfig, Policy, decode};
+
+fn small() -> NetworkConfig {
+    NetworkConfig {
+        hidden: 32,
+        stacks: 2,
+        heads: 4,
+        ff: 64,
+    }
+}
+
+fn random_state(b: i64, u: i64, v: i64) -> (Tensor, Tensor) {
+    tch::manual_seed(7);
+    let x = Tensor::rand([b, u, v, FEATURES as i64], (Kind::Float, Device::Cpu));
+    let mask = Tensor::ones([b, u * v], (Kind::Bool, Device::Cpu));
+    (x, mask)
+}
+
+#[test]
+fn shapes_at_several_scales() {
+    let p = Policy::new(small(), Device::Cpu);
+    for (b, u, v) in [(1, 1, 1), (2, 10, 3), (3, 7, 6), (2, 50, 10)] {
+        let (x, mask) = random_state(b, u, v);
+        assert_eq!(p.net.log_probs(&x, &mask, true).size(), [b, u * v]);
+        assert_eq!(p.net.log_probs(&x, &mask, false).size(), [b, u * v]);
+        assert_eq!(p.critic.value(&x, false).size(), [b]);
+    }
+}
+
+#[test]
+fn masked_pairs_get_probability_zero() {
+    let p = Policy::new(small(), Device::Cpu);
+    let s = generate(&GeneratorConfig::paper(10, 6), 3);
+    let mut env = Env::new(&s);
+    uav_solvers::greedy_episode(&mut env);
+    env.reset();
+    // Part-way through an episode many pairs are masked.
+    for _ in 0..8 {
+        let nv = s.n_targets();
+        let k = env.mask().iter().position(|&f| f).unwrap();
+        env.step(uav_model::sim::Pair {
+            uav: k / nv,
+            target: k % nv,
+        })
+        .unwrap();
+    }
+    let (x, mask) = state_tensors(&env, &FeatureScale::of(&s), &mut Vec::new(), Device::Cpu);
+    let probs = Vec::<f32>::try_from(probabilities(&p, &x, &mask).view([-1])).unwrap();
+    for (pr, &feasible) in probs.iter().zip(env.mask()) {
+        if !feasible {
+            assert_eq!(*pr, 0.0);
+        }
+    }
+    assert!((probs.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+}
+
+#[test]
+fn permuting_uavs_or_targets_permutes_the_logits() {
+    let p = Policy::new(small(), Device::Cpu);
+    let (u, v) = (6, 4);
+    let (x, mask) = random_state(1, u, v);
+    let base = p.net.logits(&x, &mask, false).view([u, v]);
+    let uav_perm = Tensor::from_slice(&[3i64, 0, 5, 1, 4, 2]);
+    let target_perm = Tensor::from_slice(&[2i64, 3, 1, 0]);
+    let permuted = x.index_select(1, &uav_perm).index_select(2, &target_perm);
+    let out = p.net.logits(&permuted, &mask, false).view([u, v]);
+    let expected = base
+        .index_select(0, &uav_perm)
+        .index_select(1, &target_perm);
+    let diff = f64::try_from((out - expected).abs().max()).unwrap();
+    assert!(diff < 1e-4, "max difference {diff}");
+    // The critic is invariant.
+    let (a, b) = (p.critic.value(&x, false), p.critic.value(&permuted, false));
+    assert!(f64::try_from((a - b).abs().max()).unwrap() < 1e-4);
+}
+
+#[test]
+fn reinforce_gradient_raises_the_log_probability_of_a_rewarded_action() {
+    let p = Policy::new(small(), Device::Cpu);
+    let mut opt = nn::Sgd::default().build(&p.policy_vs, 1e-2).unwrap();
+    let (x, mask) = random_state(1, 5, 3);
+    let action = 7i64;
+    let before = f64::try_from(p.net.log_probs(&x, &mask, false).get(0).get(action)).unwrap();
+    // REINFORCE: loss = -gamma^t * delta * log pi(a | s) with a positive advantage.
+    let loss = -(p.net.log_probs(&x, &mask, false).get(0).get(action) * 2.5);
+    opt.backward_step(&loss);
+    let after = f64::try_from(p.net.log_probs(&x, &mask, false).get(0).get(action)).unwrap();
+    assert!(after > before, "{before} -> {after}");
+}
+
+#[test]
+fn checkpoint_round_trip_gives_identical_logits() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("policy.safetensors");
+    let p = Policy::new(small(), Device::Cpu);
+    // Move the batch-norm statistics away from their start so they are tested too.
+    let (x, mask) = random_state(4, 6, 3);
+    let _ = p.net.log_probs(&x, &mask, true);
+    p.save(&path).unwrap();
+    let q = Policy::load(&path, Device::Cpu).unwrap();
+    assert_eq!(q.config, p.config);
+    let (a, b) = (
+        p.net.logits(&x, &mask, false),
+        q.net.logits(&x, &mask, false),
+    );
+    assert!(a.equal(&b));
+    assert!(p.critic.value(&x, false).equal(&q.critic.value(&x, false)));
+    // Something that is not a checkpoint is refused with the path in the message.
+    let bogus = dir.path().join("bogus.safetensors");
+    Tensor::write_safetensors(
+        &[("x", Tensor::zeros([2], (Kind::Float, Device::Cpu)))],
+        &bogus,
+    )
+    .unwrap();
+    let e = Policy::load(&bogus, Device::Cpu).err().unwrap().to_string();
+    assert!(
+        e.contains("bogus.safetensors") && e.contains("config"),
+        "{e}"
+    );
+}
+
+fn instances() -> Vec<Scenario> {
+    [(10, 3), (20, 6), (7, 10)]
+        .iter()
+        .enumerate()
+        .map(|(k, &(m, n))| generate(&GeneratorConfig::paper(m, n), k as u64))
+        .collect()
+}
+
+#[test]
+fn decoders_never_pick_an_infeasible_pair() {
+    let p = Policy::new(small(), Device::Cpu);
+    for s in instances() {
+        for decoding in [Decoding::Greedy, Decoding::Sample(4)] {
+            let sol = decode(&p, &s, decoding, 1);
+            assert!(check(&s, &sol).is_ok());
+            // Rollouts run to the end: no feasible pair is left.
+            let mut env = Env::new(&s);
+            for (uav, plan) in sol.plans.iter().enumerate() {
+                for &target in plan {
+                    env.step(uav_model::sim::Pair { uav, target }).unwrap();
+                }
+            }
+            assert!(env.is_done());
+        }
+        assert_eq!(
+            decode(&p, &s, Decoding::Sample(3), 9),
+            decode(&p, &s, Decoding::Sample(3), 9)
+        );
+    }
+}
