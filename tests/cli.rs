@@ -328,3 +328,74 @@ fn polish_names_methods_of_their_own() {
     let e = v["effectiveness"].as_f64().unwrap();
     assert!((285.4838..=288.4948).contains(&e), "{e}");
 }
+
+#[test]
+fn train_then_solve_with_the_rl_decoders() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("tiny.toml");
+    let out = dir.path().join("train");
+    std::fs::write(
+        &config,
+        "episodes = 8\nepisodes_per_update = 4\nseed = 1\ngamma = 0.98\nlr_policy = 1e-3\nlr_critic = 1e-3\n\
+         baseline = \"critic\"\nscales = [\"10x3\"]\nvalidation_instances = 2\nvalidate_every = 4\n\
+         out = \"unused\"\n[network]\nhidden = 16\nstacks = 1\nheads = 2\nff = 32\n",
+    )
+    .unwrap();
+    let o = orchestrator(&["train", p(&config), "--out", p(&out), "--device", "cpu"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
+    assert_eq!(curve.lines().count(), 1 + 8, "{curve}");
+    let checkpoint = out.join("policy.safetensors");
+    let sol = dir.path().join("sol");
+    let inst = examples().join("10x3-s101.json");
+    let o = orchestrator(&[
+        "solve",
+        "--method",
+        "rl-greedy,rl-sample,rl-sample-3+polish",
+        "--samples",
+        "4",
+        "--checkpoint",
+        p(&checkpoint),
+        "--device",
+        "cpu",
+        "--out",
+        p(&sol),
+        p(&inst),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    for method in ["rl-greedy", "rl-sample-4", "rl-sample-3+polish"] {
+        let path = sol.join(format!("10x3-s101.{method}.json"));
+        let c = orchestrator(&["check", p(&inst), p(&path)]);
+        assert!(c.status.success(), "{method}: {}", text(&c.stdout));
+    }
+    let o = orchestrator(&[
+        "solve",
+        "--method",
+        "rl-greedy",
+        "--checkpoint",
+        p(&dir.path().join("none.safetensors")),
+        "--out",
+        p(&sol),
+        p(&inst),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o.stderr).contains("no checkpoint"),
+        "{}",
+        text(&o.stderr)
+    );
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(
+        &bad,
+        std::fs::read_to_string(&config)
+            .unwrap()
+            .replace("\"critic\"", "\"oracle\""),
+    )
+    .unwrap();
+    let o = orchestrator(&["train", p(&bad), "--out", p(&out)]);
+    assert!(
+        !o.status.success() && text(&o.stderr).contains("baseline"),
+        "{}",
+        text(&o.stderr)
+    );
+}

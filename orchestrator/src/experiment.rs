@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use toml::Spanned;
 use uav_model::DistanceModel;
 use uav_model::generator::{Formation, GeneratorConfig, PMode};
-use uav_solvers::{GaConfig, METHODS, SolverOptions, by_name};
+use uav_solvers::{GaConfig, SolverOptions};
 
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -127,13 +127,13 @@ impl Experiment {
             }
         }
         for m in &exp.methods {
-            if by_name(m.get_ref(), &SolverOptions::default()).is_err() {
+            if !crate::methods::known(m.get_ref()) {
                 bail!(
-                    "{}: line {}: key `methods`: unknown method `{}` (known: {}, each also as `+polish`)",
+                    "{}: line {}: key `methods`: unknown method `{}` (known: {})",
                     path.display(),
                     at(m.span()),
                     m.get_ref(),
-                    METHODS.join(", ")
+                    crate::methods::names()
                 );
             }
         }

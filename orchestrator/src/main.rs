@@ -4,7 +4,9 @@
 //! model and the solvers, and reports. See `orchestrator --help`.
 
 mod cmd;
+mod device;
 mod experiment;
+mod methods;
 mod paper;
 mod report;
 
@@ -35,6 +37,8 @@ enum Command {
     ImportWta(cmd::import_wta::Args),
     /// Run an experiment file (a TOML grid) and write its results and report.
     Run(cmd::run::Args),
+    /// Train the attention policy (REINFORCE, with or without the critic) from a TOML file.
+    Train(cmd::train::Args),
 }
 
 fn main() -> ExitCode {
@@ -50,6 +54,7 @@ fn main() -> ExitCode {
         Command::Check(args) => cmd::check::run(args),
         Command::ImportWta(args) => cmd::import_wta::run(args),
         Command::Run(args) => cmd::run::run(args),
+        Command::Train(args) => cmd::train::run(args),
     };
     match result {
         Ok(code) => code,

@@ -1,10 +1,13 @@
 //! The attention policy of the paper in libtorch: the network and critic ([`network`]),
-//! checkpoints ([`policy`]) and the RL decoders as solvers ([`decode`]).
+//! checkpoints ([`policy`]), the RL decoders as solvers ([`decode`]) and Algorithm 1
+//! ([`train`]).
 
 pub mod decode;
 pub mod network;
 pub mod policy;
+pub mod train;
 
 pub use decode::{Decoding, RlSolver, decode};
 pub use network::{CriticNet, NetworkConfig, PolicyNet};
 pub use policy::{Policy, PolicyError};
+pub use train::{CurveRow, TrainConfig, train};

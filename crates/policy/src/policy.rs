@@ -47,6 +47,12 @@ impl Policy {
         }
     }
 
+    /// A fresh policy whose initial weights are drawn from `seed`.
+    pub fn seeded(config: NetworkConfig, device: Device, seed: u64) -> Self {
+        tch::manual_seed(seed as i64);
+        Policy::new(config, device)
+    }
+
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), PolicyError> {
         let c = self.config;
         let mut named: Vec<(String, Tensor)> = vec![(

@@ -5,3 +5,4 @@ pub mod generate;
 pub mod import_wta;
 pub mod run;
 pub mod solve;
+pub mod train;

@@ -14,7 +14,7 @@ use anyhow::Context;
 use rayon::prelude::*;
 use uav_model::generator::generate;
 use uav_model::{Scenario, swarm_cost};
-use uav_solvers::{Bounds, ProofStatus, by_name, solve_timed};
+use uav_solvers::{Bounds, ProofStatus, solve_timed};
 
 use crate::experiment::{Experiment, Scale};
 use crate::paper;
@@ -46,6 +46,9 @@ struct Row {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (exp, scales) = Experiment::read(&args.config)?;
     let options = exp.solver_options();
+    let rl = crate::methods::RlOptions::default();
+    // Jobs run in parallel on rayon's threads: one libtorch thread each.
+    tch::set_num_threads(1);
     let methods = exp.method_names();
     let instances: Vec<(Scale, u64, Scenario)> = scales
         .iter()
@@ -71,7 +74,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let rows = jobs
         .par_iter()
         .map(|((scale, seed, scenario), method)| {
-            let solver = by_name(method, &options)?;
+            let solver = crate::methods::build(method, &options, &rl)?;
             let solved = solve_timed(solver.as_ref(), scenario, *seed)?;
             Ok(Row {
                 scale: *scale,

@@ -8,16 +8,14 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use uav_model::io::{SolutionFile, read_instance, write_solution};
 use uav_model::swarm_cost;
-use uav_solvers::{
-    Bounds, ExactConfig, GaConfig, ProofStatus, Solved, SolverOptions, by_name, solve_timed,
-};
+use uav_solvers::{Bounds, ExactConfig, GaConfig, ProofStatus, Solved, SolverOptions, solve_timed};
 
 use crate::report::{format_seconds, mean};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Method(s): rsa, greedy, ga, exact, or any of them with `+polish`. Repeat the flag or
-    /// separate with commas.
+    /// Method(s): rsa, greedy, ga, exact, rl-greedy, rl-sample (K = --samples) or
+    /// rl-sample-K, or any of them with `+polish`. Repeat the flag or separate with commas.
     #[arg(long = "method", required = true, value_delimiter = ',')]
     methods: Vec<String>,
     /// Follow every method but `exact` by the local search (`greedy` becomes
@@ -43,6 +41,15 @@ pub struct Args {
     /// Exact: time limit per instance, s (past it: the best solution and an upper bound).
     #[arg(long, default_value_t = ExactConfig::default().time_limit_s)]
     exact_time_limit: f64,
+    /// The policy checkpoint of the RL methods.
+    #[arg(long, default_value = crate::methods::DEFAULT_CHECKPOINT)]
+    checkpoint: PathBuf,
+    /// K of `rl-sample`: rollouts per instance, played as one batch.
+    #[arg(long, default_value_t = 10)]
+    samples: usize,
+    /// Device of the RL methods: cpu, cuda, or auto (cuda when available).
+    #[arg(long, default_value = "auto")]
+    device: crate::device::Choice,
     /// Local search: time budget per solve, s.
     #[arg(long, default_value_t = 10.0)]
     polish_seconds: f64,
@@ -86,10 +93,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
         })
         .collect();
+    let rl = crate::methods::RlOptions {
+        checkpoint: args.checkpoint.clone(),
+        samples: args.samples,
+        device: if names.iter().any(|m| m.starts_with("rl-")) {
+            args.device.resolve()?
+        } else {
+            tch::Device::Cpu
+        },
+    };
     let solvers = names
         .iter()
-        .map(|m| by_name(m, &options))
-        .collect::<Result<Vec<_>, _>>()?;
+        .map(|m| crate::methods::build(m, &options, &rl))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
 
