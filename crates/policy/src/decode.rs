@@ -5,12 +5,11 @@
 
 use std::sync::Mutex;
 
-use tch::{Kind, Tensor};
-use uav_model::sim::{EnvBatch, FEATURES, Pair};
+use uav_model::sim::EnvBatch;
 use uav_model::{Scenario, Solution, effectiveness};
 use uav_solvers::{SolveError, Solver};
 
-use crate::policy::Policy;
+use crate::policy::{BatchInput, Policy, pairs_of};
 
 /// How the decoder picks each step's pair.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -53,39 +52,17 @@ pub fn decode(policy: &Policy, scenario: &Scenario, decoding: Decoding, seed: u6
     };
     tch::manual_seed(seed as i64);
     let mut batch = EnvBatch::repeat(scenario, k);
-    let (u, v) = (scenario.n_uavs() as i64, scenario.n_targets() as i64);
-    let mut features = vec![0f32; k * (u * v) as usize * FEATURES];
-    let mut mask = vec![false; k * (u * v) as usize];
+    let mut input = BatchInput::default();
     let mut rewards = vec![0.0; k];
     tch::no_grad(|| {
         while !batch.all_done() {
-            batch.write_features(&mut features);
-            for (m, env) in mask.chunks_exact_mut((u * v) as usize).zip(batch.envs()) {
-                m.copy_from_slice(env.mask());
-            }
-            let x = Tensor::from_slice(&features)
-                .view([k as i64, u, v, FEATURES as i64])
-                .to_device(policy.device);
-            let m = Tensor::from_slice(&mask)
-                .view([k as i64, u * v])
-                .to_device(policy.device);
+            let (x, m) = input.tensors(&batch, policy.device);
             let log_p = policy.net.log_probs(&x, &m, false);
             let chosen = match decoding {
                 Decoding::Greedy => log_p.argmax(-1, false),
-                Decoding::Sample(_) => log_p
-                    .exp()
-                    .to_kind(Kind::Float)
-                    .multinomial(1, true)
-                    .squeeze_dim(-1),
+                Decoding::Sample(_) => log_p.exp().multinomial(1, true),
             };
-            let chosen = Vec::<i64>::try_from(chosen.to_device(tch::Device::Cpu)).expect("indices");
-            let actions: Vec<Pair> = chosen
-                .iter()
-                .map(|&a| Pair {
-                    uav: a as usize / v as usize,
-                    target: a as usize % v as usize,
-                })
-                .collect();
+            let actions = pairs_of(&chosen, scenario.n_targets());
             batch
                 .step(&actions, &mut rewards)
                 .expect("the policy picks feasible pairs");

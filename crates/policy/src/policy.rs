@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use tch::{Device, Kind, Tensor, nn};
-use uav_model::sim::{Env, FEATURES, FeatureScale};
+use uav_model::sim::{Env, EnvBatch, FEATURES, FeatureScale, Pair};
 
 use crate::network::{CriticNet, NetworkConfig, PolicyNet};
 
@@ -136,6 +136,48 @@ pub fn state_tensors(
         .view([1, u * v])
         .to_device(device);
     (x, mask)
+}
+
+/// Reusable buffers that turn a batch of environments of one N_U x N_V into the network's
+/// input `[B, U, V, 12]` and mask `[B, U * V]`.
+#[derive(Debug, Default)]
+pub struct BatchInput {
+    features: Vec<f32>,
+    mask: Vec<bool>,
+}
+
+impl BatchInput {
+    pub fn tensors(&mut self, batch: &EnvBatch, device: Device) -> (Tensor, Tensor) {
+        let b = batch.len();
+        let s = batch.envs()[0].scenario();
+        let (u, v) = (s.n_uavs(), s.n_targets());
+        self.features.resize(b * u * v * FEATURES, 0.0);
+        self.mask.resize(b * u * v, false);
+        batch.write_features(&mut self.features);
+        for (m, env) in self.mask.chunks_exact_mut(u * v).zip(batch.envs()) {
+            m.copy_from_slice(env.mask());
+        }
+        let (b, u, v) = (b as i64, u as i64, v as i64);
+        let x = Tensor::from_slice(&self.features)
+            .view([b, u, v, FEATURES as i64])
+            .to_device(device);
+        let mask = Tensor::from_slice(&self.mask)
+            .view([b, u * v])
+            .to_device(device);
+        (x, mask)
+    }
+}
+
+/// Flat pair indices (UAV-major, one per row of a batch) back to pairs.
+pub fn pairs_of(indices: &Tensor, n_targets: usize) -> Vec<Pair> {
+    let flat =
+        Vec::<i64>::try_from(indices.reshape([-1]).to_device(Device::Cpu)).expect("int64 indices");
+    flat.iter()
+        .map(|&k| Pair {
+            uav: k as usize / n_targets,
+            target: k as usize % n_targets,
+        })
+        .collect()
 }
 
 /// Probabilities of every pair, for inspection and tests.

@@ -18,13 +18,13 @@
 use std::io::Write;
 
 use tch::nn::OptimizerConfig;
-use tch::{Device, Kind, Tensor, nn};
+use tch::{Kind, Tensor, nn};
 use uav_model::generator::{GeneratorConfig, generate};
-use uav_model::sim::{EnvBatch, FEATURES, Pair};
+use uav_model::sim::EnvBatch;
 use uav_model::{Scenario, effectiveness};
 
 use crate::decode::{Decoding, decode};
-use crate::policy::Policy;
+use crate::policy::{BatchInput, Policy, pairs_of};
 
 /// Everything Algorithm 1 is configured by.
 #[derive(Debug, Clone, PartialEq)]
@@ -208,34 +208,20 @@ fn update_once(
     opt_critic: &mut nn::Optimizer,
 ) -> UpdateStats {
     let b = scenarios.len();
-    let (u, v) = (
-        scenarios[0].n_uavs() as i64,
-        scenarios[0].n_targets() as i64,
-    );
-    let a = (u * v) as usize;
     let device = policy.device;
+    let n_targets = scenarios[0].n_targets();
     let mut batch = EnvBatch::new(scenarios.iter().copied());
-    let mut features = vec![0f32; b * a * FEATURES];
-    let mut mask = vec![false; b * a];
+    let mut input = BatchInput::default();
     let mut rewards = vec![0.0; b];
     let (mut log_pi, mut values, mut entropies, mut alive, mut reward_rows) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     while !batch.all_done() {
-        batch.write_features(&mut features);
-        for (m, env) in mask.chunks_exact_mut(a).zip(batch.envs()) {
-            m.copy_from_slice(env.mask());
-        }
         let live: Vec<f32> = batch
             .envs()
             .iter()
             .map(|e| if e.is_done() { 0.0 } else { 1.0 })
             .collect();
-        let x = Tensor::from_slice(&features)
-            .view([b as i64, u, v, FEATURES as i64])
-            .to_device(device);
-        let m = Tensor::from_slice(&mask)
-            .view([b as i64, u * v])
-            .to_device(device);
+        let (x, m) = input.tensors(&batch, device);
         let lp = policy.net.log_probs(&x, &m, true);
         let p = lp.exp();
         let chosen = tch::no_grad(|| p.to_kind(Kind::Float).multinomial(1, true));
@@ -248,15 +234,7 @@ fn update_once(
         if config.baseline == Baseline::Critic {
             values.push(policy.critic.value(&x, true));
         }
-        let chosen =
-            Vec::<i64>::try_from(chosen.squeeze_dim(1).to_device(Device::Cpu)).expect("indices");
-        let actions: Vec<Pair> = chosen
-            .iter()
-            .map(|&k| Pair {
-                uav: k as usize / v as usize,
-                target: k as usize % v as usize,
-            })
-            .collect();
+        let actions = pairs_of(&chosen, n_targets);
         batch
             .step(&actions, &mut rewards)
             .expect("sampled pairs are feasible");
