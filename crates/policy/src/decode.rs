@@ -9,7 +9,10 @@ use uav_model::sim::EnvBatch;
 use uav_model::{Scenario, Solution, effectiveness};
 use uav_solvers::{SolveError, Solver};
 
-use crate::policy::{BatchInput, Policy, pairs_of};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::policy::{BatchInput, Policy, pairs_of, sample_pairs};
 
 /// How the decoder picks each step's pair.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -50,7 +53,7 @@ pub fn decode(policy: &Policy, scenario: &Scenario, decoding: Decoding, seed: u6
         Decoding::Greedy => 1,
         Decoding::Sample(k) => k.max(1),
     };
-    tch::manual_seed(seed as i64);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut batch = EnvBatch::repeat(scenario, k);
     let mut input = BatchInput::default();
     let mut rewards = vec![0.0; k];
@@ -58,11 +61,10 @@ pub fn decode(policy: &Policy, scenario: &Scenario, decoding: Decoding, seed: u6
         while !batch.all_done() {
             let (x, m) = input.tensors(&batch, policy.device);
             let log_p = policy.net.log_probs(&x, &m, false);
-            let chosen = match decoding {
-                Decoding::Greedy => log_p.argmax(-1, false),
-                Decoding::Sample(_) => log_p.exp().multinomial(1, true),
+            let actions = match decoding {
+                Decoding::Greedy => pairs_of(&log_p.argmax(-1, false), scenario.n_targets()),
+                Decoding::Sample(_) => sample_pairs(&log_p.exp(), scenario.n_targets(), &mut rng),
             };
-            let actions = pairs_of(&chosen, scenario.n_targets());
             batch
                 .step(&actions, &mut rewards)
                 .expect("the policy picks feasible pairs");

@@ -180,6 +180,39 @@ pub fn pairs_of(indices: &Tensor, n_targets: usize) -> Vec<Pair> {
         .collect()
 }
 
+/// One pair per row of `probs` `[B, A]`, drawn from `rng`: sampling on the Rust side keeps
+/// each decoder's draws its own, whatever else uses libtorch's global generator meanwhile
+/// (parallel solves share it).
+pub fn sample_pairs(probs: &Tensor, n_targets: usize, rng: &mut impl rand::Rng) -> Vec<Pair> {
+    let a = probs.size()[1] as usize;
+    let flat = Vec::<f32>::try_from(
+        probs
+            .to_kind(tch::Kind::Float)
+            .reshape([-1])
+            .to_device(Device::Cpu),
+    )
+    .expect("float probabilities");
+    flat.chunks_exact(a)
+        .map(|row| {
+            let total: f64 = row.iter().map(|&p| p as f64).sum();
+            let mut left = rng.random::<f64>() * total;
+            // The last pair with positive probability catches rounding at the top end.
+            let mut pick = row.iter().rposition(|&p| p > 0.0).unwrap_or(0);
+            for (k, &p) in row.iter().enumerate() {
+                if p > 0.0 && left < p as f64 {
+                    pick = k;
+                    break;
+                }
+                left -= p as f64;
+            }
+            Pair {
+                uav: pick / n_targets,
+                target: pick % n_targets,
+            }
+        })
+        .collect()
+}
+
 /// Probabilities of every pair, for inspection and tests.
 pub fn probabilities(policy: &Policy, x: &Tensor, mask: &Tensor) -> Tensor {
     tch::no_grad(|| {

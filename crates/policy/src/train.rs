@@ -24,7 +24,10 @@ use uav_model::sim::EnvBatch;
 use uav_model::{Scenario, effectiveness};
 
 use crate::decode::{Decoding, decode};
-use crate::policy::{BatchInput, Policy, pairs_of};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::policy::{BatchInput, Policy, sample_pairs};
 
 /// Everything Algorithm 1 is configured by.
 #[derive(Debug, Clone, PartialEq)]
@@ -133,6 +136,9 @@ pub fn train(
     curve: &mut dyn Write,
 ) -> Result<Vec<CurveRow>, crate::PolicyError> {
     tch::manual_seed(config.seed as i64);
+    // Actions are drawn from this stream (the first episode number keeps a resumed run's
+    // stream apart from the first run's).
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ (first_episode as u64).rotate_left(32));
     let mut opt_policy = nn::Adam::default().build(&policy.policy_vs, config.lr_policy)?;
     let mut opt_critic = nn::Adam::default().build(&policy.critic_vs, config.lr_critic)?;
     let (vu, vv) = config.scales[0];
@@ -159,7 +165,14 @@ pub fn train(
             .iter()
             .flat_map(|s| std::iter::repeat_n(s, group))
             .collect();
-        let stats = update_once(policy, config, &scenarios, &mut opt_policy, &mut opt_critic);
+        let stats = update_once(
+            policy,
+            config,
+            &scenarios,
+            &mut opt_policy,
+            &mut opt_critic,
+            &mut rng,
+        );
         for e in &stats.returns {
             episode += 1;
             let validate =
@@ -206,6 +219,7 @@ fn update_once(
     scenarios: &[&Scenario],
     opt_policy: &mut nn::Optimizer,
     opt_critic: &mut nn::Optimizer,
+    rng: &mut ChaCha8Rng,
 ) -> UpdateStats {
     let b = scenarios.len();
     let device = policy.device;
@@ -224,7 +238,12 @@ fn update_once(
         let (x, m) = input.tensors(&batch, device);
         let lp = policy.net.log_probs(&x, &m, true);
         let p = lp.exp();
-        let chosen = tch::no_grad(|| p.to_kind(Kind::Float).multinomial(1, true));
+        let actions = tch::no_grad(|| sample_pairs(&p, n_targets, rng));
+        let chosen: Vec<i64> = actions
+            .iter()
+            .map(|a| (a.uav * n_targets + a.target) as i64)
+            .collect();
+        let chosen = Tensor::from_slice(&chosen).view([-1, 1]).to_device(device);
         log_pi.push(lp.gather(1, &chosen, false).squeeze_dim(1));
         entropies.push(-(p * lp.masked_fill(&lp.isinf(), 0.0)).sum_dim_intlist(
             1,
@@ -234,7 +253,6 @@ fn update_once(
         if config.baseline == Baseline::Critic {
             values.push(policy.critic.value(&x, true));
         }
-        let actions = pairs_of(&chosen, n_targets);
         batch
             .step(&actions, &mut rewards)
             .expect("sampled pairs are feasible");
