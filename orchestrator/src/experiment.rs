@@ -190,12 +190,8 @@ impl Experiment {
 }
 
 fn parse_scale(s: &str) -> Option<Scale> {
-    let (m, n) = s.split_once('x')?;
-    let scale = Scale {
-        uavs: m.trim().parse().ok()?,
-        targets: n.trim().parse().ok()?,
-    };
-    (scale.uavs > 0 && Formation::paper(scale.targets).is_some()).then_some(scale)
+    let (uavs, targets) = uav_model::generator::parse_scale(s)?;
+    Some(Scale { uavs, targets })
 }
 
 fn line_of(text: &str, offset: usize) -> usize {

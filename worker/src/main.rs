@@ -12,7 +12,7 @@ use clap::Parser;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use uav_model::generator::{Formation, GeneratorConfig, generate};
+use uav_model::generator::{GeneratorConfig, generate, parse_scale};
 use uav_model::sim::Env;
 use uav_solvers::random_episode;
 
@@ -40,9 +40,11 @@ fn main() -> anyhow::Result<()> {
         .scales
         .iter()
         .map(|s| {
-            parse_scale(s).with_context(|| {
-                format!("--scales: `{s}` is not a scale like 10x3 (targets 3, 6 or 10)")
-            })
+            parse_scale(s)
+                .map(|(m, n)| GeneratorConfig::paper(m, n))
+                .with_context(|| {
+                    format!("--scales: `{s}` is not a scale like 10x3 (targets 3, 6 or 10)")
+                })
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     if configs.is_empty() {
@@ -72,11 +74,4 @@ fn main() -> anyhow::Result<()> {
         ret / args.episodes.max(1) as f64
     );
     Ok(())
-}
-
-fn parse_scale(s: &str) -> Option<GeneratorConfig> {
-    let (m, n) = s.split_once('x')?;
-    let (m, n): (usize, usize) = (m.parse().ok()?, n.parse().ok()?);
-    Formation::paper(n)?;
-    Some(GeneratorConfig::paper(m, n))
 }

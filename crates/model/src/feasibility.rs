@@ -85,6 +85,14 @@ pub fn check(scenario: &Scenario, solution: &Solution) -> Result<Flight, Violati
     Ok(Flight { distance_km })
 }
 
+/// Does UAV `i` fly `plan`, in this order, within its attacks and flight budget? The targets
+/// must exist (see [`check`] for a full diagnosis).
+pub fn plan_fits(scenario: &Scenario, i: usize, plan: &[usize]) -> bool {
+    let room = scenario.budget_km(i) + BUDGET_TOLERANCE_KM;
+    plan.len() <= scenario.uavs[i].attacks as usize
+        && plan_legs(scenario, i, plan).all(|flown| flown <= room)
+}
+
 fn structure(scenario: &Scenario, solution: &Solution) -> Result<(), Violation> {
     if solution.plans.len() != scenario.n_uavs() {
         return Err(Violation::PlanCount {

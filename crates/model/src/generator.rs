@@ -203,6 +203,14 @@ impl Default for GeneratorConfig {
     }
 }
 
+/// Parses a scale `MxN` (UAVs x targets) with M >= 1 and N one of the paper's formations
+/// (3, 6 or 10 targets).
+pub fn parse_scale(s: &str) -> Option<(usize, usize)> {
+    let (m, n) = s.split_once('x')?;
+    let (m, n) = (m.trim().parse().ok()?, n.trim().parse().ok()?);
+    (m > 0 && Formation::paper(n).is_some()).then_some((m, n))
+}
+
 /// Numbers of type I, II and III UAVs in a swarm of `m` (SPEC §2):
 /// n_III = round(m/5), n_I = ceil((m - n_III)/2), n_II = m - n_III - n_I.
 pub fn type_mix(m: usize) -> [usize; 3] {
@@ -285,6 +293,15 @@ mod tests {
             let [a, b, c] = type_mix(m);
             assert_eq!(a + b + c, m);
             assert_eq!(c, (m as f64 / 5.0).round() as usize);
+        }
+    }
+
+    #[test]
+    fn scales() {
+        assert_eq!(parse_scale("50x10"), Some((50, 10)));
+        assert_eq!(parse_scale(" 7 x 3"), Some((7, 3)));
+        for bad in ["0x3", "10x4", "10", "x3", "10x"] {
+            assert_eq!(parse_scale(bad), None, "{bad}");
         }
     }
 

@@ -20,7 +20,7 @@ pub mod scenario;
 pub mod sim;
 pub mod solution;
 
-pub use feasibility::{Flight, Violation, check, flight_distances};
+pub use feasibility::{Flight, Violation, check, flight_distances, plan_fits};
 pub use objective::{benefit, effectiveness, swarm_cost};
 pub use scenario::{DistanceModel, InvalidScenario, Scenario, Target, Uav};
 pub use solution::Solution;

@@ -21,7 +21,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use uav_model::geometry::{after_leg, leg};
-use uav_model::{BUDGET_TOLERANCE_KM, Scenario, Solution};
+use uav_model::{BUDGET_TOLERANCE_KM, Scenario, Solution, plan_fits};
 
 use crate::{SolveError, Solver};
 
@@ -329,28 +329,10 @@ impl Walk<'_, '_> {
     }
 }
 
-/// Does UAV `i` fly this plan, in this order, within its budget?
-pub(crate) fn fits(s: &Scenario, i: usize, plan: &[usize]) -> bool {
-    let uav = &s.uavs[i];
-    let start = [uav.x, uav.y];
-    let room = s.budget_km(i) + BUDGET_TOLERANCE_KM;
-    let (mut pos, mut flown) = (start, 0.0);
-    for &j in plan {
-        let t = &s.targets[j];
-        let (d, end) = leg(pos, [t.x, t.y], uav.range_km);
-        flown += d;
-        if flown > room {
-            return false;
-        }
-        pos = after_leg(s.distance_model, start, end);
-    }
-    plan.len() <= uav.attacks as usize
-}
-
 /// The plan in its own order if it fits, else the first order that does (plans of up to
 /// six tasks), else `None`.
 fn arrange(s: &Scenario, i: usize, mut plan: Vec<usize>) -> Option<Vec<usize>> {
-    if fits(s, i, &plan) {
+    if plan_fits(s, i, &plan) {
         return Some(plan);
     }
     if plan.len() > 6 || plan.len() > s.uavs[i].attacks as usize {
@@ -367,7 +349,7 @@ fn arrange(s: &Scenario, i: usize, mut plan: Vec<usize>) -> Option<Vec<usize>> {
             } else {
                 plan.swap(c[k], k);
             }
-            if fits(s, i, &plan) {
+            if plan_fits(s, i, &plan) {
                 return Some(plan);
             }
             c[k] += 1;

@@ -86,12 +86,6 @@ fn one() -> usize {
     1
 }
 
-fn parse_scale(s: &str) -> Option<(usize, usize)> {
-    let (m, n) = s.split_once('x')?;
-    let (m, n) = (m.trim().parse().ok()?, n.trim().parse().ok()?);
-    (m > 0 && uav_model::generator::Formation::paper(n).is_some()).then_some((m, n))
-}
-
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let text = std::fs::read_to_string(&args.config)
         .with_context(|| format!("reading {}", args.config.display()))?;
@@ -101,7 +95,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .scales
         .iter()
         .map(|s| {
-            parse_scale(s).with_context(|| {
+            uav_model::generator::parse_scale(s).with_context(|| {
                 format!(
                     "{}: key `scales`: `{s}` is not a scale like \"10x3\" (targets 3, 6 or 10)",
                     args.config.display()
