@@ -357,6 +357,22 @@ fn add_tangent(model: &mut Model, milp: &Milp, j: usize, t: f64) {
     model.add_row(..=tangent_rhs(t), [(milp.z[j], 1.0), (milp.l[j], t.exp())]);
 }
 
+/// Adds the tangent at `t` unless one at the same point is in the model; says if it added.
+fn add_new_tangent(
+    model: &mut Model,
+    milp: &Milp,
+    points: &mut Vec<f64>,
+    j: usize,
+    t: f64,
+) -> bool {
+    if points.iter().any(|&p| (p - t).abs() <= 1e-12) {
+        return false;
+    }
+    points.push(t);
+    add_tangent(model, milp, j, t);
+    true
+}
+
 /// The plans an assignment of the MILP's integer columns describes.
 fn plans_of(s: &Scenario, milp: &Milp, values: &[f64]) -> Solution {
     let plans = milp
@@ -489,12 +505,13 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     model.set_option("mip_rel_gap", config.rel_gap * 0.1);
     model.set_option("mip_abs_gap", 1e-9);
     model.set_option("random_seed", 0);
+    // The points each target's tangents touch, so a cut is never added twice.
+    let mut tangents: Vec<Vec<f64>> = vec![Vec::new(); s.n_targets()];
     let start_ls = log_survival_of(s, &best);
     for (j, &l) in start_ls.iter().enumerate() {
-        for t in INITIAL_TANGENTS {
-            add_tangent(&mut model, &milp, j, t);
+        for t in INITIAL_TANGENTS.into_iter().chain([l]) {
+            add_new_tangent(&mut model, &milp, &mut tangents[j], j, t);
         }
-        add_tangent(&mut model, &milp, j, l);
     }
 
     let mut iterations = 0;
@@ -545,12 +562,12 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
         for j in 0..s.n_targets() {
             let zj = values[milp.parts_cols() + 2 * j + 1];
             if zj > 1.0 - ls[j].exp() + 1e-12 {
-                add_tangent(&mut model, &milp, j, ls[j]);
-                cut = true;
+                cut |= add_new_tangent(&mut model, &milp, &mut tangents[j], j, ls[j]);
             }
         }
         if !cut {
-            // The MILP's value is its assignment's true E: nothing above it remains.
+            // Every z_j sits on a tangent at its own L_j, up to HiGHS's feasibility
+            // tolerance: the MILP's value is its assignment's true E, nothing above it remains.
             upper = upper.min(lower.max(e));
         }
     };

@@ -232,3 +232,45 @@ fn exact_matches_the_independent_optima() {
         assert!(b.gap <= 1e-6);
     }
 }
+
+/// Found by `exact_equals_brute_force_on_tiny_instances`: one UAV, one attack, a budget of
+/// 12 km. The solve once ran to its time limit here instead of proving the optimum.
+#[test]
+fn one_attack_tight_budget_is_proven_fast() {
+    let t = |x: f64, y: f64, value: f64| Target { x, y, value };
+    let s = Scenario::new(
+        "one-attack",
+        0.03,
+        DistanceModel::Sequential,
+        vec![Uav {
+            kind: "I".into(),
+            x: -8.890187551798881,
+            y: 7.786380781353853,
+            speed_kmh: 400.0,
+            attacks: 1,
+            range_km: 15.0,
+            cost: 1.0,
+        }],
+        vec![
+            t(1.7778235355106198, 22.56396716570788, 50.0),
+            t(11.068194737109389, 18.472602919676145, 50.0),
+            t(6.092901075794551, 13.693930942043574, 100.0),
+        ],
+        vec![vec![
+            0.22679133840200374,
+            0.1260280558448063,
+            0.18205974844223016,
+        ]],
+    )
+    .unwrap();
+    let exact = Exact {
+        config: ExactConfig {
+            time_limit_s: 5.0,
+            ..ExactConfig::default()
+        },
+    };
+    let (sol, bounds) = exact.solve_with_bounds(&s, 0).unwrap();
+    let bounds = bounds.unwrap();
+    assert_eq!(bounds.status, ProofStatus::Optimal, "{bounds:?}");
+    assert!((effectiveness(&s, &sol) - brute_force(&s)).abs() < 1e-9);
+}
