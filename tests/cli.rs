@@ -345,6 +345,26 @@ fn train_then_solve_with_the_rl_decoders() {
     assert!(o.status.success(), "{}", text(&o.stderr));
     let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
     assert_eq!(curve.lines().count(), 1 + 8, "{curve}");
+    // Resuming from the run's own checkpoint continues its episodes and its curve.
+    let o = orchestrator(&[
+        "train",
+        p(&config),
+        "--out",
+        p(&out),
+        "--device",
+        "cpu",
+        "--resume",
+        "--episodes",
+        "4",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
+    let episodes: Vec<usize> = curve
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(episodes, (1..=12).collect::<Vec<_>>(), "{curve}");
     let checkpoint = out.join("policy.safetensors");
     let sol = dir.path().join("sol");
     let inst = examples().join("10x3-s101.json");

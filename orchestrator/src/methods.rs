@@ -7,7 +7,7 @@ use std::sync::Mutex;
 
 use anyhow::{Context, bail};
 use tch::Device;
-use uav_policy::{Decoding, Policy, RlSolver};
+use uav_policy::{Decoding, Policy, Precision, RlSolver};
 use uav_solvers::{METHODS, Polished, Solver, SolverOptions, by_name};
 
 /// Where `solve` and `run` look for the policy when no checkpoint is named.
@@ -20,6 +20,8 @@ pub struct RlOptions {
     /// K of a bare `rl-sample`.
     pub samples: usize,
     pub device: Device,
+    /// Inference number format.
+    pub precision: Precision,
 }
 
 impl Default for RlOptions {
@@ -28,6 +30,7 @@ impl Default for RlOptions {
             checkpoint: PathBuf::from(DEFAULT_CHECKPOINT),
             samples: 10,
             device: Device::Cpu,
+            precision: Precision::Auto,
         }
     }
 }
@@ -82,8 +85,9 @@ pub fn build(
                 rl.checkpoint.display()
             );
         }
-        let policy = Policy::load(&rl.checkpoint, rl.device)
+        let mut policy = Policy::load(&rl.checkpoint, rl.device)
             .with_context(|| format!("{name}: loading the policy"))?;
+        policy.set_precision(rl.precision)?;
         return Ok(Box::new(RlSolver {
             policy: Mutex::new(policy),
             decoding,

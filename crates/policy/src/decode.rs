@@ -5,7 +5,8 @@
 
 use std::sync::Mutex;
 
-use uav_model::sim::EnvBatch;
+use tch::Tensor;
+use uav_model::sim::{EnvBatch, Pair};
 use uav_model::{Scenario, Solution, effectiveness};
 use uav_solvers::{SolveError, Solver};
 
@@ -48,28 +49,55 @@ impl Solver for RlSolver {
 }
 
 /// Plays the decoder's rollouts and returns the best solution.
+///
+/// Each step runs the network only on the rollouts with a choice to make: a finished
+/// rollout is left out of the batch and one with a single feasible pair takes it (both
+/// decoders would pick it with probability 1), so neither costs a forward pass.
 pub fn decode(policy: &Policy, scenario: &Scenario, decoding: Decoding, seed: u64) -> Solution {
     let k = match decoding {
         Decoding::Greedy => 1,
         Decoding::Sample(k) => k.max(1),
     };
+    let n_targets = scenario.n_targets();
+    let pair_at = |flat: usize| Pair {
+        uav: flat / n_targets,
+        target: flat % n_targets,
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut batch = EnvBatch::repeat(scenario, k);
     let mut input = BatchInput::default();
     let mut rewards = vec![0.0; k];
-    tch::no_grad(|| {
-        while !batch.all_done() {
-            let (x, m) = input.tensors(&batch, policy.device);
-            let log_p = policy.net.log_probs(&x, &m, false);
-            let actions = match decoding {
-                Decoding::Greedy => pairs_of(&log_p.argmax(-1, false), scenario.n_targets()),
-                Decoding::Sample(_) => sample_pairs(&log_p.exp(), scenario.n_targets(), &mut rng),
-            };
-            batch
-                .step(&actions, &mut rewards)
-                .expect("the policy picks feasible pairs");
+    let mut actions = vec![pair_at(0); k];
+    while !batch.all_done() {
+        let mut open = Vec::with_capacity(k);
+        for (r, env) in batch.envs().iter().enumerate() {
+            match env.n_feasible() {
+                0 => {}
+                1 => actions[r] = pair_at(env.mask().iter().position(|&f| f).expect("one")),
+                _ => open.push(r),
+            }
         }
-    });
+        if !open.is_empty() {
+            let (mut x, mut m) = input.tensors(&batch, policy.device);
+            if open.len() < k {
+                let rows: Vec<i64> = open.iter().map(|&r| r as i64).collect();
+                let rows = Tensor::from_slice(&rows).to_device(policy.device);
+                x = x.index_select(0, &rows);
+                m = m.index_select(0, &rows);
+            }
+            let log_p = policy.infer_log_probs(&x, &m);
+            let picked = match decoding {
+                Decoding::Greedy => pairs_of(&log_p.argmax(-1, false), n_targets),
+                Decoding::Sample(_) => sample_pairs(&log_p.exp(), n_targets, &mut rng),
+            };
+            for (&r, a) in open.iter().zip(picked) {
+                actions[r] = a;
+            }
+        }
+        batch
+            .step(&actions, &mut rewards)
+            .expect("the policy picks feasible pairs");
+    }
     batch
         .envs()
         .iter()

@@ -2,6 +2,7 @@
 //! checkpoints ([`policy`]), the RL decoders as solvers ([`decode`]) and Algorithm 1
 //! ([`train`]).
 
+pub mod adam;
 pub mod decode;
 pub mod network;
 pub mod policy;
@@ -9,5 +10,5 @@ pub mod train;
 
 pub use decode::{Decoding, RlSolver, decode};
 pub use network::{CriticNet, NetworkConfig, PolicyNet};
-pub use policy::{Policy, PolicyError};
-pub use train::{CurveRow, TrainConfig, train};
+pub use policy::{Policy, PolicyError, Precision};
+pub use train::{CurveRow, TrainConfig, TrainState, train};

@@ -77,8 +77,20 @@ impl SelfAttention {
             split(self.k.forward(x)),
             split(self.v.forward(x)),
         );
-        let att = (q.matmul(&k.transpose(-2, -1)) / (dk as f64).sqrt()).softmax(-1, Kind::Float);
-        let mixed = att.matmul(&v).transpose(1, 2).contiguous().view([g, s, h]);
+        // softmax(q k^T / sqrt(d_k)) v, in libtorch's fused kernel.
+        let mixed = Tensor::scaled_dot_product_attention(
+            &q,
+            &k,
+            &v,
+            None::<Tensor>,
+            0.0,
+            false,
+            None,
+            false,
+        )
+        .transpose(1, 2)
+        .contiguous()
+        .view([g, s, h]);
         self.out.forward(&mixed)
     }
 }
@@ -94,7 +106,12 @@ struct CommunicationLayer {
 }
 
 fn batch_norm(p: nn::Path, h: i64) -> nn::BatchNorm {
-    nn::batch_norm1d(p, h, Default::default())
+    let cfg = nn::BatchNormConfig {
+        ws_init: nn::Init::Const(1.0),
+        bs_init: nn::Init::Const(0.0),
+        ..Default::default()
+    };
+    nn::batch_norm1d(p, h, cfg)
 }
 
 /// Batch norm over the last axis of any tensor.

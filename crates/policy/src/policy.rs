@@ -7,6 +7,8 @@
 
 use std::path::Path;
 
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use tch::{Device, Kind, Tensor, nn};
 use uav_model::sim::{Env, EnvBatch, FEATURES, FeatureScale, Pair};
 
@@ -28,6 +30,38 @@ pub struct Policy {
     pub critic_vs: nn::VarStore,
     pub net: PolicyNet,
     pub critic: CriticNet,
+    precision: Precision,
+    /// A bfloat16 copy of `net` for inference, made by [`Policy::set_precision`].
+    half: Option<(nn::VarStore, PolicyNet)>,
+}
+
+/// The number format of inference (training is always f32).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Precision {
+    F32,
+    Bf16,
+    /// bfloat16 where a forward pass covers at least [`BF16_MIN_PAIRS`] pairs, f32 below.
+    #[default]
+    Auto,
+}
+
+/// Below about this many (state, pair) rows per forward pass libtorch's per-operation cost
+/// dominates and bfloat16 is slower than f32 on CPU; above it bfloat16 (AMX) is 1.4x faster at
+/// one 50x10 state and 2.7x at ten (`cargo run --release -p uav-policy --example precision`).
+pub const BF16_MIN_PAIRS: i64 = 500;
+
+impl std::str::FromStr for Precision {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "f32" => Ok(Precision::F32),
+            "bf16" => Ok(Precision::Bf16),
+            "auto" => Ok(Precision::Auto),
+            other => Err(format!(
+                "unknown precision `{other}` (expected f32, bf16 or auto)"
+            )),
+        }
+    }
 }
 
 impl Policy {
@@ -44,16 +78,84 @@ impl Policy {
             critic_vs,
             net,
             critic,
+            precision: Precision::F32,
+            half: None,
         }
     }
 
-    /// A fresh policy whose initial weights are drawn from `seed`.
+    /// Chooses the inference precision. A bfloat16 copy of the current weights is made
+    /// here, so call it again after the weights change (training keeps f32 itself).
+    pub fn set_precision(&mut self, precision: Precision) -> Result<(), PolicyError> {
+        self.precision = precision;
+        self.half = None;
+        if precision != Precision::F32 {
+            let mut vs = nn::VarStore::new(self.device);
+            let net = PolicyNet::new(vs.root(), &self.config);
+            vs.copy(&self.policy_vs)?;
+            vs.bfloat16();
+            self.half = Some((vs, net));
+        }
+        Ok(())
+    }
+
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    /// Log-probabilities `[B, U * V]` in f32 for decoding: evaluation mode, no gradient, in
+    /// the chosen precision.
+    pub fn infer_log_probs(&self, x: &Tensor, mask: &Tensor) -> Tensor {
+        tch::no_grad(|| match &self.half {
+            Some((_, half))
+                if self.precision == Precision::Bf16
+                    || x.size()[..3].iter().product::<i64>() >= BF16_MIN_PAIRS =>
+            {
+                half.log_probs(&x.to_kind(Kind::BFloat16), mask, false)
+            }
+            _ => self.net.log_probs(x, mask, false),
+        })
+    }
+
+    /// A fresh policy whose initial weights are drawn from `seed` on the Rust side
+    /// (ChaCha8, Box-Muller), so that threads seeding policies at once never share
+    /// libtorch's global generator. Every matrix gets N(0, 1/fan-in) in name order; biases,
+    /// batch-norm scales and statistics keep their constant starts.
     pub fn seeded(config: NetworkConfig, device: Device, seed: u64) -> Self {
-        tch::manual_seed(seed as i64);
-        Policy::new(config, device)
+        let policy = Policy::new(config, device);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        for vs in [&policy.policy_vs, &policy.critic_vs] {
+            let mut vars: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+            vars.sort_by(|a, b| a.0.cmp(&b.0));
+            for (_, mut var) in vars {
+                let &[rows, fan_in] = var.size().as_slice() else {
+                    continue;
+                };
+                let std = 1.0 / (fan_in as f64).sqrt();
+                let values: Vec<f32> = (0..rows * fan_in)
+                    .map(|_| {
+                        let (u1, u2): (f64, f64) = (1.0 - rng.random::<f64>(), rng.random());
+                        ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos() * std) as f32
+                    })
+                    .collect();
+                let init = Tensor::from_slice(&values)
+                    .view([rows, fan_in])
+                    .to_device(device);
+                tch::no_grad(|| var.copy_(&init));
+            }
+        }
+        policy
     }
 
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), PolicyError> {
+        self.save_with(path, Vec::new())
+    }
+
+    /// Saves the policy and critic and `extra` named tensors (a training state) in one file.
+    pub fn save_with(
+        &self,
+        path: impl AsRef<Path>,
+        extra: Vec<(String, Tensor)>,
+    ) -> Result<(), PolicyError> {
         let c = self.config;
         let mut named: Vec<(String, Tensor)> = vec![(
             "config".into(),
@@ -67,7 +169,20 @@ impl Policy {
                     .map(|(n, t)| (format!("{prefix}.{n}"), t.to_device(Device::Cpu))),
             );
         }
-        Tensor::write_safetensors(&named, path.as_ref())?;
+        named.extend(
+            extra
+                .into_iter()
+                .map(|(n, t)| (n, t.to_device(Device::Cpu))),
+        );
+        // Written next to the target and renamed over it, so a crash mid-write never leaves
+        // a torn checkpoint.
+        let path = path.as_ref();
+        let partial = path.with_extension("safetensors.partial");
+        Tensor::write_safetensors(&named, &partial)?;
+        std::fs::rename(&partial, path).map_err(|e| PolicyError::Checkpoint {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
         Ok(())
     }
 
@@ -213,13 +328,7 @@ pub fn sample_pairs(probs: &Tensor, n_targets: usize, rng: &mut impl rand::Rng) 
         .collect()
 }
 
-/// Probabilities of every pair, for inspection and tests.
+/// Probabilities of every pair in the inference precision, for inspection and tests.
 pub fn probabilities(policy: &Policy, x: &Tensor, mask: &Tensor) -> Tensor {
-    tch::no_grad(|| {
-        policy
-            .net
-            .log_probs(x, mask, false)
-            .exp()
-            .to_kind(Kind::Float)
-    })
+    policy.infer_log_probs(x, mask).exp()
 }

@@ -13,12 +13,14 @@
 //! critic and suits an episode whose return is the objective itself.
 //!
 //! Every `validate_every` episodes the greedy decoder is scored on a fixed validation set.
-//! Same seed, same configuration, one thread: the same curve.
+//! Same seed, same configuration, one thread: the same curve, whether the run went in one
+//! go or was stopped and resumed from its checkpoint.
 
 use std::io::Write;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 
-use tch::nn::OptimizerConfig;
-use tch::{Kind, Tensor, nn};
+use tch::{Kind, Tensor};
 use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::sim::EnvBatch;
 use uav_model::{Scenario, effectiveness};
@@ -27,7 +29,8 @@ use crate::decode::{Decoding, decode};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::policy::{BatchInput, Policy, sample_pairs};
+use crate::adam::Adam;
+use crate::policy::{BatchInput, Policy, PolicyError, sample_pairs};
 
 /// Everything Algorithm 1 is configured by.
 #[derive(Debug, Clone, PartialEq)]
@@ -128,28 +131,80 @@ impl CurveRow {
 /// Seeds of validation instances are far from the training stream's.
 const VALIDATION_SEED: u64 = 1 << 40;
 
-/// Trains `policy` in place; every curve row goes to `curve` as it is made.
+/// Where a training run stands: episodes done and both optimizers' state. Saved in the
+/// checkpoint (`train.episode`, `adam_policy.*`, `adam_critic.*`) beside the weights, so
+/// `--resume` continues with the same moments and episode count.
+pub struct TrainState {
+    pub episode: usize,
+    pub opt_policy: Adam,
+    pub opt_critic: Adam,
+}
+
+impl TrainState {
+    pub fn new(policy: &Policy, config: &TrainConfig) -> Self {
+        TrainState {
+            episode: 0,
+            opt_policy: Adam::new(&policy.policy_vs, config.lr_policy),
+            opt_critic: Adam::new(&policy.critic_vs, config.lr_critic),
+        }
+    }
+
+    /// The state saved in the checkpoint at `path` (whose weights `policy` was loaded from).
+    /// A checkpoint without one (a policy saved for inference only) is an error.
+    pub fn resume(policy: &Policy, config: &TrainConfig, path: &Path) -> Result<Self, PolicyError> {
+        let err = |message: String| PolicyError::Checkpoint {
+            path: path.display().to_string(),
+            message,
+        };
+        let tensors = Tensor::read_safetensors(path).map_err(|e| err(e.to_string()))?;
+        let get = |name: &str| tensors.iter().find(|(n, _)| n == name).map(|(_, t)| t);
+        let episode = get("train.episode")
+            .ok_or_else(|| err("no training state (`train.episode`): a policy saved for inference only cannot be resumed".into()))?
+            .int64_value(&[0]);
+        let mut state = TrainState::new(policy, config);
+        state.episode = episode as usize;
+        state
+            .opt_policy
+            .load_state("adam_policy", get)
+            .map_err(err)?;
+        state
+            .opt_critic
+            .load_state("adam_critic", get)
+            .map_err(err)?;
+        Ok(state)
+    }
+
+    /// Saves `policy` with this state.
+    pub fn save(&self, policy: &Policy, path: &Path) -> Result<(), PolicyError> {
+        let mut extra = vec![(
+            "train.episode".to_string(),
+            Tensor::from_slice(&[self.episode as i64]),
+        )];
+        extra.extend(self.opt_policy.state("adam_policy"));
+        extra.extend(self.opt_critic.state("adam_critic"));
+        policy.save_with(path, extra)
+    }
+}
+
+/// Trains `policy` in place for `config.episodes` more episodes from `state`; every curve
+/// row goes to `curve` as it is made. Stops early, between updates, when `stop` is set
+/// (Ctrl-C): `state` then says how far it got.
 pub fn train(
     policy: &mut Policy,
     config: &TrainConfig,
-    first_episode: usize,
+    state: &mut TrainState,
     curve: &mut dyn Write,
-) -> Result<Vec<CurveRow>, crate::PolicyError> {
-    tch::manual_seed(config.seed as i64);
-    // Actions are drawn from this stream (the first episode number keeps a resumed run's
-    // stream apart from the first run's).
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ (first_episode as u64).rotate_left(32));
-    let mut opt_policy = nn::Adam::default().build(&policy.policy_vs, config.lr_policy)?;
-    let mut opt_critic = nn::Adam::default().build(&policy.critic_vs, config.lr_critic)?;
+    stop: &AtomicBool,
+) -> Result<Vec<CurveRow>, PolicyError> {
+    let first_episode = state.episode;
     let (vu, vv) = config.scales[0];
     let validation: Vec<Scenario> = (0..config.validation_instances as u64)
         .map(|k| generate(&GeneratorConfig::paper(vu, vv), VALIDATION_SEED + k))
         .collect();
     let per_update = config.episodes_per_update.max(1);
     let mut rows = Vec::new();
-    let mut episode = first_episode;
     let mut update = first_episode / per_update;
-    while episode < first_episode + config.episodes {
+    while state.episode < first_episode + config.episodes && !stop.load(Ordering::Relaxed) {
         let scale = config.scales[update % config.scales.len()];
         let group = config.samples_per_instance.max(1);
         let scenarios: Vec<Scenario> = (0..per_update.div_ceil(group))
@@ -165,16 +220,14 @@ pub fn train(
             .iter()
             .flat_map(|s| std::iter::repeat_n(s, group))
             .collect();
-        let stats = update_once(
-            policy,
-            config,
-            &scenarios,
-            &mut opt_policy,
-            &mut opt_critic,
-            &mut rng,
-        );
+        // Each update draws its actions from its own stream of the seed, so a resumed run
+        // continues exactly as the run it resumes would have.
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        rng.set_stream(update as u64);
+        let stats = update_once(policy, config, &scenarios, state, &mut rng);
         for e in &stats.returns {
-            episode += 1;
+            state.episode += 1;
+            let episode = state.episode;
             let validate =
                 config.validate_every > 0 && episode.is_multiple_of(config.validate_every);
             let row = CurveRow {
@@ -186,7 +239,7 @@ pub fn train(
                 entropy: stats.entropy,
                 validation_greedy: validate.then(|| mean_greedy(policy, &validation)),
             };
-            writeln!(curve, "{}", row.csv()).map_err(|e| crate::PolicyError::Checkpoint {
+            writeln!(curve, "{}", row.csv()).map_err(|e| PolicyError::Checkpoint {
                 path: "training curve".into(),
                 message: e.to_string(),
             })?;
@@ -194,6 +247,10 @@ pub fn train(
         }
         update += 1;
     }
+    curve.flush().map_err(|e| PolicyError::Checkpoint {
+        path: "training curve".into(),
+        message: e.to_string(),
+    })?;
     Ok(rows)
 }
 
@@ -217,8 +274,7 @@ fn update_once(
     policy: &Policy,
     config: &TrainConfig,
     scenarios: &[&Scenario],
-    opt_policy: &mut nn::Optimizer,
-    opt_critic: &mut nn::Optimizer,
+    state: &mut TrainState,
     rng: &mut ChaCha8Rng,
 ) -> UpdateStats {
     let b = scenarios.len();
@@ -314,10 +370,10 @@ fn update_once(
     };
     let ent = (entropy * &alive).sum(Kind::Float) / alive.sum(Kind::Float).clamp_min(1.0);
     let loss = &actor - &ent * config.entropy;
-    opt_policy.backward_step(&loss);
+    state.opt_policy.backward_step(&loss);
     let critic_value = match critic_loss {
         Some(c) => {
-            opt_critic.backward_step(&c);
+            state.opt_critic.backward_step(&c);
             f64::try_from(c).unwrap_or(f64::NAN)
         }
         None => 0.0,

@@ -7,7 +7,7 @@ use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::sim::{Env, FEATURES, FeatureScale};
 use uav_model::{Scenario, check};
 use uav_policy::policy::{probabilities, state_tensors};
-use uav_policy::{Decoding, NetworkConfig, Policy, decode};
+use uav_policy::{Decoding, NetworkConfig, Policy, Precision, decode};
 
 fn small() -> NetworkConfig {
     NetworkConfig {
@@ -38,7 +38,14 @@ fn shapes_at_several_scales() {
 
 #[test]
 fn masked_pairs_get_probability_zero() {
-    let p = Policy::new(small(), Device::Cpu);
+    for precision in [Precision::F32, Precision::Bf16] {
+        masked_pairs_get_probability_zero_in(precision);
+    }
+}
+
+fn masked_pairs_get_probability_zero_in(precision: Precision) {
+    let mut p = Policy::new(small(), Device::Cpu);
+    p.set_precision(precision).unwrap();
     let s = generate(&GeneratorConfig::paper(10, 6), 3);
     let mut env = Env::new(&s);
     uav_solvers::greedy_episode(&mut env);
@@ -61,6 +68,26 @@ fn masked_pairs_get_probability_zero() {
         }
     }
     assert!((probs.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+}
+
+#[test]
+fn bf16_inference_stays_close_to_f32() {
+    let mut p = Policy::seeded(NetworkConfig::default(), Device::Cpu, 3);
+    let (x, mask) = random_state(2, 50, 10);
+    let full = probabilities(&p, &x, &mask);
+    p.set_precision(Precision::Bf16).unwrap();
+    let half = probabilities(&p, &x, &mask);
+    assert_eq!(half.kind(), Kind::Float);
+    let diff = f64::try_from((full - &half).abs().max()).unwrap();
+    assert!(diff < 0.01, "max probability difference {diff}");
+    // Auto keeps f32 on a small state and takes bf16 on a large one.
+    p.set_precision(Precision::Auto).unwrap();
+    let (small_x, small_mask) = random_state(1, 10, 3);
+    assert!(
+        probabilities(&p, &small_x, &small_mask)
+            .equal(&p.net.log_probs(&small_x, &small_mask, false).exp())
+    );
+    assert!(probabilities(&p, &x, &mask).equal(&half));
 }
 
 #[test]
@@ -138,8 +165,13 @@ fn instances() -> Vec<Scenario> {
 
 #[test]
 fn decoders_never_pick_an_infeasible_pair() {
-    let p = Policy::new(small(), Device::Cpu);
-    for s in instances() {
+    let mut p = Policy::new(small(), Device::Cpu);
+    for (s, precision) in
+        instances()
+            .into_iter()
+            .zip([Precision::F32, Precision::Bf16, Precision::Auto])
+    {
+        p.set_precision(precision).unwrap();
         for decoding in [Decoding::Greedy, Decoding::Sample(4)] {
             let sol = decode(&p, &s, decoding, 1);
             assert!(check(&s, &sol).is_ok());

@@ -1,8 +1,12 @@
 //! Algorithm 1: reproducible curves, and the critic and shared baselines run.
 
+use std::sync::atomic::AtomicBool;
+
 use tch::Device;
 use uav_policy::train::{Baseline, CURVE_HEADER};
-use uav_policy::{NetworkConfig, Policy, TrainConfig, train};
+use uav_policy::{NetworkConfig, Policy, TrainConfig, TrainState, train};
+
+static GO_ON: AtomicBool = AtomicBool::new(false);
 
 fn tiny() -> NetworkConfig {
     NetworkConfig {
@@ -17,7 +21,8 @@ fn run(config: &TrainConfig) -> (String, Vec<uav_policy::CurveRow>) {
     tch::set_num_threads(1);
     let mut policy = Policy::seeded(tiny(), Device::Cpu, config.seed);
     let mut curve = Vec::new();
-    let rows = train(&mut policy, config, 0, &mut curve).unwrap();
+    let mut state = TrainState::new(&policy, config);
+    let rows = train(&mut policy, config, &mut state, &mut curve, &GO_ON).unwrap();
     (String::from_utf8(curve).unwrap(), rows)
 }
 
@@ -60,4 +65,62 @@ fn same_seed_same_curve_on_one_thread() {
         assert_ne!(a, c, "another seed, another curve");
     }
     assert_eq!(CURVE_HEADER.split(',').count(), 7);
+}
+
+#[test]
+fn a_resumed_run_continues_exactly() {
+    let config = TrainConfig {
+        episodes: 8,
+        episodes_per_update: 2,
+        lr_policy: 1e-3,
+        lr_critic: 1e-3,
+        baseline: Baseline::Critic,
+        validation_instances: 2,
+        validate_every: 4,
+        seed: 5,
+        ..TrainConfig::default()
+    };
+    let (whole, _) = run(&config);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("half.safetensors");
+    let half = TrainConfig {
+        episodes: 4,
+        ..config.clone()
+    };
+    let (first, _) = run_saving(&half, &path);
+    let mut policy = Policy::load(&path, Device::Cpu).unwrap();
+    let mut state = TrainState::resume(&policy, &half, &path).unwrap();
+    assert_eq!(state.episode, 4);
+    let mut second = Vec::new();
+    train(&mut policy, &half, &mut state, &mut second, &GO_ON).unwrap();
+    assert_eq!(whole, first + &String::from_utf8(second).unwrap());
+    // A checkpoint saved for inference only has no state to resume.
+    policy.save(&path).unwrap();
+    let e = TrainState::resume(&policy, &half, &path).err().unwrap();
+    assert!(e.to_string().contains("train.episode"), "{e}");
+}
+
+#[test]
+fn stop_flag_ends_training_between_updates() {
+    let config = TrainConfig {
+        episodes: 100,
+        episodes_per_update: 2,
+        validate_every: 0,
+        ..TrainConfig::default()
+    };
+    let mut policy = Policy::seeded(tiny(), Device::Cpu, 0);
+    let mut state = TrainState::new(&policy, &config);
+    let stop = AtomicBool::new(true);
+    let rows = train(&mut policy, &config, &mut state, &mut Vec::new(), &stop).unwrap();
+    assert!(rows.is_empty() && state.episode == 0);
+}
+
+fn run_saving(config: &TrainConfig, path: &std::path::Path) -> (String, ()) {
+    tch::set_num_threads(1);
+    let mut policy = Policy::seeded(tiny(), Device::Cpu, config.seed);
+    let mut state = TrainState::new(&policy, config);
+    let mut curve = Vec::new();
+    train(&mut policy, config, &mut state, &mut curve, &GO_ON).unwrap();
+    state.save(&policy, path).unwrap();
+    (String::from_utf8(curve).unwrap(), ())
 }

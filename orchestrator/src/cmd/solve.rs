@@ -50,6 +50,10 @@ pub struct Args {
     /// Device of the RL methods: cpu, cuda, or auto (cuda when available).
     #[arg(long, default_value = "auto")]
     device: crate::device::Choice,
+    /// Inference precision of the RL methods: f32, bf16, or auto (bf16 where a forward pass
+    /// covers at least 500 pairs, where it is faster on CPU).
+    #[arg(long, default_value = "auto")]
+    precision: uav_policy::Precision,
     /// Local search: time budget per solve, s.
     #[arg(long, default_value_t = 10.0)]
     polish_seconds: f64,
@@ -101,6 +105,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         } else {
             tch::Device::Cpu
         },
+        precision: args.precision,
     };
     let solvers = names
         .iter()

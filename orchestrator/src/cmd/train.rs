@@ -3,10 +3,12 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, bail};
 use serde::Deserialize;
-use uav_policy::{NetworkConfig, Policy, TrainConfig, train};
+use uav_policy::{NetworkConfig, Policy, TrainConfig, TrainState, train};
 
 use crate::device::Choice;
 
@@ -23,12 +25,13 @@ pub struct Args {
     /// Override the output folder (curve.csv and policy.safetensors go there).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Resume from this checkpoint (the episode count continues from --start-episode).
+    /// Resume the run in OUT from its checkpoint `OUT/policy.safetensors`: the episode
+    /// count, the optimizers' moments and the curve continue from it.
     #[arg(long)]
-    resume: Option<PathBuf>,
-    /// First episode number when resuming.
-    #[arg(long, default_value_t = 0)]
-    start_episode: usize,
+    resume: bool,
+    /// Resume from this checkpoint instead (one saved by `train`, with its state).
+    #[arg(long, value_name = "CHECKPOINT")]
+    resume_from: Option<PathBuf>,
     /// cpu or cuda (default: cuda when available).
     #[arg(long, default_value = "auto")]
     device: Choice,
@@ -129,45 +132,112 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         validate_every: file.validate_every,
     };
     let device = args.device.resolve()?;
-    let mut policy = match &args.resume {
-        Some(path) => Policy::load(path, device)?,
-        None => Policy::seeded(
-            NetworkConfig {
-                hidden: n.hidden,
-                stacks: n.stacks,
-                heads: n.heads,
-                ff: n.ff,
-            },
-            device,
-            config.seed,
-        ),
-    };
     let out = args.out.unwrap_or(file.out);
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let curve_path = out.join("curve.csv");
-    let mut curve = std::fs::File::create(&curve_path)
-        .with_context(|| format!("creating {}", curve_path.display()))?;
-    writeln!(curve, "{}", uav_policy::train::CURVE_HEADER)?;
-    let started = std::time::Instant::now();
-    let rows = train(&mut policy, &config, args.start_episode, &mut curve)?;
-    let secs = started.elapsed().as_secs_f64();
     let checkpoint = out.join("policy.safetensors");
-    policy.save(&checkpoint)?;
+    let curve_path = out.join("curve.csv");
+    let resume_from = args
+        .resume_from
+        .clone()
+        .or(args.resume.then(|| checkpoint.clone()));
+    let (mut policy, mut state) = match &resume_from {
+        Some(path) => {
+            let policy = Policy::load(path, device)?;
+            let state = TrainState::resume(&policy, &config, path)?;
+            (policy, state)
+        }
+        None => {
+            let policy = Policy::seeded(
+                NetworkConfig {
+                    hidden: n.hidden,
+                    stacks: n.stacks,
+                    heads: n.heads,
+                    ff: n.ff,
+                },
+                device,
+                config.seed,
+            );
+            let state = TrainState::new(&policy, &config);
+            (policy, state)
+        }
+    };
+    let mut curve = open_curve(&curve_path, state.episode)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .context("installing the Ctrl-C handler")?;
+    }
+    // Trains in chunks and saves the checkpoint with its state after each, so a crash
+    // loses at most one chunk and Ctrl-C none.
+    let per_update = config.episodes_per_update;
+    let chunk = config.validate_every.max(per_update).div_ceil(per_update) * per_update;
+    let target = state.episode + config.episodes;
+    let started = std::time::Instant::now();
+    let mut done = 0;
+    let mut last = None;
+    while state.episode < target && !stop.load(Ordering::Relaxed) {
+        let part = TrainConfig {
+            episodes: chunk.min(target - state.episode),
+            ..config.clone()
+        };
+        let rows = train(&mut policy, &part, &mut state, &mut curve, &stop)?;
+        done += rows.len();
+        last = rows.iter().rev().find_map(|r| r.validation_greedy).or(last);
+        state.save(&policy, &checkpoint)?;
+    }
+    curve.flush()?;
+    let secs = started.elapsed().as_secs_f64();
+    if stop.load(Ordering::Relaxed) {
+        println!(
+            "stopped at episode {}; the checkpoint and curve so far are in {} (continue with --resume)",
+            state.episode,
+            out.display()
+        );
+        return Ok(ExitCode::from(130));
+    }
     if let Some(path) = &file.checkpoint {
         copy_to(&checkpoint, path)?;
     }
-    let last = rows.iter().rev().find_map(|r| r.validation_greedy);
     println!(
         "{} episodes in {:.1} s ({:.1} episodes/s) on {:?}; last validation greedy E {}; wrote {} and {}",
-        rows.len(),
+        done,
         secs,
-        rows.len() as f64 / secs,
+        done as f64 / secs,
         device,
         last.map_or("-".into(), |v| format!("{v:.3}")),
         curve_path.display(),
         checkpoint.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The curve file, ready to append to: a fresh one with its header, or (resuming at
+/// `episode` > 0) the existing one cut back to the rows up to `episode`, so a curve that ran
+/// ahead of its last checkpoint never holds an episode twice.
+fn open_curve(path: &Path, episode: usize) -> anyhow::Result<std::io::BufWriter<std::fs::File>> {
+    let mut text = format!("{}\n", uav_policy::train::CURVE_HEADER);
+    if episode > 0 {
+        let old = std::fs::read_to_string(path)
+            .with_context(|| format!("reading {} to continue it", path.display()))?;
+        for line in old.lines().skip(1) {
+            let n: usize = line
+                .split(',')
+                .next()
+                .and_then(|e| e.parse().ok())
+                .with_context(|| format!("{}: a row without an episode number", path.display()))?;
+            if n <= episode {
+                text.push_str(line);
+                text.push('\n');
+            }
+        }
+    }
+    std::fs::write(path, &text).with_context(|| format!("writing {}", path.display()))?;
+    let file = std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .with_context(|| format!("opening {}", path.display()))?;
+    Ok(std::io::BufWriter::new(file))
 }
 
 fn copy_to(from: &Path, to: &Path) -> anyhow::Result<()> {
