@@ -47,10 +47,19 @@ impl Adam {
 
     /// Clears the gradients, back-propagates `loss` and takes one step.
     pub fn backward_step(&mut self, loss: &Tensor) {
+        self.zero_grad();
+        loss.backward();
+        self.step();
+    }
+
+    pub fn zero_grad(&mut self) {
         for (_, p, _, _) in &mut self.params {
             p.zero_grad();
         }
-        loss.backward();
+    }
+
+    /// One step along the gradients accumulated since [`Adam::zero_grad`].
+    pub fn step(&mut self) {
         self.step += 1;
         let t = self.step as f64;
         let (b1, b2) = (self.beta1, self.beta2);

@@ -4,8 +4,10 @@
 
 pub mod adam;
 pub mod decode;
+pub mod learn;
 pub mod network;
 pub mod policy;
+pub mod rollout;
 pub mod train;
 
 pub use decode::{Decoding, RlSolver, decode};

@@ -1,11 +1,12 @@
 //! REINFORCE and REINFORCE with a critic baseline (Sec. 3.2, Algorithm 1), in one process.
 //!
-//! Each update plays `episodes_per_update` episodes in lockstep on fresh instances of one
-//! training scale (the scales take turns), sampling from the current policy. For every step
-//! t: G_t = sum_{k>t} gamma^(k-t-1) r_k; delta = G_t - v(s_t) (delta = G_t without the
-//! critic); the critic descends (G_t - v(s_t))^2 and the actor ascends
-//! gamma^t * delta * grad log pi(a_t | s_t), plus `entropy` times the policy's entropy.
-//! Adam for both.
+//! Each update plays its tasks ([`crate::rollout`]: `episodes_per_update` episodes on fresh
+//! instances of the training scales, sampled from the current policy) and learns from their
+//! records ([`crate::learn`]): for every step t, G_t = sum_{k>=t} gamma^(k-t) r_k and
+//! delta = G_t - v(s_t) (delta = G_t without the critic); the critic descends
+//! (G_t - v(s_t))^2 and the actor ascends gamma^t * delta * grad log pi(a_t | s_t), plus
+//! `entropy` times the policy's entropy. Adam for both. The fleet (`worker` and `learner`)
+//! runs the same two halves in separate processes.
 //!
 //! Beyond the paper, `Baseline::Shared` plays `samples_per_instance` rollouts of every
 //! instance and uses each rollout's E minus the mean E of its instance's rollouts as the
@@ -20,17 +21,17 @@ use std::io::Write;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use tch::{Kind, Tensor};
+use tch::Tensor;
 use uav_model::generator::{GeneratorConfig, generate};
-use uav_model::sim::EnvBatch;
+use uav_model::sim::{Record, RecordBuf};
 use uav_model::{Scenario, effectiveness};
 
 use crate::decode::{Decoding, decode};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 use crate::adam::Adam;
-use crate::policy::{BatchInput, Policy, PolicyError, sample_pairs};
+use crate::learn;
+use crate::policy::{Policy, PolicyError};
+use crate::rollout::{play_task, tasks_per_update};
 
 /// Everything Algorithm 1 is configured by.
 #[derive(Debug, Clone, PartialEq)]
@@ -201,31 +202,20 @@ pub fn train(
     let validation: Vec<Scenario> = (0..config.validation_instances as u64)
         .map(|k| generate(&GeneratorConfig::paper(vu, vv), VALIDATION_SEED + k))
         .collect();
-    let per_update = config.episodes_per_update.max(1);
+    let tasks = tasks_per_update(config);
+    let per_update = tasks * config.samples_per_instance.max(1);
     let mut rows = Vec::new();
     let mut update = first_episode / per_update;
     while state.episode < first_episode + config.episodes && !stop.load(Ordering::Relaxed) {
-        let scale = config.scales[update % config.scales.len()];
-        let group = config.samples_per_instance.max(1);
-        let scenarios: Vec<Scenario> = (0..per_update.div_ceil(group))
-            .map(|k| {
-                let seed = config
-                    .seed
-                    .wrapping_mul(1_000_003)
-                    .wrapping_add((update * per_update + k) as u64);
-                generate(&GeneratorConfig::paper(scale.0, scale.1), seed)
-            })
+        let records: Vec<RecordBuf> = (0..tasks)
+            .map(|g| play_task(policy, config, (update * tasks + g) as u64))
             .collect();
-        let scenarios: Vec<&Scenario> = scenarios
-            .iter()
-            .flat_map(|s| std::iter::repeat_n(s, group))
-            .collect();
-        // Each update draws its actions from its own stream of the seed, so a resumed run
-        // continues exactly as the run it resumes would have.
-        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-        rng.set_stream(update as u64);
-        let stats = update_once(policy, config, &scenarios, state, &mut rng);
-        for e in &stats.returns {
+        let views: Vec<Record> = records.iter().map(RecordBuf::record).collect();
+        let stats = learn::update(policy, config, state, &views);
+        let scales = views.iter().flat_map(|r| {
+            std::iter::repeat_n((r.shape.n_uavs, r.shape.n_targets), r.shape.rollouts)
+        });
+        for (e, scale) in stats.returns.iter().zip(scales) {
             state.episode += 1;
             let episode = state.episode;
             let validate =
@@ -261,127 +251,4 @@ pub fn mean_greedy(policy: &Policy, instances: &[Scenario]) -> f64 {
         .map(|s| effectiveness(s, &decode(policy, s, Decoding::Greedy, 0)))
         .sum();
     total / instances.len().max(1) as f64
-}
-
-struct UpdateStats {
-    returns: Vec<f64>,
-    loss: f64,
-    critic_loss: f64,
-    entropy: f64,
-}
-
-fn update_once(
-    policy: &Policy,
-    config: &TrainConfig,
-    scenarios: &[&Scenario],
-    state: &mut TrainState,
-    rng: &mut ChaCha8Rng,
-) -> UpdateStats {
-    let b = scenarios.len();
-    let device = policy.device;
-    let n_targets = scenarios[0].n_targets();
-    let mut batch = EnvBatch::new(scenarios.iter().copied());
-    let mut input = BatchInput::default();
-    let mut rewards = vec![0.0; b];
-    let (mut log_pi, mut values, mut entropies, mut alive, mut reward_rows) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    while !batch.all_done() {
-        let live: Vec<f32> = batch
-            .envs()
-            .iter()
-            .map(|e| if e.is_done() { 0.0 } else { 1.0 })
-            .collect();
-        let (x, m) = input.tensors(&batch, device);
-        let lp = policy.net.log_probs(&x, &m, true);
-        let p = lp.exp();
-        let actions = tch::no_grad(|| sample_pairs(&p, n_targets, rng));
-        let chosen: Vec<i64> = actions
-            .iter()
-            .map(|a| (a.uav * n_targets + a.target) as i64)
-            .collect();
-        let chosen = Tensor::from_slice(&chosen).view([-1, 1]).to_device(device);
-        log_pi.push(lp.gather(1, &chosen, false).squeeze_dim(1));
-        entropies.push(-(p * lp.masked_fill(&lp.isinf(), 0.0)).sum_dim_intlist(
-            1,
-            false,
-            Kind::Float,
-        ));
-        if config.baseline == Baseline::Critic {
-            values.push(policy.critic.value(&x, true));
-        }
-        batch
-            .step(&actions, &mut rewards)
-            .expect("sampled pairs are feasible");
-        alive.push(Tensor::from_slice(&live).to_device(device));
-        reward_rows.push(rewards.clone());
-    }
-    let steps = reward_rows.len();
-    // G_t = r_t + gamma G_(t+1), r_t the reward of the step-t action.
-    let mut returns = vec![vec![0f32; b]; steps];
-    let mut next = vec![0f64; b];
-    for t in (0..steps).rev() {
-        for k in 0..b {
-            next[k] = reward_rows[t][k] + config.gamma * next[k];
-            returns[t][k] = next[k] as f32;
-        }
-    }
-    let g = Tensor::from_slice(&returns.concat())
-        .view([steps as i64, b as i64])
-        .to_device(device);
-    let alive = Tensor::stack(&alive, 0);
-    let log_pi = Tensor::stack(&log_pi, 0);
-    let entropy = Tensor::stack(&entropies, 0);
-    let discount: Vec<f32> = (0..steps)
-        .map(|t| config.gamma.powi(t as i32) as f32)
-        .collect();
-    let discount = Tensor::from_slice(&discount)
-        .view([steps as i64, 1])
-        .to_device(device);
-    let n = b as f64;
-    let (actor, critic_loss) = match config.baseline {
-        Baseline::Critic => {
-            let vals = Tensor::stack(&values, 0);
-            let critic_loss = ((&g - &vals).square() * &alive).sum(Kind::Float) / n;
-            let delta = &g - vals.detach();
-            (
-                -(discount * delta * &log_pi * &alive).sum(Kind::Float) / n,
-                Some(critic_loss),
-            )
-        }
-        Baseline::None => (
-            -(discount * &g * &log_pi * &alive).sum(Kind::Float) / n,
-            None,
-        ),
-        Baseline::Shared => {
-            let group = config.samples_per_instance.max(1);
-            let e: Vec<f64> = batch.envs().iter().map(|e| e.effectiveness()).collect();
-            let adv: Vec<f32> = e
-                .chunks(group)
-                .flat_map(|c| {
-                    let mean = c.iter().sum::<f64>() / c.len() as f64;
-                    c.iter().map(move |x| (x - mean) as f32)
-                })
-                .collect();
-            let adv = Tensor::from_slice(&adv)
-                .view([1, b as i64])
-                .to_device(device);
-            (-(adv * &log_pi * &alive).sum(Kind::Float) / n, None)
-        }
-    };
-    let ent = (entropy * &alive).sum(Kind::Float) / alive.sum(Kind::Float).clamp_min(1.0);
-    let loss = &actor - &ent * config.entropy;
-    state.opt_policy.backward_step(&loss);
-    let critic_value = match critic_loss {
-        Some(c) => {
-            state.opt_critic.backward_step(&c);
-            f64::try_from(c).unwrap_or(f64::NAN)
-        }
-        None => 0.0,
-    };
-    UpdateStats {
-        returns: batch.envs().iter().map(|e| e.effectiveness()).collect(),
-        loss: f64::try_from(loss).unwrap_or(f64::NAN),
-        critic_loss: critic_value,
-        entropy: f64::try_from(ent).unwrap_or(f64::NAN),
-    }
 }

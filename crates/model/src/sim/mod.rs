@@ -9,7 +9,9 @@
 mod batch;
 mod env;
 pub mod features;
+pub mod record;
 
 pub use batch::EnvBatch;
 pub use env::{Env, InfeasibleAction, Pair};
 pub use features::{FEATURES, FeatureScale};
+pub use record::{Record, RecordBuf, RecordMut, RecordShape};

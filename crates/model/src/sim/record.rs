@@ -1,0 +1,319 @@
+//! A recorded group of rollouts as plain memory: what a learner needs to compute an update
+//! without re-simulating.
+//!
+//! A record holds R rollouts of one scenario, step by step. It is laid out in `u64` words so
+//! that a rollout worker can write it in place into a shared-memory sample and a learner can
+//! read its sections as tensors where they lie. Sections, in this order, each starting on an
+//! 8-byte boundary, steps first so that the steps actually played are a contiguous prefix:
+//!
+//! | section | type | shape |
+//! |---|---|---|
+//! | features | f32 | [steps_cap, R, N_U, N_V, 12] |
+//! | mask | u8 (1 = feasible) | [steps_cap, R, N_U * N_V] |
+//! | actions | i32 (flat pair index, UAV-major; -1 once the rollout is over) | [steps_cap, R] |
+//! | rewards | f32 | [steps_cap, R] |
+//! | log_probs | f32 (behaviour policy's log pi(a_t \| s_t); 0 once over) | [steps_cap, R] |
+//! | effectiveness | f64 (the rollout's E) | [R] |
+//!
+//! `steps_cap` bounds the steps of any rollout: every step spends one attack, so the sum of
+//! the swarm's attacks is enough ([`RecordShape::of`]).
+
+use super::FEATURES;
+use crate::Scenario;
+
+/// The sizes a record is laid out by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RecordShape {
+    pub steps_cap: usize,
+    pub rollouts: usize,
+    pub n_uavs: usize,
+    pub n_targets: usize,
+}
+
+/// Byte offsets of the sections and the total size in words.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Layout {
+    mask: usize,
+    actions: usize,
+    rewards: usize,
+    log_probs: usize,
+    effectiveness: usize,
+    words: usize,
+}
+
+fn round8(bytes: usize) -> usize {
+    bytes.div_ceil(8) * 8
+}
+
+impl RecordShape {
+    /// The shape for `rollouts` rollouts of `s`.
+    pub fn of(s: &Scenario, rollouts: usize) -> Self {
+        RecordShape {
+            steps_cap: s
+                .uavs
+                .iter()
+                .map(|u| u.attacks as usize)
+                .sum::<usize>()
+                .max(1),
+            rollouts,
+            n_uavs: s.n_uavs(),
+            n_targets: s.n_targets(),
+        }
+    }
+
+    pub fn pairs(&self) -> usize {
+        self.n_uavs * self.n_targets
+    }
+
+    /// (step, rollout) rows.
+    fn rows(&self) -> usize {
+        self.steps_cap * self.rollouts
+    }
+
+    fn layout(&self) -> Layout {
+        let rows = self.rows();
+        let mask = round8(rows * self.pairs() * FEATURES * 4);
+        let actions = mask + round8(rows * self.pairs());
+        let rewards = actions + round8(rows * 4);
+        let log_probs = rewards + round8(rows * 4);
+        let effectiveness = log_probs + round8(rows * 4);
+        let end = effectiveness + self.rollouts * 8;
+        Layout {
+            mask,
+            actions,
+            rewards,
+            log_probs,
+            effectiveness,
+            words: end / 8,
+        }
+    }
+
+    /// The record's size in `u64` words.
+    pub fn words(&self) -> usize {
+        self.layout().words
+    }
+
+    /// Features per (step, rollout) row.
+    pub fn features_per_row(&self) -> usize {
+        self.pairs() * FEATURES
+    }
+}
+
+/// A record being written: `steps` says how many steps are filled in so far.
+pub struct RecordMut<'a> {
+    pub shape: RecordShape,
+    bytes: &'a mut [u8],
+}
+
+/// A finished record: its first `steps` steps are played.
+#[derive(Clone, Copy)]
+pub struct Record<'a> {
+    pub shape: RecordShape,
+    pub steps: usize,
+    bytes: &'a [u8],
+}
+
+impl<'a> RecordMut<'a> {
+    /// A record over `words`, which must hold exactly `shape.words()` words.
+    pub fn new(shape: RecordShape, words: &'a mut [u64]) -> Self {
+        assert_eq!(words.len(), shape.words(), "record buffer size");
+        RecordMut {
+            shape,
+            bytes: bytemuck::cast_slice_mut(words),
+        }
+    }
+
+    fn section<T: bytemuck::Pod>(&mut self, start: usize, len: usize) -> &mut [T] {
+        let n = len * std::mem::size_of::<T>();
+        bytemuck::cast_slice_mut(&mut self.bytes[start..start + n])
+    }
+
+    /// The features of step `t`: `[R, N_U, N_V, 12]`.
+    pub fn features_mut(&mut self, t: usize) -> &mut [f32] {
+        let n = self.shape.rollouts * self.shape.features_per_row();
+        &mut self.section::<f32>(0, self.shape.rows() * self.shape.features_per_row())
+            [t * n..(t + 1) * n]
+    }
+
+    /// The masks of step `t`: `[R, N_U * N_V]`.
+    pub fn mask_mut(&mut self, t: usize) -> &mut [u8] {
+        let n = self.shape.rollouts * self.shape.pairs();
+        let start = self.shape.layout().mask;
+        &mut self.section::<u8>(start, self.shape.rows() * self.shape.pairs())[t * n..(t + 1) * n]
+    }
+
+    /// Step `t`'s actions, rewards and behaviour log-probabilities, one per rollout.
+    pub fn step_mut(&mut self, t: usize) -> (&mut [i32], &mut [f32], &mut [f32]) {
+        let l = self.shape.layout();
+        let (r, rows) = (self.shape.rollouts, self.shape.rows());
+        let (_, rest) = self.bytes.split_at_mut(l.actions);
+        let (actions, rest) = rest.split_at_mut(l.rewards - l.actions);
+        let (rewards, rest) = rest.split_at_mut(l.log_probs - l.rewards);
+        let (log_probs, _) = rest.split_at_mut(l.effectiveness - l.log_probs);
+        let actions: &mut [i32] = bytemuck::cast_slice_mut(&mut actions[..rows * 4]);
+        let rewards: &mut [f32] = bytemuck::cast_slice_mut(&mut rewards[..rows * 4]);
+        let log_probs: &mut [f32] = bytemuck::cast_slice_mut(&mut log_probs[..rows * 4]);
+        (
+            &mut actions[t * r..(t + 1) * r],
+            &mut rewards[t * r..(t + 1) * r],
+            &mut log_probs[t * r..(t + 1) * r],
+        )
+    }
+
+    /// Each rollout's E.
+    pub fn effectiveness_mut(&mut self) -> &mut [f64] {
+        let start = self.shape.layout().effectiveness;
+        self.section::<f64>(start, self.shape.rollouts)
+    }
+
+    /// The record as finished after `steps` steps.
+    pub fn finish(self, steps: usize) -> Record<'a> {
+        assert!(
+            steps <= self.shape.steps_cap,
+            "more steps than the record holds"
+        );
+        Record {
+            shape: self.shape,
+            steps,
+            bytes: self.bytes,
+        }
+    }
+}
+
+impl<'a> Record<'a> {
+    /// A finished record over `words` (exactly `shape.words()` of them).
+    pub fn new(shape: RecordShape, steps: usize, words: &'a [u64]) -> Self {
+        assert_eq!(words.len(), shape.words(), "record buffer size");
+        assert!(steps <= shape.steps_cap, "more steps than the record holds");
+        Record {
+            shape,
+            steps,
+            bytes: bytemuck::cast_slice(words),
+        }
+    }
+
+    fn section<T: bytemuck::Pod>(&self, start: usize, len: usize) -> &'a [T] {
+        let n = len * std::mem::size_of::<T>();
+        bytemuck::cast_slice(&self.bytes[start..start + n])
+    }
+
+    /// The played steps' features, `[steps, R, N_U, N_V, 12]` flat.
+    pub fn features(&self) -> &'a [f32] {
+        self.section(
+            0,
+            self.steps * self.shape.rollouts * self.shape.features_per_row(),
+        )
+    }
+
+    /// The played steps' masks, `[steps, R, N_U * N_V]` flat.
+    pub fn mask(&self) -> &'a [u8] {
+        self.section(
+            self.shape.layout().mask,
+            self.steps * self.shape.rollouts * self.shape.pairs(),
+        )
+    }
+
+    /// `[steps, R]` flat.
+    pub fn actions(&self) -> &'a [i32] {
+        self.section(
+            self.shape.layout().actions,
+            self.steps * self.shape.rollouts,
+        )
+    }
+
+    /// `[steps, R]` flat.
+    pub fn rewards(&self) -> &'a [f32] {
+        self.section(
+            self.shape.layout().rewards,
+            self.steps * self.shape.rollouts,
+        )
+    }
+
+    /// `[steps, R]` flat.
+    pub fn log_probs(&self) -> &'a [f32] {
+        self.section(
+            self.shape.layout().log_probs,
+            self.steps * self.shape.rollouts,
+        )
+    }
+
+    /// `[R]`.
+    pub fn effectiveness(&self) -> &'a [f64] {
+        self.section(self.shape.layout().effectiveness, self.shape.rollouts)
+    }
+}
+
+/// A record in memory of its own (the single-process trainer's, and tests').
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordBuf {
+    pub shape: RecordShape,
+    pub steps: usize,
+    pub words: Vec<u64>,
+}
+
+impl RecordBuf {
+    pub fn new(shape: RecordShape) -> Self {
+        RecordBuf {
+            shape,
+            steps: 0,
+            words: vec![0; shape.words()],
+        }
+    }
+
+    pub fn writer(&mut self) -> RecordMut<'_> {
+        RecordMut::new(self.shape, &mut self.words)
+    }
+
+    pub fn record(&self) -> Record<'_> {
+        Record::new(self.shape, self.steps, &self.words)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sections_do_not_overlap_and_read_back() {
+        let shape = RecordShape {
+            steps_cap: 5,
+            rollouts: 3,
+            n_uavs: 4,
+            n_targets: 3,
+        };
+        let mut buf = RecordBuf::new(shape);
+        let mut w = buf.writer();
+        for t in 0..5 {
+            w.features_mut(t).fill(t as f32 + 0.5);
+            w.mask_mut(t).fill(t as u8 + 1);
+            let (a, r, l) = w.step_mut(t);
+            a.fill(t as i32 * 10);
+            r.fill(t as f32 * 2.0);
+            l.fill(-(t as f32));
+        }
+        w.effectiveness_mut().copy_from_slice(&[1.0, 2.0, 3.0]);
+        buf.steps = 4;
+        let rec = buf.record();
+        let per_step = 3 * 12 * 12;
+        assert_eq!(rec.features().len(), 4 * per_step);
+        assert!(rec.features()[..per_step].iter().all(|&x| x == 0.5));
+        assert!(rec.features()[3 * per_step..].iter().all(|&x| x == 3.5));
+        assert_eq!(rec.mask().len(), 4 * 3 * 12);
+        assert_eq!(rec.mask()[3 * 36], 4);
+        assert_eq!(
+            rec.actions(),
+            &[0, 0, 0, 10, 10, 10, 20, 20, 20, 30, 30, 30]
+        );
+        assert_eq!(rec.rewards()[11], 6.0);
+        assert_eq!(rec.log_probs()[11], -3.0);
+        assert_eq!(rec.effectiveness(), &[1.0, 2.0, 3.0]);
+    }
+
+    #[test]
+    fn the_step_bound_is_the_swarm_s_attacks() {
+        let s = crate::scenario::tests::two_by_two(crate::DistanceModel::Sequential);
+        let shape = RecordShape::of(&s, 2);
+        let attacks: u32 = s.uavs.iter().map(|u| u.attacks).sum();
+        assert_eq!(shape.steps_cap, attacks as usize);
+    }
+}
