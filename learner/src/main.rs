@@ -1,13 +1,102 @@
-//! `learner`: the training process (Algorithm 1).
+//! `learner`: the fleet's training process.
 //!
-//! It owns the optimizer and the critic and performs the REINFORCE updates from the
-//! episodes the workers stream to it. It needs the libtorch policy network, which arrives
-//! with issue 4; until then this binary says so and exits with status 2.
+//! Owns the policy, the critic and both optimizers; makes the Algorithm 1 updates of
+//! `uav_policy::learn` from the episodes the workers stream to it over iceoryx2, and
+//! publishes every new weight version. Started by `orchestrator train CONFIG --workers N`
+//! with the run's plan (`OUT/fleet.json`). Writes `OUT/curve.csv` as the single-process
+//! trainer does, the checkpoint `OUT/policy.safetensors` after every chunk of episodes and
+//! when stopped (SIGINT, SIGTERM), and `OUT/learner-summary.json` at the end.
 
-fn main() -> std::process::ExitCode {
-    eprintln!(
-        "learner: the policy network and Algorithm 1 are not built yet (issue 4); \
-         nothing to train. The problem model, simulator and baselines are in `orchestrator`."
+mod gather;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::Context;
+use clap::Parser;
+use tch::Device;
+use uav_policy::plan::FleetPlan;
+use uav_policy::rollout::tasks_per_update;
+use uav_policy::train::{open_curve, train_checkpointed};
+use uav_policy::{Policy, TrainState};
+
+use gather::FleetRollouts;
+
+#[derive(Parser)]
+#[command(name = "learner", version, about = "The fleet's training process")]
+struct Args {
+    /// The run's plan, written by the orchestrator.
+    #[arg(long)]
+    plan: PathBuf,
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("learner: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> anyhow::Result<ExitCode> {
+    let args = Args::parse();
+    let plan = FleetPlan::read(&args.plan).map_err(anyhow::Error::msg)?;
+    tch::set_num_threads(plan.learner_threads.max(1) as i32);
+    let config = &plan.train;
+    let checkpoint = plan.out.join("policy.safetensors");
+    let (mut policy, mut state) = match &plan.resume_from {
+        Some(path) => {
+            let policy = Policy::load(path, Device::Cpu)?;
+            let state = TrainState::resume(&policy, config, path)?;
+            (policy, state)
+        }
+        None => {
+            let policy = Policy::seeded(plan.network, Device::Cpu, config.seed);
+            let state = TrainState::new(&policy, config);
+            (policy, state)
+        }
+    };
+    let per_update = plan.episodes_per_update();
+    let updates_done = (state.episode / per_update) as u64;
+    let total_updates = ((state.episode + config.episodes).div_ceil(per_update)) as u64;
+    let total_tasks = total_updates * tasks_per_update(config) as u64;
+    let curve_path = plan.out.join("curve.csv");
+    let mut curve = open_curve(&curve_path, state.episode)?;
+    let mut fleet = FleetRollouts::new(plan.clone(), policy.flat_weights().len(), total_tasks)
+        .context("opening the fleet's services")?;
+    fleet.publish(&policy, updates_done, false)?;
+    let stop = AtomicBool::new(false);
+    let result = train_checkpointed(
+        &mut policy,
+        config,
+        &mut state,
+        &mut curve,
+        &stop,
+        &mut fleet,
+        &checkpoint,
     );
-    std::process::ExitCode::from(2)
+    let stopped = stop.load(std::sync::atomic::Ordering::Relaxed);
+    use std::io::Write;
+    curve.flush()?;
+    result?;
+    // Tell the workers to finish, and say what was seen.
+    fleet.publish(&policy, (state.episode / per_update) as u64, true)?;
+    let summary = fleet.summary();
+    std::fs::write(
+        plan.out.join("learner-summary.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
+    fleet.beat(true);
+    if stopped {
+        eprintln!(
+            "learner: stopped at episode {}; checkpoint {}",
+            state.episode,
+            checkpoint.display()
+        );
+        return Ok(ExitCode::from(130));
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -6,6 +6,7 @@
 mod cmd;
 mod device;
 mod experiment;
+mod fleet;
 mod methods;
 mod paper;
 mod report;

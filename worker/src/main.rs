@@ -1,77 +1,152 @@
-//! `worker`: the rollout process.
+//! `worker`: a rollout process of the fleet.
 //!
-//! For now it plays episodes with the uniform random behaviour policy (RSA) on freshly
-//! generated instances, drawing each episode's scale from `--scales`, across the cores, and
-//! reports the rollout throughput. The policy-driven rollouts that stream to the learner
-//! replace the behaviour policy when the policy crate lands (issue 4 and 5).
+//! Plays the tasks of its slot (task k belongs to slot k % workers, see
+//! `uav_policy::rollout`) with the newest weights the learner published: the simulator and
+//! the policy (CPU, one libtorch thread, no gradient) write each step straight into a loaned
+//! shared-memory sample, which is sent when the task is done. A task is started only inside
+//! the window the newest weights open, which bounds the policy lag; outside it the worker
+//! waits for newer weights. Heartbeats go out every 200 ms, also during a long task. Ends
+//! when the learner says training is over, or on SIGINT / SIGTERM.
+//!
+//! Started by `orchestrator train CONFIG --workers N`.
 
-use std::time::Instant;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Parser;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
-use uav_model::generator::{GeneratorConfig, generate, parse_scale};
-use uav_model::sim::Env;
-use uav_solvers::random_episode;
+use tch::Device;
+use uav_fleet::{
+    EpisodeQueue, EpisodeSender, FleetNode, Heartbeat, HeartbeatSender, Role, ServiceNames,
+    WeightsHeader, WeightsReceiver,
+};
+use uav_model::sim::RecordShape;
+use uav_policy::Policy;
+use uav_policy::plan::FleetPlan;
+use uav_policy::rollout::{Task, play_observed};
 
 #[derive(Parser)]
-#[command(
-    name = "worker",
-    version,
-    about = "Plays task-assignment episodes and reports rollout throughput"
-)]
+#[command(name = "worker", version, about = "A rollout process of the fleet")]
 struct Args {
-    /// Scales to draw each episode's instance from, `MxN` (N = 3, 6 or 10), comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "10x3,20x6,50x10")]
-    scales: Vec<String>,
-    /// Number of episodes.
-    #[arg(long, default_value_t = 10_000)]
-    episodes: u64,
-    /// Seed of the episode stream: episode k uses instance seed `seed + k`.
+    /// The run's plan, written by the orchestrator.
+    #[arg(long)]
+    plan: PathBuf,
+    /// Which tasks to play: those with index % workers == slot.
+    #[arg(long)]
+    slot: u32,
+    /// Counts this slot's restarts; names the worker's episodes with its slot.
     #[arg(long, default_value_t = 0)]
-    seed: u64,
+    incarnation: u32,
 }
 
-fn main() -> anyhow::Result<()> {
-    let args = Args::parse();
-    let configs = args
-        .scales
-        .iter()
-        .map(|s| {
-            parse_scale(s)
-                .map(|(m, n)| GeneratorConfig::paper(m, n))
-                .with_context(|| {
-                    format!("--scales: `{s}` is not a scale like 10x3 (targets 3, 6 or 10)")
-                })
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    if configs.is_empty() {
-        bail!("--scales: name at least one scale");
+fn main() -> ExitCode {
+    match run() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("worker: {e:#}");
+            ExitCode::FAILURE
+        }
     }
-    let start = Instant::now();
-    let (steps, ret) = (0..args.episodes)
-        .into_par_iter()
-        .map(|k| {
-            let mut rng = ChaCha8Rng::seed_from_u64(args.seed.wrapping_add(k));
-            let cfg = &configs[rng.random_range(0..configs.len())];
-            let scenario = generate(cfg, args.seed.wrapping_add(k));
-            let mut env = Env::new(&scenario);
-            let ret = random_episode(&mut env, &mut rng);
-            (env.actions().len() as u64, ret)
-        })
-        .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
-    let secs = start.elapsed().as_secs_f64();
-    println!(
-        "{} episodes ({} steps) in {:.3} s on {} threads: {:.0} episodes/s, {:.0} steps/s, mean return {:.3}",
-        args.episodes,
-        steps,
-        secs,
-        rayon::current_num_threads(),
-        args.episodes as f64 / secs,
-        steps as f64 / secs,
-        ret / args.episodes.max(1) as f64
-    );
-    Ok(())
+}
+
+struct Beats {
+    sender: HeartbeatSender,
+    last: Instant,
+    template: Heartbeat,
+}
+
+impl Beats {
+    fn maybe(&mut self, sent: u64, version: u64) {
+        if self.last.elapsed() >= Duration::from_millis(200) {
+            self.now(sent, version, false);
+        }
+    }
+
+    fn now(&mut self, sent: u64, version: u64, finished: bool) {
+        let _ = self.sender.send(Heartbeat {
+            episodes: sent,
+            weight_version: version,
+            finished: finished as u32,
+            ..self.template
+        });
+        self.last = Instant::now();
+    }
+}
+
+fn run() -> anyhow::Result<ExitCode> {
+    let args = Args::parse();
+    let plan = FleetPlan::read(&args.plan).map_err(anyhow::Error::msg)?;
+    tch::set_num_threads(1);
+    let names = ServiceNames::of(&plan.run_id);
+    let node = FleetNode::new(&format!("worker-{}-{}", args.slot, args.incarnation))?;
+    let queue = EpisodeQueue {
+        max_words: plan.max_record_words(),
+        depth: plan.window_tasks() + plan.workers,
+        held: plan.window_tasks() + plan.workers,
+    };
+    let mut sender = EpisodeSender::new(&node, &names, queue, args.slot, args.incarnation)
+        .context("opening the episode service")?;
+    let weights = WeightsReceiver::new(&node, &names).context("opening the weights service")?;
+    let mut beats = Beats {
+        sender: HeartbeatSender::new(&node, &names)?,
+        last: Instant::now() - Duration::from_secs(1),
+        template: Heartbeat {
+            role: Role::Worker as u32,
+            slot: args.slot,
+            incarnation: args.incarnation,
+            ..Heartbeat::default()
+        },
+    };
+    let mut policy = Policy::new(plan.network, Device::Cpu);
+    let mut current: Option<WeightsHeader> = None;
+    let slots = plan.workers.max(1) as u64;
+    let slot = args.slot as u64;
+    let mut next = slot;
+    loop {
+        if !node.tick(Duration::ZERO) {
+            return Ok(ExitCode::from(130));
+        }
+        if let Some(w) = weights.latest()? {
+            if w.is_intact() {
+                policy.load_flat_weights(w.weights())?;
+                current = Some(*w.header());
+            } else {
+                eprintln!(
+                    "worker {}: weights failed their checksum; waiting for the next",
+                    args.slot
+                );
+            }
+        }
+        let version = current.map_or(0, |h| h.version);
+        beats.maybe(sender.sent(), version);
+        let Some(h) = current else {
+            node.tick(Duration::from_millis(1));
+            continue;
+        };
+        if h.finished == 1 {
+            break;
+        }
+        if next < h.first_needed_task {
+            // Tasks before the update in progress are learned from already.
+            next = h.first_needed_task + (slot + slots - h.first_needed_task % slots) % slots;
+        }
+        if next >= h.window_end_task {
+            node.tick(Duration::from_millis(1));
+            continue;
+        }
+        let task = Task::new(&plan.train, next);
+        let scenario = task.scenario();
+        let shape = RecordShape::of(&scenario, task.rollouts);
+        let mut rng = task.rng(plan.train.seed);
+        let sent = sender.sent();
+        sender.send(shape, next, h.version, |rec| {
+            play_observed(&policy, &scenario, &mut rng, rec, &mut || {
+                beats.maybe(sent, version)
+            })
+        })?;
+        next += slots;
+    }
+    beats.now(sender.sent(), current.map_or(0, |h| h.version), true);
+    Ok(ExitCode::SUCCESS)
 }

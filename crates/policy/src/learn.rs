@@ -26,8 +26,9 @@ pub const CHUNK_PAIRS: usize = 1 << 17;
 /// What an update reports.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UpdateStats {
-    /// E of every rollout, in record order.
+    /// E of every rollout, in record order, and its scale.
     pub returns: Vec<f64>,
+    pub scales: Vec<(usize, usize)>,
     pub loss: f64,
     pub critic_loss: f64,
     pub entropy: f64,
@@ -200,6 +201,12 @@ pub fn update(
         returns: records
             .iter()
             .flat_map(|r| r.effectiveness().iter().copied())
+            .collect(),
+        scales: records
+            .iter()
+            .flat_map(|r| {
+                std::iter::repeat_n((r.shape.n_uavs, r.shape.n_targets), r.shape.rollouts)
+            })
             .collect(),
         loss: loss_sum,
         critic_loss: critic_sum,

@@ -6,6 +6,7 @@ pub mod adam;
 pub mod decode;
 pub mod learn;
 pub mod network;
+pub mod plan;
 pub mod policy;
 pub mod rollout;
 pub mod train;

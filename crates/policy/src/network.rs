@@ -16,7 +16,7 @@ use tch::{Kind, Tensor};
 use uav_model::sim::FEATURES;
 
 /// Sizes of the network (Table 4 defaults).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct NetworkConfig {
     pub hidden: i64,
     pub stacks: i64,

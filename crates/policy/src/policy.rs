@@ -21,6 +21,9 @@ pub enum PolicyError {
     Checkpoint { path: String, message: String },
     #[error(transparent)]
     Torch(#[from] tch::TchError),
+    /// Where the records come from failed (the fleet's transport).
+    #[error("rollouts: {0}")]
+    Source(String),
 }
 
 pub struct Policy {
@@ -94,6 +97,43 @@ impl Policy {
             vs.copy(&self.policy_vs)?;
             vs.bfloat16();
             self.half = Some((vs, net));
+        }
+        Ok(())
+    }
+
+    /// The policy network's tensors (weights and batch-norm statistics) as one flat vector,
+    /// in the order of their sorted names: what the learner ships to the workers.
+    pub fn flat_weights(&self) -> Vec<f32> {
+        let mut out = Vec::new();
+        for (_, t) in sorted_variables(&self.policy_vs) {
+            out.extend(
+                Vec::<f32>::try_from(t.to_device(Device::Cpu).view([-1])).expect("f32 weights"),
+            );
+        }
+        out
+    }
+
+    /// Loads what [`Policy::flat_weights`] wrote (from a policy of the same sizes).
+    pub fn load_flat_weights(&mut self, flat: &[f32]) -> Result<(), PolicyError> {
+        let vars = sorted_variables(&self.policy_vs);
+        let total: i64 = vars.iter().map(|(_, t)| t.numel() as i64).sum();
+        if total as usize != flat.len() {
+            return Err(PolicyError::Checkpoint {
+                path: "flat weights".into(),
+                message: format!("{} floats for a policy of {total}", flat.len()),
+            });
+        }
+        let mut at = 0;
+        tch::no_grad(|| {
+            for (_, mut var) in vars {
+                let n = var.numel();
+                let src = Tensor::from_slice(&flat[at..at + n]).view(var.size().as_slice());
+                var.copy_(&src.to_device(self.device));
+                at += n;
+            }
+        });
+        if self.precision != Precision::F32 {
+            self.set_precision(self.precision)?;
         }
         Ok(())
     }
@@ -231,6 +271,12 @@ impl Policy {
         })?;
         Ok(policy)
     }
+}
+
+fn sorted_variables(vs: &nn::VarStore) -> Vec<(String, Tensor)> {
+    let mut vars: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+    vars.sort_by(|a, b| a.0.cmp(&b.0));
+    vars
 }
 
 /// The features of one environment as a `[1, U, V, 12]` tensor and its mask `[1, U * V]`.

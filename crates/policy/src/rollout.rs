@@ -91,7 +91,18 @@ pub fn play<'a>(
     policy: &Policy,
     scenario: &Scenario,
     rng: &mut ChaCha8Rng,
+    out: RecordMut<'a>,
+) -> Record<'a> {
+    play_observed(policy, scenario, rng, out, &mut || {})
+}
+
+/// [`play`], calling `each_step` after every step (a worker's heartbeat).
+pub fn play_observed<'a>(
+    policy: &Policy,
+    scenario: &Scenario,
+    rng: &mut ChaCha8Rng,
     mut out: RecordMut<'a>,
+    each_step: &mut dyn FnMut(),
 ) -> Record<'a> {
     let shape = out.shape;
     let (r, u, v) = (shape.rollouts, shape.n_uavs, shape.n_targets);
@@ -147,6 +158,7 @@ pub fn play<'a>(
                 lp[k] = if live[k] { chosen[k] } else { 0.0 };
             }
             t += 1;
+            each_step();
         }
     });
     for (e, env) in out.effectiveness_mut().iter_mut().zip(batch.envs()) {
@@ -164,4 +176,30 @@ pub fn play_task(policy: &Policy, config: &TrainConfig, index: u64) -> RecordBuf
     let steps = play(policy, &scenario, &mut rng, buf.writer()).steps;
     buf.steps = steps;
     buf
+}
+
+/// The largest record any task of `config` can produce, in words (every UAV with the most
+/// attacks of any type): what the fleet sizes its shared-memory samples by.
+pub fn max_record_words(config: &TrainConfig) -> usize {
+    config
+        .scales
+        .iter()
+        .map(|&(u, v)| {
+            let generator = GeneratorConfig::paper(u, v);
+            let most = generator
+                .uav_types
+                .iter()
+                .map(|t| t.attacks)
+                .max()
+                .unwrap_or(1);
+            RecordShape {
+                steps_cap: (u * most as usize).max(1),
+                rollouts: config.samples_per_instance.max(1),
+                n_uavs: u,
+                n_targets: v,
+            }
+            .words()
+        })
+        .max()
+        .unwrap_or(1)
 }

@@ -29,12 +29,12 @@ use uav_model::{Scenario, effectiveness};
 use crate::decode::{Decoding, decode};
 
 use crate::adam::Adam;
-use crate::learn;
+use crate::learn::{self, UpdateStats};
 use crate::policy::{Policy, PolicyError};
 use crate::rollout::{play_task, tasks_per_update};
 
 /// Everything Algorithm 1 is configured by.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrainConfig {
     pub episodes: usize,
     pub episodes_per_update: usize,
@@ -72,7 +72,8 @@ impl Default for TrainConfig {
 }
 
 /// What REINFORCE subtracts from the return.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Baseline {
     /// Plain REINFORCE: delta = G_t.
     None,
@@ -187,15 +188,83 @@ impl TrainState {
     }
 }
 
-/// Trains `policy` in place for `config.episodes` more episodes from `state`; every curve
-/// row goes to `curve` as it is made. Stops early, between updates, when `stop` is set
-/// (Ctrl-C): `state` then says how far it got.
+/// A record held for an update: an owned buffer, or a sample in shared memory.
+pub trait HoldsRecord {
+    fn record(&self) -> Record<'_>;
+}
+
+impl HoldsRecord for RecordBuf {
+    fn record(&self) -> Record<'_> {
+        RecordBuf::record(self)
+    }
+}
+
+/// Where an update's records come from.
+pub trait Rollouts {
+    type Held: HoldsRecord;
+
+    /// The records of tasks `first .. first + count`, in task order; `None` when `stop` was
+    /// set before they were all there.
+    fn gather(
+        &mut self,
+        policy: &Policy,
+        first: u64,
+        count: usize,
+        stop: &AtomicBool,
+    ) -> Result<Option<Vec<Self::Held>>, PolicyError>;
+
+    /// Called after every update with the number of updates made so far.
+    fn updated(
+        &mut self,
+        _policy: &Policy,
+        _updates: u64,
+        _stats: &UpdateStats,
+    ) -> Result<(), PolicyError> {
+        Ok(())
+    }
+}
+
+/// The single-process trainer's rollouts: every task played here, in order.
+pub struct PlayHere<'a>(pub &'a TrainConfig);
+
+impl Rollouts for PlayHere<'_> {
+    type Held = RecordBuf;
+
+    fn gather(
+        &mut self,
+        policy: &Policy,
+        first: u64,
+        count: usize,
+        _stop: &AtomicBool,
+    ) -> Result<Option<Vec<RecordBuf>>, PolicyError> {
+        Ok(Some(
+            (first..first + count as u64)
+                .map(|k| play_task(policy, self.0, k))
+                .collect(),
+        ))
+    }
+}
+/// Trains `policy` in place for `config.episodes` more episodes from `state`, playing
+/// every task here; every curve row goes to `curve` as it is made. Stops early, between
+/// updates, when `stop` is set (Ctrl-C): `state` then says how far it got.
 pub fn train(
     policy: &mut Policy,
     config: &TrainConfig,
     state: &mut TrainState,
     curve: &mut dyn Write,
     stop: &AtomicBool,
+) -> Result<Vec<CurveRow>, PolicyError> {
+    train_with(policy, config, state, curve, stop, &mut PlayHere(config))
+}
+
+/// [`train`] with the records from `rollouts` (the fleet's learner passes its workers').
+pub fn train_with<R: Rollouts>(
+    policy: &mut Policy,
+    config: &TrainConfig,
+    state: &mut TrainState,
+    curve: &mut dyn Write,
+    stop: &AtomicBool,
+    rollouts: &mut R,
 ) -> Result<Vec<CurveRow>, PolicyError> {
     let first_episode = state.episode;
     let (vu, vv) = config.scales[0];
@@ -207,14 +276,14 @@ pub fn train(
     let mut rows = Vec::new();
     let mut update = first_episode / per_update;
     while state.episode < first_episode + config.episodes && !stop.load(Ordering::Relaxed) {
-        let records: Vec<RecordBuf> = (0..tasks)
-            .map(|g| play_task(policy, config, (update * tasks + g) as u64))
-            .collect();
-        let views: Vec<Record> = records.iter().map(RecordBuf::record).collect();
+        let Some(held) = rollouts.gather(policy, (update * tasks) as u64, tasks, stop)? else {
+            break;
+        };
+        let views: Vec<Record> = held.iter().map(HoldsRecord::record).collect();
         let stats = learn::update(policy, config, state, &views);
-        let scales = views.iter().flat_map(|r| {
-            std::iter::repeat_n((r.shape.n_uavs, r.shape.n_targets), r.shape.rollouts)
-        });
+        drop(views);
+        drop(held);
+        let scales = stats.scales.iter().copied();
         for (e, scale) in stats.returns.iter().zip(scales) {
             state.episode += 1;
             let episode = state.episode;
@@ -236,6 +305,7 @@ pub fn train(
             rows.push(row);
         }
         update += 1;
+        rollouts.updated(policy, update as u64, &stats)?;
     }
     curve.flush().map_err(|e| PolicyError::Checkpoint {
         path: "training curve".into(),
@@ -251,4 +321,66 @@ pub fn mean_greedy(policy: &Policy, instances: &[Scenario]) -> f64 {
         .map(|s| effectiveness(s, &decode(policy, s, Decoding::Greedy, 0)))
         .sum();
     total / instances.len().max(1) as f64
+}
+
+/// [`train_with`] in chunks of about `validate_every` episodes, saving `policy` with its
+/// state to `checkpoint` after each chunk and when stopped: a crash loses at most one chunk,
+/// Ctrl-C nothing.
+pub fn train_checkpointed<R: Rollouts>(
+    policy: &mut Policy,
+    config: &TrainConfig,
+    state: &mut TrainState,
+    curve: &mut dyn Write,
+    stop: &AtomicBool,
+    rollouts: &mut R,
+    checkpoint: &Path,
+) -> Result<Vec<CurveRow>, PolicyError> {
+    let per_update = tasks_per_update(config) * config.samples_per_instance.max(1);
+    let chunk = config.validate_every.max(per_update).div_ceil(per_update) * per_update;
+    let target = state.episode + config.episodes;
+    let mut rows = Vec::new();
+    while state.episode < target && !stop.load(Ordering::Relaxed) {
+        let part = TrainConfig {
+            episodes: chunk.min(target - state.episode),
+            ..config.clone()
+        };
+        rows.extend(train_with(policy, &part, state, curve, stop, rollouts)?);
+        state.save(policy, checkpoint)?;
+    }
+    Ok(rows)
+}
+
+/// The curve file `path`, ready to append to: a fresh one with its header, or (resuming at
+/// `episode` > 0) the existing one cut back to the rows up to `episode`, so a curve that ran
+/// ahead of its last checkpoint never holds an episode twice.
+pub fn open_curve(
+    path: &Path,
+    episode: usize,
+) -> Result<std::io::BufWriter<std::fs::File>, PolicyError> {
+    let err = |message: String| PolicyError::Checkpoint {
+        path: path.display().to_string(),
+        message,
+    };
+    let mut text = format!("{CURVE_HEADER}\n");
+    if episode > 0 {
+        let old = std::fs::read_to_string(path)
+            .map_err(|e| err(format!("reading it to continue it: {e}")))?;
+        for line in old.lines().skip(1) {
+            let n: usize = line
+                .split(',')
+                .next()
+                .and_then(|e| e.parse().ok())
+                .ok_or_else(|| err(format!("a row without an episode number: `{line}`")))?;
+            if n <= episode {
+                text.push_str(line);
+                text.push('\n');
+            }
+        }
+    }
+    std::fs::write(path, &text).map_err(|e| err(e.to_string()))?;
+    let file = std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .map_err(|e| err(e.to_string()))?;
+    Ok(std::io::BufWriter::new(file))
 }

@@ -1,4 +1,6 @@
-//! `orchestrator train`: Algorithm 1 in one process, from a TOML file.
+//! `orchestrator train`: Algorithm 1 from a TOML file, on a fleet of worker processes and a
+//! learner (`--workers N`, default: the cores minus one) or in this one process
+//! (`--workers 0`).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -8,7 +10,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, bail};
 use serde::Deserialize;
-use uav_policy::{NetworkConfig, Policy, TrainConfig, TrainState, train};
+use uav_policy::plan::FleetPlan;
+use uav_policy::train::{PlayHere, open_curve, train_checkpointed};
+use uav_policy::{NetworkConfig, Policy, TrainConfig, TrainState};
+
+use crate::fleet::run_fleet;
 
 use crate::device::Choice;
 
@@ -32,9 +38,32 @@ pub struct Args {
     /// Resume from this checkpoint instead (one saved by `train`, with its state).
     #[arg(long, value_name = "CHECKPOINT")]
     resume_from: Option<PathBuf>,
-    /// cpu or cuda (default: cuda when available).
+    /// cpu or cuda (default: cuda when available). The fleet trains on CPU.
     #[arg(long, default_value = "auto")]
     device: Choice,
+    /// Rollout worker processes; 0 trains in this process (default: the file's
+    /// `fleet.workers`, else the available cores minus one for the learner).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// Updates an episode's weights may lag the learner's; 0 is synchronous and gives the
+    /// single-process curve (default: the file's `fleet.max_policy_lag`, else 1).
+    #[arg(long)]
+    max_policy_lag: Option<usize>,
+    /// libtorch threads of the trainer (with --workers 0) or of the learner (default: the
+    /// available cores, minus the workers').
+    #[arg(long)]
+    threads: Option<usize>,
+    /// A worker silent for this long, s, is killed and restarted.
+    #[arg(long, default_value_t = 30.0)]
+    hang_timeout: f64,
+}
+
+/// The `[fleet]` section of a training file.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FleetSection {
+    workers: Option<usize>,
+    max_policy_lag: Option<usize>,
 }
 
 /// The training file.
@@ -62,6 +91,8 @@ struct TrainFile {
     checkpoint: Option<PathBuf>,
     #[serde(default)]
     network: NetworkSection,
+    #[serde(default)]
+    fleet: FleetSection,
 }
 
 #[derive(Debug, Deserialize)]
@@ -131,113 +162,140 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         validation_instances: file.validation_instances,
         validate_every: file.validate_every,
     };
-    let device = args.device.resolve()?;
-    let out = args.out.unwrap_or(file.out);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let workers = args
+        .workers
+        .or(file.fleet.workers)
+        .unwrap_or(cores.saturating_sub(1).max(1));
+    let network = NetworkConfig {
+        hidden: n.hidden,
+        stacks: n.stacks,
+        heads: n.heads,
+        ff: n.ff,
+    };
+    let out = args.out.clone().unwrap_or(file.out.clone());
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let checkpoint = out.join("policy.safetensors");
-    let curve_path = out.join("curve.csv");
     let resume_from = args
         .resume_from
         .clone()
         .or(args.resume.then(|| checkpoint.clone()));
-    let (mut policy, mut state) = match &resume_from {
-        Some(path) => {
-            let policy = Policy::load(path, device)?;
-            let state = TrainState::resume(&policy, &config, path)?;
-            (policy, state)
-        }
-        None => {
-            let policy = Policy::seeded(
-                NetworkConfig {
-                    hidden: n.hidden,
-                    stacks: n.stacks,
-                    heads: n.heads,
-                    ff: n.ff,
-                },
-                device,
-                config.seed,
-            );
-            let state = TrainState::new(&policy, &config);
-            (policy, state)
-        }
-    };
-    let mut curve = open_curve(&curve_path, state.episode)?;
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
         ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
             .context("installing the Ctrl-C handler")?;
     }
-    // Trains in chunks and saves the checkpoint with its state after each, so a crash
-    // loses at most one chunk and Ctrl-C none.
-    let per_update = config.episodes_per_update;
-    let chunk = config.validate_every.max(per_update).div_ceil(per_update) * per_update;
-    let target = state.episode + config.episodes;
     let started = std::time::Instant::now();
-    let mut done = 0;
-    let mut last = None;
-    while state.episode < target && !stop.load(Ordering::Relaxed) {
-        let part = TrainConfig {
-            episodes: chunk.min(target - state.episode),
-            ..config.clone()
+    let (episodes, last) = if workers == 0 {
+        tch::set_num_threads(args.threads.unwrap_or(cores).max(1) as i32);
+        let device = args.device.resolve()?;
+        let (mut policy, mut state) = match &resume_from {
+            Some(path) => {
+                let policy = Policy::load(path, device)?;
+                let state = TrainState::resume(&policy, &config, path)?;
+                (policy, state)
+            }
+            None => {
+                let policy = Policy::seeded(network, device, config.seed);
+                let state = TrainState::new(&policy, &config);
+                (policy, state)
+            }
         };
-        let rows = train(&mut policy, &part, &mut state, &mut curve, &stop)?;
-        done += rows.len();
-        last = rows.iter().rev().find_map(|r| r.validation_greedy).or(last);
-        state.save(&policy, &checkpoint)?;
-    }
-    curve.flush()?;
-    let secs = started.elapsed().as_secs_f64();
-    if stop.load(Ordering::Relaxed) {
+        let mut curve = open_curve(&out.join("curve.csv"), state.episode)?;
+        let rows = train_checkpointed(
+            &mut policy,
+            &config,
+            &mut state,
+            &mut curve,
+            &stop,
+            &mut PlayHere(&config),
+            &checkpoint,
+        )?;
+        curve.flush()?;
+        if stop.load(Ordering::Relaxed) {
+            println!(
+                "stopped at episode {}; the checkpoint and curve so far are in {} (continue with --resume)",
+                state.episode,
+                out.display()
+            );
+            return Ok(ExitCode::from(130));
+        }
+        (
+            rows.len(),
+            rows.iter().rev().find_map(|r| r.validation_greedy),
+        )
+    } else {
+        let plan = FleetPlan {
+            run_id: format!(
+                "{}-{}",
+                std::process::id(),
+                chrono::Utc::now().timestamp_millis()
+            ),
+            train: config.clone(),
+            network,
+            workers,
+            max_policy_lag: args
+                .max_policy_lag
+                .or(file.fleet.max_policy_lag)
+                .unwrap_or(1),
+            out: out.clone(),
+            resume_from: resume_from.clone(),
+            learner_threads: args.threads.unwrap_or(cores.saturating_sub(workers).max(1)),
+        };
+        let outcome = run_fleet(
+            &plan,
+            std::time::Duration::from_secs_f64(args.hang_timeout),
+            &stop,
+            config.episodes as u64,
+        )?;
+        if outcome.stopped {
+            println!(
+                "stopped after {} episodes; the checkpoint and curve so far are in {} (continue with --resume)",
+                outcome.last.episodes,
+                out.display()
+            );
+            return Ok(ExitCode::from(130));
+        }
+        if !outcome.learner.success() {
+            bail!(
+                "the learner failed ({}); see {}",
+                outcome.learner,
+                out.join("fleet.log").display()
+            );
+        }
         println!(
-            "stopped at episode {}; the checkpoint and curve so far are in {} (continue with --resume)",
-            state.episode,
-            out.display()
+            "fleet: {} workers, {} restarts, {} episodes dropped as stale, {} as repeats",
+            workers, outcome.restarts, outcome.last.dropped_stale, outcome.last.dropped_repeat
         );
-        return Ok(ExitCode::from(130));
-    }
+        (
+            outcome.last.episodes as usize,
+            last_validation(&out.join("curve.csv")),
+        )
+    };
+    let secs = started.elapsed().as_secs_f64();
     if let Some(path) = &file.checkpoint {
         copy_to(&checkpoint, path)?;
     }
     println!(
-        "{} episodes in {:.1} s ({:.1} episodes/s) on {:?}; last validation greedy E {}; wrote {} and {}",
-        done,
+        "{} episodes in {:.1} s ({:.1} episodes/s); last validation greedy E {}; wrote {} and {}",
+        episodes,
         secs,
-        done as f64 / secs,
-        device,
+        episodes as f64 / secs,
         last.map_or("-".into(), |v| format!("{v:.3}")),
-        curve_path.display(),
+        out.join("curve.csv").display(),
         checkpoint.display()
     );
     Ok(ExitCode::SUCCESS)
 }
 
-/// The curve file, ready to append to: a fresh one with its header, or (resuming at
-/// `episode` > 0) the existing one cut back to the rows up to `episode`, so a curve that ran
-/// ahead of its last checkpoint never holds an episode twice.
-fn open_curve(path: &Path, episode: usize) -> anyhow::Result<std::io::BufWriter<std::fs::File>> {
-    let mut text = format!("{}\n", uav_policy::train::CURVE_HEADER);
-    if episode > 0 {
-        let old = std::fs::read_to_string(path)
-            .with_context(|| format!("reading {} to continue it", path.display()))?;
-        for line in old.lines().skip(1) {
-            let n: usize = line
-                .split(',')
-                .next()
-                .and_then(|e| e.parse().ok())
-                .with_context(|| format!("{}: a row without an episode number", path.display()))?;
-            if n <= episode {
-                text.push_str(line);
-                text.push('\n');
-            }
-        }
-    }
-    std::fs::write(path, &text).with_context(|| format!("writing {}", path.display()))?;
-    let file = std::fs::OpenOptions::new()
-        .append(true)
-        .open(path)
-        .with_context(|| format!("opening {}", path.display()))?;
-    Ok(std::io::BufWriter::new(file))
+/// The last validation value in a curve file.
+fn last_validation(curve: &Path) -> Option<f64> {
+    let text = std::fs::read_to_string(curve).ok()?;
+    text.lines()
+        .rev()
+        .filter_map(|l| l.rsplit(',').next())
+        .find_map(|v| v.parse().ok())
 }
 
 fn copy_to(from: &Path, to: &Path) -> anyhow::Result<()> {

@@ -1,0 +1,67 @@
+//! The resolved plan of a fleet training run: what the orchestrator hands the learner and
+//! every worker (as `OUT/fleet.json`), so all processes agree on the configuration.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::network::NetworkConfig;
+use crate::rollout::{max_record_words, tasks_per_update};
+use crate::train::TrainConfig;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FleetPlan {
+    /// Names the run's shared-memory services.
+    pub run_id: String,
+    pub train: TrainConfig,
+    pub network: NetworkConfig,
+    /// Worker slots: slot s plays the tasks k with k % workers == s.
+    pub workers: usize,
+    /// Updates an episode's weights may be behind the learner's; 0 is synchronous.
+    pub max_policy_lag: usize,
+    /// The run's folder: curve, fleet CSV, checkpoint.
+    pub out: PathBuf,
+    /// Continue from this checkpoint (with its training state).
+    pub resume_from: Option<PathBuf>,
+    /// libtorch threads of the learner (workers use one each).
+    pub learner_threads: usize,
+}
+
+impl FleetPlan {
+    pub fn path_in(out: &Path) -> PathBuf {
+        out.join("fleet.json")
+    }
+
+    pub fn write(&self) -> std::io::Result<PathBuf> {
+        let path = Self::path_in(&self.out);
+        let text = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
+        std::fs::write(&path, text)?;
+        Ok(path)
+    }
+
+    pub fn read(path: &Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Tasks per update.
+    pub fn tasks_per_update(&self) -> usize {
+        tasks_per_update(&self.train)
+    }
+
+    /// Episodes per update (tasks x rollouts each).
+    pub fn episodes_per_update(&self) -> usize {
+        self.tasks_per_update() * self.train.samples_per_instance.max(1)
+    }
+
+    /// Tasks that may be out at once: the current update's and `max_policy_lag` more.
+    pub fn window_tasks(&self) -> usize {
+        (self.max_policy_lag + 1) * self.tasks_per_update()
+    }
+
+    /// The largest episode sample, in words.
+    pub fn max_record_words(&self) -> usize {
+        max_record_words(&self.train)
+    }
+}

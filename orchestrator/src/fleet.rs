@@ -1,0 +1,250 @@
+//! Running the fleet: one learner and N workers as child processes, watched.
+//!
+//! The supervisor writes the run's plan, clears what dead nodes of a crashed run left in
+//! shared memory, starts the learner and the workers (each dies with the orchestrator:
+//! `PR_SET_PDEATHSIG`), and then every 50 ms: reads the heartbeats, draws the progress bar,
+//! appends a row to `OUT/fleet.csv` every second, restarts a worker that exited or whose
+//! heartbeats stopped for `hang_timeout`, and ends when the learner does. Ctrl-C asks every
+//! process to stop (SIGINT: the learner saves its checkpoint and curve), waits at most a
+//! second, kills what is left and cleans up its shared memory.
+
+use std::io::Write;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use indicatif::{ProgressBar, ProgressStyle};
+use uav_fleet::{FleetNode, Heartbeat, HeartbeatReceiver, Role, ServiceNames, cleanup_dead_nodes};
+use uav_policy::plan::FleetPlan;
+
+/// How a fleet run ended.
+#[derive(Debug)]
+pub struct FleetOutcome {
+    pub learner: ExitStatus,
+    pub restarts: u64,
+    pub stopped: bool,
+    pub last: Heartbeat,
+}
+
+pub const FLEET_CSV_HEADER: &str = "seconds,episodes,episodes_per_s,updates,updates_per_s,queue_depth,mean_lag,dropped_stale,dropped_repeat,torn,workers_alive,restarts";
+
+struct WorkerProc {
+    child: Child,
+    incarnation: u32,
+    started: Instant,
+    last_beat: Instant,
+    episodes: u64,
+    exited: Option<ExitStatus>,
+}
+
+fn binary(name: &str) -> anyhow::Result<PathBuf> {
+    let exe = std::env::current_exe().context("locating the orchestrator binary")?;
+    let path = exe.with_file_name(name);
+    if !path.exists() {
+        bail!(
+            "the `{name}` binary is not next to the orchestrator ({}): build it with `cargo build -p {name}` (same profile)",
+            path.display()
+        );
+    }
+    Ok(path)
+}
+
+/// A child that dies with this process, its stdout discarded and its stderr to `log`.
+fn spawn(program: &Path, args: &[String], log: &Path) -> anyhow::Result<Child> {
+    let log_file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(log)
+        .with_context(|| format!("opening {}", log.display()))?;
+    let mut cmd = Command::new(program);
+    cmd.args(args).stdout(Stdio::null()).stderr(log_file);
+    // SAFETY: prctl is async-signal-safe; the closure touches no memory of the parent.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            Ok(())
+        });
+    }
+    cmd.spawn()
+        .with_context(|| format!("starting {}", program.display()))
+}
+
+fn signal(child: &Child, sig: i32) {
+    // SAFETY: kill with a child's pid and a valid signal number.
+    unsafe {
+        libc::kill(child.id() as i32, sig);
+    }
+}
+
+pub fn run_fleet(
+    plan: &FleetPlan,
+    hang_timeout: Duration,
+    stop: &AtomicBool,
+    total_episodes: u64,
+) -> anyhow::Result<FleetOutcome> {
+    let (learner_bin, worker_bin) = (binary("learner")?, binary("worker")?);
+    let cleaned = cleanup_dead_nodes();
+    if cleaned > 0 {
+        tracing::info!(cleaned, "removed what dead nodes of an earlier run left");
+    }
+    let plan_path = plan.write().context("writing the fleet plan")?;
+    let names = ServiceNames::of(&plan.run_id);
+    let node = FleetNode::without_signals(&format!("orchestrator-{}", std::process::id()))?;
+    let beats = HeartbeatReceiver::new(&node, &names)?;
+    let plan_arg = plan_path.display().to_string();
+    let log = plan.out.join("fleet.log");
+    let mut learner = spawn(&learner_bin, &["--plan".into(), plan_arg.clone()], &log)?;
+    let start_worker = |slot: usize, incarnation: u32| -> anyhow::Result<WorkerProc> {
+        let child = spawn(
+            &worker_bin,
+            &[
+                "--plan".into(),
+                plan_arg.clone(),
+                "--slot".into(),
+                slot.to_string(),
+                "--incarnation".into(),
+                incarnation.to_string(),
+            ],
+            &log,
+        )?;
+        Ok(WorkerProc {
+            child,
+            incarnation,
+            started: Instant::now(),
+            last_beat: Instant::now(),
+            episodes: 0,
+            exited: None,
+        })
+    };
+    let mut workers: Vec<WorkerProc> = (0..plan.workers)
+        .map(|s| start_worker(s, 0))
+        .collect::<anyhow::Result<_>>()?;
+    let csv_path = plan.out.join("fleet.csv");
+    let mut csv = std::io::BufWriter::new(
+        std::fs::File::create(&csv_path)
+            .with_context(|| format!("creating {}", csv_path.display()))?,
+    );
+    writeln!(csv, "{FLEET_CSV_HEADER}")?;
+    let bar = ProgressBar::new(total_episodes);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} episodes {msg}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    let started = Instant::now();
+    let mut last = Heartbeat::default();
+    let mut restarts = 0u64;
+    let mut last_row = Instant::now();
+    let (mut row_episodes, mut row_updates) = (0u64, 0u64);
+    let mut stopping: Option<Instant> = None;
+    let status = loop {
+        for beat in beats.drain() {
+            if beat.role == Role::Learner as u32 {
+                last = beat;
+            } else if let Some(w) = workers.get_mut(beat.slot as usize)
+                && w.incarnation == beat.incarnation
+            {
+                w.last_beat = Instant::now();
+                w.episodes = beat.episodes;
+            }
+        }
+        if let Some(status) = learner.try_wait()? {
+            break status;
+        }
+        if stop.load(Ordering::Relaxed) && stopping.is_none() {
+            stopping = Some(Instant::now());
+            signal(&learner, libc::SIGINT);
+            for w in &workers {
+                signal(&w.child, libc::SIGINT);
+            }
+        }
+        if let Some(t) = stopping {
+            if t.elapsed() > Duration::from_secs(1) {
+                let _ = learner.kill();
+                break learner.wait()?;
+            }
+        } else {
+            for (slot, w) in workers.iter_mut().enumerate() {
+                if w.exited.is_none() {
+                    w.exited = w.child.try_wait()?;
+                }
+                let hung = w.exited.is_none()
+                    && w.last_beat.elapsed() > hang_timeout
+                    && w.started.elapsed() > hang_timeout;
+                if hung {
+                    tracing::warn!(
+                        slot,
+                        "worker sent no heartbeat for {hang_timeout:?}: killed"
+                    );
+                    let _ = w.child.kill();
+                    w.exited = Some(w.child.wait()?);
+                }
+                if let Some(status) = w.exited
+                    && !status.success()
+                {
+                    tracing::warn!(slot, %status, "worker exited: restarted");
+                    *w = start_worker(slot, w.incarnation + 1)?;
+                    restarts += 1;
+                }
+            }
+        }
+        bar.set_position(last.episodes.min(total_episodes));
+        if last_row.elapsed() >= Duration::from_secs(1) {
+            let dt = last_row.elapsed().as_secs_f64();
+            let alive = workers.iter().filter(|w| w.exited.is_none()).count();
+            let eps = (last.episodes - row_episodes.min(last.episodes)) as f64 / dt;
+            let ups = (last.updates - row_updates.min(last.updates)) as f64 / dt;
+            bar.set_message(format!(
+                "{eps:.1} ep/s, {ups:.2} upd/s, queue {}, lag {:.2}, dropped {}, restarts {restarts}",
+                last.queue_depth,
+                last.mean_lag,
+                last.dropped_stale + last.dropped_repeat
+            ));
+            writeln!(
+                csv,
+                "{:.3},{},{eps:.3},{},{ups:.4},{},{},{},{},{},{alive},{restarts}",
+                started.elapsed().as_secs_f64(),
+                last.episodes,
+                last.updates,
+                last.queue_depth,
+                last.mean_lag,
+                last.dropped_stale,
+                last.dropped_repeat,
+                last.torn
+            )?;
+            csv.flush()?;
+            (row_episodes, row_updates) = (last.episodes, last.updates);
+            last_row = Instant::now();
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    // The learner is done: the workers got its last weights (finished) or a SIGINT.
+    let deadline = Instant::now() + Duration::from_secs(2);
+    for w in &mut workers {
+        while w.child.try_wait()?.is_none() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        if w.child.try_wait()?.is_none() {
+            let _ = w.child.kill();
+            let _ = w.child.wait();
+        }
+    }
+    for beat in beats.drain() {
+        if beat.role == Role::Learner as u32 {
+            last = beat;
+        }
+    }
+    bar.finish_and_clear();
+    drop(beats);
+    drop(node);
+    cleanup_dead_nodes();
+    Ok(FleetOutcome {
+        learner: status,
+        restarts,
+        stopped: stopping.is_some() || status.code() == Some(130),
+        last,
+    })
+}
