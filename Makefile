@@ -10,6 +10,7 @@ run: setup
 	cargo run --release -p orchestrator -- run $(EXPERIMENT)
 
 test: setup
+	cargo build --workspace --bins
 	cargo test --workspace
 
 bench: setup

@@ -341,7 +341,16 @@ fn train_then_solve_with_the_rl_decoders() {
          out = \"unused\"\n[network]\nhidden = 16\nstacks = 1\nheads = 2\nff = 32\n",
     )
     .unwrap();
-    let o = orchestrator(&["train", p(&config), "--out", p(&out), "--device", "cpu"]);
+    let o = orchestrator(&[
+        "train",
+        p(&config),
+        "--out",
+        p(&out),
+        "--device",
+        "cpu",
+        "--workers",
+        "0",
+    ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
     assert_eq!(curve.lines().count(), 1 + 8, "{curve}");

@@ -29,6 +29,18 @@ pub struct FleetOutcome {
     pub last: Heartbeat,
 }
 
+/// One worker process of the run, in `OUT/workers.json`: the episodes its last heartbeat
+/// counted as sent, and how it ended.
+#[derive(Debug, serde::Serialize)]
+struct WorkerLog {
+    slot: usize,
+    incarnation: u32,
+    episodes_sent: u64,
+    /// The last heartbeat was its final one (it finished its work).
+    finished: bool,
+    exit: String,
+}
+
 pub const FLEET_CSV_HEADER: &str = "seconds,episodes,episodes_per_s,updates,updates_per_s,queue_depth,mean_lag,dropped_stale,dropped_repeat,torn,workers_alive,restarts";
 
 struct WorkerProc {
@@ -37,7 +49,22 @@ struct WorkerProc {
     started: Instant,
     last_beat: Instant,
     episodes: u64,
+    finished: bool,
     exited: Option<ExitStatus>,
+}
+
+impl WorkerProc {
+    fn log(&self, slot: usize) -> WorkerLog {
+        WorkerLog {
+            slot,
+            incarnation: self.incarnation,
+            episodes_sent: self.episodes,
+            finished: self.finished,
+            exit: self
+                .exited
+                .map_or("running".into(), |status| status.to_string()),
+        }
+    }
 }
 
 fn binary(name: &str) -> anyhow::Result<PathBuf> {
@@ -116,6 +143,7 @@ pub fn run_fleet(
             started: Instant::now(),
             last_beat: Instant::now(),
             episodes: 0,
+            finished: false,
             exited: None,
         })
     };
@@ -140,6 +168,7 @@ pub fn run_fleet(
     let mut last_row = Instant::now();
     let (mut row_episodes, mut row_updates) = (0u64, 0u64);
     let mut stopping: Option<Instant> = None;
+    let mut logs: Vec<WorkerLog> = Vec::new();
     let status = loop {
         for beat in beats.drain() {
             if beat.role == Role::Learner as u32 {
@@ -149,6 +178,7 @@ pub fn run_fleet(
             {
                 w.last_beat = Instant::now();
                 w.episodes = beat.episodes;
+                w.finished |= beat.finished == 1;
             }
         }
         if let Some(status) = learner.try_wait()? {
@@ -186,6 +216,7 @@ pub fn run_fleet(
                     && !status.success()
                 {
                     tracing::warn!(slot, %status, "worker exited: restarted");
+                    logs.push(w.log(slot));
                     *w = start_worker(slot, w.incarnation + 1)?;
                     restarts += 1;
                 }
@@ -229,14 +260,25 @@ pub fn run_fleet(
         }
         if w.child.try_wait()?.is_none() {
             let _ = w.child.kill();
-            let _ = w.child.wait();
         }
+        w.exited = Some(w.child.wait()?);
     }
     for beat in beats.drain() {
         if beat.role == Role::Learner as u32 {
             last = beat;
+        } else if let Some(w) = workers.get_mut(beat.slot as usize)
+            && w.incarnation == beat.incarnation
+        {
+            w.episodes = beat.episodes;
+            w.finished |= beat.finished == 1;
         }
     }
+    logs.extend(workers.iter().enumerate().map(|(slot, w)| w.log(slot)));
+    logs.sort_by_key(|l| (l.slot, l.incarnation));
+    std::fs::write(
+        plan.out.join("workers.json"),
+        serde_json::to_string_pretty(&logs)?,
+    )?;
     bar.finish_and_clear();
     drop(beats);
     drop(node);

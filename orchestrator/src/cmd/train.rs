@@ -45,8 +45,11 @@ pub struct Args {
     /// `fleet.workers`, else the available cores minus one for the learner).
     #[arg(long)]
     workers: Option<usize>,
-    /// Updates an episode's weights may lag the learner's; 0 is synchronous and gives the
-    /// single-process curve (default: the file's `fleet.max_policy_lag`, else 1).
+    /// Updates an episode's weights may lag the learner's (default: the file's
+    /// `fleet.max_policy_lag`, else 0). 0 is synchronous: every update learns from episodes
+    /// of its own weights, and the curve is the single-process one whatever the number of
+    /// workers. 1 or more lets workers play ahead while the learner updates (faster, but the
+    /// curve then depends on timing).
     #[arg(long)]
     max_policy_lag: Option<usize>,
     /// libtorch threads of the trainer (with --workers 0) or of the learner (default: the
@@ -238,7 +241,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             max_policy_lag: args
                 .max_policy_lag
                 .or(file.fleet.max_policy_lag)
-                .unwrap_or(1),
+                .unwrap_or(0),
             out: out.clone(),
             resume_from: resume_from.clone(),
             learner_threads: args.threads.unwrap_or(cores.saturating_sub(workers).max(1)),

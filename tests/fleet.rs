@@ -1,0 +1,307 @@
+//! End-to-end tests of the fleet: the real `orchestrator`, `learner` and `worker` binaries
+//! over real iceoryx2 shared memory.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output};
+use std::sync::Once;
+use std::time::{Duration, Instant};
+
+fn bin_dir() -> PathBuf {
+    Path::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+/// The worker and learner binaries sit next to the orchestrator's; `cargo test -p
+/// orchestrator` alone does not build them, so build them once if they are missing.
+fn fleet_binaries() {
+    static BUILD: Once = Once::new();
+    BUILD.call_once(|| {
+        let dir = bin_dir();
+        if dir.join("worker").exists() && dir.join("learner").exists() {
+            return;
+        }
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut cmd = Command::new(cargo);
+        cmd.args(["build", "-p", "worker", "-p", "learner"]);
+        if dir.ends_with("release") {
+            cmd.arg("--release");
+        }
+        assert!(
+            cmd.status().unwrap().success(),
+            "building worker and learner"
+        );
+    });
+}
+
+fn orchestrator() -> Command {
+    fleet_binaries();
+    Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+}
+
+fn text(out: &[u8]) -> String {
+    String::from_utf8_lossy(out).into_owned()
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+/// A tiny network on two scales, so runs take a second or two.
+fn config(dir: &Path, episodes: usize) -> PathBuf {
+    let path = dir.join("tiny.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "episodes = {episodes}\nepisodes_per_update = 8\nseed = 3\ngamma = 0.98\nlr_policy = 1e-3\n\
+             lr_critic = 1e-3\nbaseline = \"critic\"\nscales = [\"10x3\", \"5x6\"]\n\
+             validation_instances = 2\nvalidate_every = 16\nout = \"unused\"\n\
+             [network]\nhidden = 16\nstacks = 1\nheads = 2\nff = 32\n"
+        ),
+    )
+    .unwrap();
+    path
+}
+
+fn train(config: &Path, out: &Path, extra: &[&str]) -> Output {
+    orchestrator()
+        .args(["train", p(config), "--out", p(out), "--device", "cpu"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn curve_rows(out: &Path) -> usize {
+    std::fs::read_to_string(out.join("curve.csv"))
+        .map(|t| t.lines().count().saturating_sub(1))
+        .unwrap_or(0)
+}
+
+/// The pids of the processes whose command line contains `needle`.
+fn pids_of(needle: &str) -> Vec<i32> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let cmdline = std::fs::read(entry.path().join("cmdline")).unwrap_or_default();
+        let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+        if cmdline.contains(needle) {
+            out.push(pid);
+        }
+    }
+    out
+}
+
+fn kill(pid: i32, signal: i32) {
+    // SAFETY: kill with a pid and a valid signal number.
+    unsafe {
+        libc::kill(pid, signal);
+    }
+}
+
+fn wait_until(what: &str, limit: Duration, mut ready: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !ready() {
+        assert!(start.elapsed() < limit, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn two_workers_deliver_every_episode_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = train(
+        &config(dir.path(), 64),
+        &out,
+        &["--workers", "2", "--max-policy-lag", "1"],
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(curve_rows(&out), 64);
+    let summary = json(&out.join("learner-summary.json"));
+    assert_eq!(summary["learned"], 64);
+    assert_eq!(summary["received"], 64, "{summary}");
+    assert_eq!(summary["torn"], 0);
+    assert_eq!(summary["dropped_repeat"], 0);
+    let workers = json(&out.join("workers.json"));
+    let incarnations = summary["incarnations"].as_array().unwrap();
+    assert_eq!(incarnations.len(), 2);
+    for log in incarnations {
+        assert_eq!(log["gaps"], 0);
+        assert_eq!(log["repeats"], 0);
+        assert_eq!(log["first_seq"], 0);
+        let received = log["received"].as_u64().unwrap();
+        assert_eq!(log["last_seq"].as_u64().unwrap() + 1, received);
+        // What each worker says it sent is what the learner got from it.
+        let worker = workers
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|w| w["slot"] == log["worker"] && w["incarnation"] == log["incarnation"])
+            .unwrap();
+        assert_eq!(
+            worker["episodes_sent"].as_u64().unwrap(),
+            received,
+            "{worker}"
+        );
+        assert_eq!(worker["finished"], true);
+    }
+}
+
+#[test]
+fn lag_zero_with_one_worker_is_the_single_process_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(dir.path(), 48);
+    let (fleet, single) = (dir.path().join("fleet"), dir.path().join("single"));
+    let o = train(
+        &config,
+        &fleet,
+        &["--workers", "1", "--max-policy-lag", "0", "--threads", "1"],
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let o = train(&config, &single, &["--workers", "0", "--threads", "1"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let a = std::fs::read_to_string(fleet.join("curve.csv")).unwrap();
+    let b = std::fs::read_to_string(single.join("curve.csv")).unwrap();
+    assert_eq!(a.lines().count(), 49);
+    assert_eq!(a, b);
+}
+
+#[test]
+fn a_killed_worker_is_restarted_and_the_run_finishes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let run: Child = orchestrator()
+        .args([
+            "train",
+            p(&config(dir.path(), 1200)),
+            "--out",
+            p(&out),
+            "--workers",
+            "2",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let plan = out.join("fleet.json");
+    let worker = format!("--plan {} --slot 0", plan.display());
+    wait_until("episodes", Duration::from_secs(60), || {
+        curve_rows(&out) >= 64
+    });
+    let pids = pids_of(&worker);
+    assert_eq!(pids.len(), 1, "one worker in slot 0");
+    kill(pids[0], libc::SIGKILL);
+    let o = run.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stdout).contains("1 restarts"),
+        "{}",
+        text(&o.stdout)
+    );
+    assert_eq!(curve_rows(&out), 1200);
+    let summary = json(&out.join("learner-summary.json"));
+    assert_eq!(summary["learned"], 1200);
+    assert_eq!(summary["torn"], 0);
+    let incarnations = summary["incarnations"].as_array().unwrap();
+    assert!(
+        incarnations
+            .iter()
+            .any(|l| l["worker"] == 0 && l["incarnation"] == 1),
+        "the restarted worker delivered: {summary}"
+    );
+    assert!(
+        incarnations
+            .iter()
+            .all(|l| l["gaps"] == 0 && l["repeats"] == 0)
+    );
+}
+
+/// Kills the whole run (orchestrator, learner, workers) and starts a new one in the same
+/// folder: it must start without any manual clean-up.
+#[test]
+fn a_new_run_after_a_killed_run_starts_cleanly() {
+    use std::os::unix::process::CommandExt;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let config = config(dir.path(), 100_000);
+    let run = orchestrator()
+        .args(["train", p(&config), "--out", p(&out), "--workers", "2"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    let group = run.id() as i32;
+    wait_until("episodes", Duration::from_secs(60), || {
+        curve_rows(&out) >= 32
+    });
+    kill(-group, libc::SIGKILL);
+    let plan = out.join("fleet.json").display().to_string();
+    wait_until(
+        "the run's processes to die",
+        Duration::from_secs(10),
+        || pids_of(&plan).is_empty(),
+    );
+    let short = dir.path().join("short.toml");
+    std::fs::write(
+        &short,
+        std::fs::read_to_string(&config)
+            .unwrap()
+            .replace("episodes = 100000", "episodes = 32"),
+    )
+    .unwrap();
+    let o = train(&short, &out, &["--workers", "2"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(json(&out.join("learner-summary.json"))["learned"], 32);
+}
+
+#[test]
+fn ctrl_c_stops_the_fleet_keeps_the_checkpoint_and_resumes() {
+    use std::os::unix::process::CommandExt;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let config = config(dir.path(), 100_000);
+    let mut run = orchestrator()
+        .args(["train", p(&config), "--out", p(&out), "--workers", "2"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    wait_until("episodes", Duration::from_secs(60), || {
+        curve_rows(&out) >= 32
+    });
+    // What a terminal's Ctrl-C does: SIGINT to the whole process group.
+    kill(-(run.id() as i32), libc::SIGINT);
+    let status = run.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let plan = out.join("fleet.json").display().to_string();
+    assert!(pids_of(&plan).is_empty(), "no process of the run is left");
+    let done = curve_rows(&out);
+    assert!(done >= 32 && out.join("policy.safetensors").exists());
+    let o = train(
+        &config,
+        &out,
+        &["--workers", "2", "--resume", "--episodes", "16"],
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
+    let episodes: Vec<usize> = curve
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(
+        episodes.len(),
+        *episodes.last().unwrap(),
+        "each episode once"
+    );
+    assert!(episodes.len() >= done + 16);
+}
