@@ -231,7 +231,7 @@ fn a_new_run_after_a_killed_run_starts_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let config = config(dir.path(), 100_000);
-    let run = orchestrator()
+    let mut run = orchestrator()
         .args(["train", p(&config), "--out", p(&out), "--workers", "2"])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
@@ -243,6 +243,7 @@ fn a_new_run_after_a_killed_run_starts_cleanly() {
         curve_rows(&out) >= 32
     });
     kill(-group, libc::SIGKILL);
+    assert!(!run.wait().unwrap().success());
     let plan = out.join("fleet.json").display().to_string();
     wait_until(
         "the run's processes to die",

@@ -40,6 +40,8 @@ enum Command {
     Run(cmd::run::Args),
     /// Train the attention policy (REINFORCE, with or without the critic) from a TOML file.
     Train(cmd::train::Args),
+    /// Benchmarks of the fleet: transport (iceoryx2 against a socket), training throughput.
+    Bench(cmd::bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -56,6 +58,7 @@ fn main() -> ExitCode {
         Command::ImportWta(args) => cmd::import_wta::run(args),
         Command::Run(args) => cmd::run::run(args),
         Command::Train(args) => cmd::train::run(args),
+        Command::Bench(args) => cmd::bench::run(args),
     };
     match result {
         Ok(code) => code,

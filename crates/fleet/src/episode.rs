@@ -26,7 +26,8 @@ pub struct EpisodeHeader {
     pub rollouts: u32,
     pub n_uavs: u32,
     pub n_targets: u32,
-    pub reserved: u32,
+    /// 1 when `checksum` is set.
+    pub checked: u32,
     /// [`checksum`] of the payload words.
     pub checksum: u64,
 }
@@ -129,12 +130,24 @@ impl EpisodeSender {
     }
 
     /// Loans a sample for a record of `shape`, lets `fill` write the record in place and
-    /// sends it. Waits while the learner's queue is full.
+    /// sends it with its checksum. Waits while the learner's queue is full.
     pub fn send(
         &mut self,
         shape: RecordShape,
         task: u64,
         weight_version: u64,
+        fill: impl for<'a> FnOnce(RecordMut<'a>) -> Record<'a>,
+    ) -> Result<EpisodeHeader> {
+        self.send_with(shape, task, weight_version, true, fill)
+    }
+
+    /// [`Self::send`], with the checksum (one pass over the payload) only when `checked`.
+    pub fn send_with(
+        &mut self,
+        shape: RecordShape,
+        task: u64,
+        weight_version: u64,
+        checked: bool,
         fill: impl for<'a> FnOnce(RecordMut<'a>) -> Record<'a>,
     ) -> Result<EpisodeHeader> {
         let mut sample = self
@@ -153,8 +166,12 @@ impl EpisodeSender {
             rollouts: shape.rollouts as u32,
             n_uavs: shape.n_uavs as u32,
             n_targets: shape.n_targets as u32,
-            reserved: 0,
-            checksum: checksum(sample.payload()),
+            checked: checked as u32,
+            checksum: if checked {
+                checksum(sample.payload())
+            } else {
+                0
+            },
         };
         *sample.user_header_mut() = header;
         sample
@@ -181,11 +198,18 @@ impl ReceivedEpisode {
         self.sample.user_header()
     }
 
-    /// The payload matches its checksum and its shape.
+    /// The payload matches its shape and (when the sender set one) its checksum.
     pub fn is_intact(&self) -> bool {
         let h = self.header();
         let words = self.sample.payload();
-        words.len() == h.shape().words() && h.steps <= h.steps_cap && checksum(words) == h.checksum
+        words.len() == h.shape().words()
+            && h.steps <= h.steps_cap
+            && (h.checked == 0 || checksum(words) == h.checksum)
+    }
+
+    /// The payload as it lies in shared memory.
+    pub fn words(&self) -> &[u64] {
+        self.sample.payload()
     }
 
     /// The record, read where it lies in shared memory. Check [`Self::is_intact`] first.

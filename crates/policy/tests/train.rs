@@ -124,3 +124,41 @@ fn run_saving(config: &TrainConfig, path: &std::path::Path) -> (String, ()) {
     state.save(&policy, path).unwrap();
     (String::from_utf8(curve).unwrap(), ())
 }
+
+#[test]
+fn one_update_learns_from_records_of_two_scales() {
+    use uav_policy::rollout::play_task;
+    let config = TrainConfig {
+        episodes_per_update: 4,
+        samples_per_instance: 2,
+        scales: vec![(10, 3), (5, 6)],
+        baseline: Baseline::Shared,
+        lr_policy: 1e-2,
+        ..TrainConfig::default()
+    };
+    let policy = Policy::seeded(tiny(), Device::Cpu, 1);
+    let records: Vec<_> = (0..2).map(|k| play_task(&policy, &config, k)).collect();
+    let scales: Vec<_> = records
+        .iter()
+        .map(|r| (r.shape.n_uavs, r.shape.n_targets))
+        .collect();
+    assert_eq!(scales, vec![(10, 3), (5, 6)]);
+    let before = policy.flat_weights();
+    let mut state = TrainState::new(&policy, &config);
+    let views: Vec<_> = records.iter().map(|r| r.record()).collect();
+    let stats = uav_policy::learn::update(&policy, &config, &mut state, &views);
+    assert_eq!(stats.returns.len(), 4);
+    assert_eq!(stats.scales, vec![(10, 3), (10, 3), (5, 6), (5, 6)]);
+    assert!(stats.loss.is_finite() && stats.entropy > 0.0);
+    assert!(stats.behaviour_gap.is_finite());
+    assert_ne!(
+        policy.flat_weights(),
+        before,
+        "the update moved the weights"
+    );
+    // Flat weights load back into a fresh policy of the same sizes.
+    let mut other = Policy::new(tiny(), Device::Cpu);
+    other.load_flat_weights(&policy.flat_weights()).unwrap();
+    assert_eq!(other.flat_weights(), policy.flat_weights());
+    assert!(other.load_flat_weights(&[0.0; 3]).is_err());
+}

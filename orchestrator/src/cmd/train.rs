@@ -278,7 +278,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let secs = started.elapsed().as_secs_f64();
     if let Some(path) = &file.checkpoint {
-        copy_to(&checkpoint, path)?;
+        export_to(&checkpoint, path)?;
     }
     println!(
         "{} episodes in {:.1} s ({:.1} episodes/s); last validation greedy E {}; wrote {} and {}",
@@ -301,10 +301,13 @@ fn last_validation(curve: &Path) -> Option<f64> {
         .find_map(|v| v.parse().ok())
 }
 
-fn copy_to(from: &Path, to: &Path) -> anyhow::Result<()> {
+/// Writes the policy and critic of the run's checkpoint to `to`, without the training
+/// state (a third of the size): the file `solve` loads.
+fn export_to(from: &Path, to: &Path) -> anyhow::Result<()> {
     if let Some(dir) = to.parent() {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    std::fs::copy(from, to).with_context(|| format!("copying to {}", to.display()))?;
-    Ok(())
+    Policy::load(from, tch::Device::Cpu)?
+        .save(to)
+        .with_context(|| format!("writing {}", to.display()))
 }

@@ -166,6 +166,11 @@ impl<'a> RecordMut<'a> {
         self.section::<f64>(start, self.shape.rollouts)
     }
 
+    /// Copies a whole prepared record (`shape.words()` words) in.
+    pub fn copy_from(&mut self, words: &[u64]) {
+        self.bytes.copy_from_slice(bytemuck::cast_slice(words));
+    }
+
     /// The record as finished after `steps` steps.
     pub fn finish(self, steps: usize) -> Record<'a> {
         assert!(
@@ -195,6 +200,11 @@ impl<'a> Record<'a> {
     fn section<T: bytemuck::Pod>(&self, start: usize, len: usize) -> &'a [T] {
         let n = len * std::mem::size_of::<T>();
         bytemuck::cast_slice(&self.bytes[start..start + n])
+    }
+
+    /// All the record's memory, played or not.
+    pub fn words(&self) -> &'a [u64] {
+        bytemuck::cast_slice(self.bytes)
     }
 
     /// The played steps' features, `[steps, R, N_U, N_V, 12]` flat.
@@ -315,5 +325,59 @@ mod tests {
         let shape = RecordShape::of(&s, 2);
         let attacks: u32 = s.uavs.iter().map(|u| u.attacks).sum();
         assert_eq!(shape.steps_cap, attacks as usize);
+    }
+}
+
+#[cfg(test)]
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Every section of every step reads back what was written there, whatever the shape:
+        /// no two sections overlap and the played prefix is contiguous.
+        #[test]
+        fn every_section_reads_back(
+            steps_cap in 1usize..12,
+            rollouts in 1usize..5,
+            n_uavs in 1usize..9,
+            n_targets in 1usize..7,
+            played in 0usize..12,
+        ) {
+            let shape = RecordShape { steps_cap, rollouts, n_uavs, n_targets };
+            let steps = played.min(steps_cap);
+            let mut buf = RecordBuf::new(shape);
+            let mut w = buf.writer();
+            for t in 0..steps_cap {
+                w.features_mut(t).iter_mut().enumerate().for_each(|(k, x)| *x = (t * 1000 + k) as f32);
+                w.mask_mut(t).iter_mut().enumerate().for_each(|(k, m)| *m = ((t + k) % 2) as u8);
+                let (a, r, l) = w.step_mut(t);
+                for k in 0..rollouts {
+                    a[k] = (t * 10 + k) as i32;
+                    r[k] = t as f32 + 0.25;
+                    l[k] = -(k as f32);
+                }
+            }
+            w.effectiveness_mut().iter_mut().enumerate().for_each(|(k, e)| *e = k as f64 + 0.5);
+            buf.steps = steps;
+            let rec = buf.record();
+            let per_step = rollouts * n_uavs * n_targets * crate::sim::FEATURES;
+            prop_assert_eq!(rec.features().len(), steps * per_step);
+            for (i, &x) in rec.features().iter().enumerate() {
+                prop_assert_eq!(x, ((i / per_step) * 1000 + i % per_step) as f32);
+            }
+            let pairs = rollouts * n_uavs * n_targets;
+            for (i, &m) in rec.mask().iter().enumerate() {
+                prop_assert_eq!(m, ((i / pairs + i % pairs) % 2) as u8);
+            }
+            for (i, &a) in rec.actions().iter().enumerate() {
+                prop_assert_eq!(a, ((i / rollouts) * 10 + i % rollouts) as i32);
+                prop_assert_eq!(rec.rewards()[i], (i / rollouts) as f32 + 0.25);
+                prop_assert_eq!(rec.log_probs()[i], -((i % rollouts) as f32));
+            }
+            for (k, &e) in rec.effectiveness().iter().enumerate() {
+                prop_assert_eq!(e, k as f64 + 0.5);
+            }
+        }
     }
 }

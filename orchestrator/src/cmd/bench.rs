@@ -1,0 +1,361 @@
+//! `orchestrator bench`: the fleet's benchmarks.
+//!
+//! - `bench transport`: episodes from a producer thread to a consumer thread, over iceoryx2
+//!   (the record lies in the loaned sample and is read where it lies) and, side by side in
+//!   the same run, serialized through a Unix socket (header and payload bytes encoded,
+//!   written, read into a buffer and decoded into the consumer's own words). Two modes:
+//!   `transport`, the record taken as already written by the rollout (in place in shared
+//!   memory, or in the producer's memory for the socket) and the consumer touching one
+//!   word per page; `with-checksum`, the producer writing the whole record and its
+//!   checksum and the consumer verifying it, as the fleet does.
+//! - `bench train`: training throughput of `orchestrator train` with 0 (single process), 1,
+//!   2, ... workers, and the scaling efficiency.
+//!
+//! Both print a Markdown table and write it as CSV with `--csv`.
+
+use std::io::{Read, Write};
+use std::os::unix::net::UnixStream;
+use std::path::PathBuf;
+use std::process::{Command, ExitCode};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use uav_fleet::{EpisodeQueue, EpisodeReceiver, EpisodeSender, FleetNode, ServiceNames, checksum};
+use uav_model::generator::{GeneratorConfig, generate, parse_scale};
+use uav_model::sim::{EnvBatch, Pair, RecordBuf, RecordShape};
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    which: Which,
+}
+
+#[derive(clap::Subcommand)]
+enum Which {
+    /// iceoryx2 against a serialize-and-pipe path, episodes/s and GB/s.
+    Transport(TransportArgs),
+    /// Training episodes/s with 0, 1, 2, ... workers.
+    Train(TrainArgs),
+}
+
+#[derive(clap::Args)]
+struct TransportArgs {
+    /// Scales of the episodes (one rollout each, played by a random policy).
+    #[arg(long, value_delimiter = ',', default_value = "10x3,50x10")]
+    scales: Vec<String>,
+    /// Episodes sent per scale and path.
+    #[arg(long, default_value_t = 2000)]
+    episodes: usize,
+    /// Also write the table here as CSV.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// The training file the runs start from (its network, baseline and batch).
+    #[arg(long, default_value = "experiments/train-10x3.toml")]
+    config: PathBuf,
+    #[arg(long, value_delimiter = ',', default_value = "10x3,20x6")]
+    scales: Vec<String>,
+    /// Worker counts; 0 is the single-process trainer.
+    #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
+    workers: Vec<usize>,
+    /// Policy lags of the fleet runs.
+    #[arg(long, value_delimiter = ',', default_value = "0,1")]
+    lags: Vec<usize>,
+    /// Episodes per run.
+    #[arg(long, default_value_t = 512)]
+    episodes: usize,
+    #[arg(long)]
+    csv: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    match args.which {
+        Which::Transport(a) => transport(a),
+        Which::Train(a) => train(a),
+    }
+    .map(|_| ExitCode::SUCCESS)
+}
+
+/// A real episode's record: one rollout of a random feasible policy on a paper instance.
+fn episode(u: usize, v: usize, seed: u64) -> RecordBuf {
+    let s = generate(&GeneratorConfig::paper(u, v), seed);
+    let mut buf = RecordBuf::new(RecordShape::of(&s, 1));
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut batch = EnvBatch::repeat(&s, 1);
+    let mut rec = buf.writer();
+    let mut t = 0;
+    let mut reward = [0.0];
+    while !batch.all_done() {
+        batch.write_features(rec.features_mut(t));
+        let env = &batch.envs()[0];
+        for (m, &f) in rec.mask_mut(t).iter_mut().zip(env.mask()) {
+            *m = f as u8;
+        }
+        let feasible: Vec<usize> = (0..u * v).filter(|&k| env.mask()[k]).collect();
+        let k = feasible[rng.random_range(0..feasible.len())];
+        let pair = Pair {
+            uav: k / v,
+            target: k % v,
+        };
+        batch.step(&[pair], &mut reward).expect("a feasible pair");
+        let (a, r, l) = rec.step_mut(t);
+        (a[0], r[0], l[0]) = (k as i32, reward[0] as f32, -(feasible.len() as f32).ln());
+        t += 1;
+    }
+    rec.effectiveness_mut()[0] = batch.envs()[0].effectiveness();
+    buf.steps = t;
+    buf
+}
+
+struct Measured {
+    seconds: f64,
+    bytes: u64,
+}
+
+/// Reads one word in every 4 KiB page: the consumer has the record in its hands.
+fn touch(words: &[u64]) -> u64 {
+    words.iter().step_by(512).fold(0, |a, &w| a ^ w)
+}
+
+fn over_iceoryx2(
+    rec: &RecordBuf,
+    n: usize,
+    tag: &str,
+    integrity: bool,
+) -> anyhow::Result<Measured> {
+    let names = ServiceNames::of(&format!("bench-{}-{tag}-{integrity}", std::process::id()));
+    let queue = EpisodeQueue {
+        max_words: rec.shape.words(),
+        depth: 8,
+        held: 2,
+    };
+    let ready = std::sync::Barrier::new(2);
+    let bytes = (rec.shape.words() * 8) as u64 * n as u64;
+    let start = std::thread::scope(|scope| -> anyhow::Result<Instant> {
+        let receiver = scope.spawn(|| -> anyhow::Result<Instant> {
+            let node = FleetNode::without_signals("bench-receiver")?;
+            let rx = EpisodeReceiver::new(&node, &names, queue)?;
+            ready.wait();
+            let start = Instant::now();
+            let mut got = 0;
+            while got < n {
+                match rx.receive()? {
+                    Some(ep) => {
+                        anyhow::ensure!(ep.is_intact(), "a torn sample");
+                        std::hint::black_box(touch(ep.words()));
+                        got += 1;
+                    }
+                    None => std::thread::yield_now(),
+                }
+            }
+            Ok(start)
+        });
+        let node = FleetNode::without_signals("bench-sender")?;
+        let mut tx = EpisodeSender::new(&node, &names, queue, 0, 0)?;
+        ready.wait();
+        for k in 0..n {
+            // With integrity the producer writes the record and its checksum, the consumer
+            // verifies it; without, the record is taken as written in place by the rollout.
+            tx.send_with(rec.shape, k as u64, 0, integrity, |mut w| {
+                if integrity {
+                    w.copy_from(&rec.words);
+                }
+                w.finish(rec.steps)
+            })?;
+        }
+        receiver.join().expect("the receiver thread")
+    })?;
+    Ok(Measured {
+        seconds: start.elapsed().as_secs_f64(),
+        bytes,
+    })
+}
+
+const HEADER_BYTES: usize = 64;
+
+fn over_socket(rec: &RecordBuf, n: usize, integrity: bool) -> anyhow::Result<Measured> {
+    let (mut a, mut b) = UnixStream::pair()?;
+    let words = rec.shape.words();
+    let bytes = (words * 8) as u64 * n as u64;
+    let ready = std::sync::Barrier::new(2);
+    let start = std::thread::scope(|scope| -> anyhow::Result<Instant> {
+        let receiver = scope.spawn(|| -> anyhow::Result<Instant> {
+            let mut header = [0u8; HEADER_BYTES];
+            let mut payload = Vec::new();
+            ready.wait();
+            let start = Instant::now();
+            for _ in 0..n {
+                b.read_exact(&mut header)?;
+                let len = u64::from_le_bytes(header[0..8].try_into()?) as usize;
+                let sum = u64::from_le_bytes(header[8..16].try_into()?);
+                payload.resize(len * 8, 0);
+                b.read_exact(&mut payload)?;
+                // Decode into the consumer's own words.
+                let decoded: Vec<u64> = payload
+                    .chunks_exact(8)
+                    .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
+                    .collect();
+                if integrity {
+                    anyhow::ensure!(checksum(&decoded) == sum, "a corrupt message");
+                }
+                std::hint::black_box(touch(&decoded));
+            }
+            Ok(start)
+        });
+        let mut message = Vec::with_capacity(HEADER_BYTES + words * 8);
+        ready.wait();
+        for _ in 0..n {
+            // Encode: a header with the length and checksum, then the words.
+            message.clear();
+            message.extend_from_slice(&(words as u64).to_le_bytes());
+            let sum = if integrity { checksum(&rec.words) } else { 0 };
+            message.extend_from_slice(&sum.to_le_bytes());
+            message.resize(HEADER_BYTES, 0);
+            for w in &rec.words {
+                message.extend_from_slice(&w.to_le_bytes());
+            }
+            a.write_all(&message)?;
+        }
+        receiver.join().expect("the receiver thread")
+    })?;
+    Ok(Measured {
+        seconds: start.elapsed().as_secs_f64(),
+        bytes,
+    })
+}
+
+fn transport(a: TransportArgs) -> anyhow::Result<()> {
+    let mut rows = vec![
+        "scale,bytes_per_episode,mode,path,episodes,seconds,episodes_per_s,gb_per_s".to_string(),
+    ];
+    println!("| scale | MB / episode | mode | path | episodes/s | GB/s | speed-up |");
+    println!("|---|---|---|---|---|---|---|");
+    for s in &a.scales {
+        let (u, v) =
+            parse_scale(s).with_context(|| format!("--scales: `{s}` is not a scale like 10x3"))?;
+        let rec = episode(u, v, 1);
+        // Large records: fewer of them, so each path runs a second or more.
+        let n = (a.episodes * 30_000 / (rec.shape.words() * 8).max(1)).clamp(50, a.episodes);
+        let mb = (rec.shape.words() * 8) as f64 / 1e6;
+        for (mode, integrity) in [("transport", false), ("with-checksum", true)] {
+            let zero = over_iceoryx2(&rec, n, s, integrity)?;
+            let pipe = over_socket(&rec, n, integrity)?;
+            for (path, m) in [("iceoryx2", &zero), ("unix-socket", &pipe)] {
+                let eps = n as f64 / m.seconds;
+                let gbs = m.bytes as f64 / m.seconds / 1e9;
+                let speedup = pipe.seconds / m.seconds;
+                println!(
+                    "| {s} | {mb:.3} | {mode} | {path} | {eps:.0} | {gbs:.2} | {speedup:.1}x |"
+                );
+                rows.push(format!(
+                    "{s},{},{mode},{path},{n},{:.6},{eps:.1},{gbs:.3}",
+                    rec.shape.words() * 8,
+                    m.seconds
+                ));
+            }
+        }
+    }
+    if let Some(path) = a.csv {
+        std::fs::write(&path, rows.join("\n") + "\n")
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+fn train(a: TrainArgs) -> anyhow::Result<()> {
+    let base = std::fs::read_to_string(&a.config)
+        .with_context(|| format!("reading {}", a.config.display()))?;
+    let exe = std::env::current_exe()?;
+    let dir = tempfile_dir()?;
+    let mut rows =
+        vec!["scale,workers,max_policy_lag,episodes,seconds,episodes_per_s,efficiency".to_string()];
+    println!("| scale | workers | lag | episodes/s | scaling efficiency |");
+    println!("|---|---|---|---|---|");
+    for s in &a.scales {
+        parse_scale(s).with_context(|| format!("--scales: `{s}` is not a scale like 10x3"))?;
+        let config = dir.join(format!("{s}.toml"));
+        let text: String = base
+            .lines()
+            .map(|l| {
+                if l.starts_with("scales") {
+                    format!("scales = [\"{s}\"]")
+                } else if l.starts_with("checkpoint") || l.starts_with("validate_every") {
+                    // No copy to the committed checkpoint; no validation inside the timing.
+                    if l.starts_with("validate_every") {
+                        "validate_every = 0".into()
+                    } else {
+                        String::new()
+                    }
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        std::fs::write(&config, text)?;
+        // Episodes/s of one worker, per lag.
+        let mut one_worker: std::collections::HashMap<usize, f64> = Default::default();
+        for &workers in &a.workers {
+            let lags: Vec<usize> = if workers == 0 {
+                vec![0]
+            } else {
+                a.lags.clone()
+            };
+            for lag in lags {
+                let out = dir.join(format!("{s}-{workers}-{lag}"));
+                let o = Command::new(&exe)
+                    .args(["train", config.to_str().unwrap(), "--device", "cpu"])
+                    .args(["--out", out.to_str().unwrap()])
+                    .args(["--episodes", &a.episodes.to_string()])
+                    .args(["--workers", &workers.to_string()])
+                    .args(["--max-policy-lag", &lag.to_string()])
+                    .output()?;
+                if !o.status.success() {
+                    bail!("train failed: {}", String::from_utf8_lossy(&o.stderr));
+                }
+                let stdout = String::from_utf8_lossy(&o.stdout);
+                let secs: f64 = stdout
+                    .lines()
+                    .find_map(|l| {
+                        l.split(" episodes in ")
+                            .nth(1)?
+                            .split(' ')
+                            .next()?
+                            .parse()
+                            .ok()
+                    })
+                    .context("the train command's timing line")?;
+                let eps = a.episodes as f64 / secs;
+                if workers == 1 {
+                    one_worker.insert(lag, eps);
+                }
+                let efficiency = match one_worker.get(&lag) {
+                    Some(one) if workers > 0 => format!("{:.2}", eps / (workers as f64 * one)),
+                    _ => "-".into(),
+                };
+                println!("| {s} | {workers} | {lag} | {eps:.1} | {efficiency} |");
+                rows.push(format!(
+                    "{s},{workers},{lag},{},{secs:.3},{eps:.2},{efficiency}",
+                    a.episodes
+                ));
+            }
+        }
+    }
+    if let Some(path) = a.csv {
+        std::fs::write(&path, rows.join("\n") + "\n")
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}
+
+fn tempfile_dir() -> anyhow::Result<PathBuf> {
+    let dir = std::env::temp_dir().join(format!("uav-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    Ok(dir)
+}
