@@ -16,10 +16,10 @@ use std::sync::atomic::AtomicBool;
 use anyhow::Context;
 use clap::Parser;
 use tch::Device;
+use uav_policy::TrainState;
 use uav_policy::plan::FleetPlan;
 use uav_policy::rollout::tasks_per_update;
 use uav_policy::train::{open_curve, train_checkpointed};
-use uav_policy::{Policy, TrainState};
 
 use gather::FleetRollouts;
 
@@ -47,18 +47,12 @@ fn run() -> anyhow::Result<ExitCode> {
     tch::set_num_threads(plan.learner_threads.max(1) as i32);
     let config = &plan.train;
     let checkpoint = plan.out.join("policy.safetensors");
-    let (mut policy, mut state) = match &plan.resume_from {
-        Some(path) => {
-            let policy = Policy::load(path, Device::Cpu)?;
-            let state = TrainState::resume(&policy, config, path)?;
-            (policy, state)
-        }
-        None => {
-            let policy = Policy::seeded(plan.network, Device::Cpu, config.seed);
-            let state = TrainState::new(&policy, config);
-            (policy, state)
-        }
-    };
+    let (mut policy, mut state) = TrainState::start(
+        config,
+        plan.network,
+        Device::Cpu,
+        plan.resume_from.as_deref(),
+    )?;
     let per_update = plan.episodes_per_update();
     let updates_done = (state.episode / per_update) as u64;
     let total_updates = ((state.episode + config.episodes).div_ceil(per_update)) as u64;

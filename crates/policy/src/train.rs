@@ -30,6 +30,7 @@ use crate::decode::{Decoding, decode};
 
 use crate::adam::Adam;
 use crate::learn::{self, UpdateStats};
+use crate::network::NetworkConfig;
 use crate::policy::{Policy, PolicyError};
 use crate::rollout::{play_task, tasks_per_update};
 
@@ -149,6 +150,28 @@ impl TrainState {
             opt_policy: Adam::new(&policy.policy_vs, config.lr_policy),
             opt_critic: Adam::new(&policy.critic_vs, config.lr_critic),
         }
+    }
+
+    /// A run's policy and state: resumed from the checkpoint `resume_from`, or fresh (the
+    /// initial weights drawn from `config.seed`).
+    pub fn start(
+        config: &TrainConfig,
+        network: NetworkConfig,
+        device: tch::Device,
+        resume_from: Option<&Path>,
+    ) -> Result<(Policy, Self), PolicyError> {
+        Ok(match resume_from {
+            Some(path) => {
+                let policy = Policy::load(path, device)?;
+                let state = TrainState::resume(&policy, config, path)?;
+                (policy, state)
+            }
+            None => {
+                let policy = Policy::seeded(network, device, config.seed);
+                let state = TrainState::new(&policy, config);
+                (policy, state)
+            }
+        })
     }
 
     /// The state saved in the checkpoint at `path` (whose weights `policy` was loaded from).

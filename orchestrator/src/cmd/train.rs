@@ -193,18 +193,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (episodes, last) = if workers == 0 {
         tch::set_num_threads(args.threads.unwrap_or(cores).max(1) as i32);
         let device = args.device.resolve()?;
-        let (mut policy, mut state) = match &resume_from {
-            Some(path) => {
-                let policy = Policy::load(path, device)?;
-                let state = TrainState::resume(&policy, &config, path)?;
-                (policy, state)
-            }
-            None => {
-                let policy = Policy::seeded(network, device, config.seed);
-                let state = TrainState::new(&policy, &config);
-                (policy, state)
-            }
-        };
+        let (mut policy, mut state) =
+            TrainState::start(&config, network, device, resume_from.as_deref())?;
         let mut curve = open_curve(&out.join("curve.csv"), state.episode)?;
         let rows = train_checkpointed(
             &mut policy,
