@@ -42,6 +42,13 @@ fn main() -> ExitCode {
 }
 
 fn run() -> anyhow::Result<ExitCode> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_ansi(false)
+        .with_writer(std::io::stderr)
+        .init();
     let args = Args::parse();
     let plan = FleetPlan::read(&args.plan).map_err(anyhow::Error::msg)?;
     tch::set_num_threads(plan.learner_threads.max(1) as i32);
@@ -62,6 +69,9 @@ fn run() -> anyhow::Result<ExitCode> {
     let mut fleet = FleetRollouts::new(plan.clone(), policy.flat_weights().len(), total_tasks)
         .context("opening the fleet's services")?;
     fleet.publish(&policy, updates_done, false)?;
+    let span = tracing::info_span!("learner", run = %plan.run_id, from_episode = state.episode);
+    let _entered = span.enter();
+    tracing::info!(total_tasks, "published the first weights");
     let stop = AtomicBool::new(false);
     let result = train_checkpointed(
         &mut policy,
@@ -84,6 +94,14 @@ fn run() -> anyhow::Result<ExitCode> {
         serde_json::to_string_pretty(&summary)?,
     )?;
     fleet.beat(true);
+    tracing::info!(
+        episodes = state.episode,
+        received = summary.received,
+        dropped_stale = summary.dropped_stale,
+        dropped_repeat = summary.dropped_repeat,
+        torn = summary.torn,
+        "training over"
+    );
     if stopped {
         eprintln!(
             "learner: stopped at episode {}; checkpoint {}",

@@ -112,6 +112,7 @@ pub fn run_fleet(
     stop: &AtomicBool,
     total_episodes: u64,
 ) -> anyhow::Result<FleetOutcome> {
+    let _span = tracing::info_span!("fleet", run = %plan.run_id, workers = plan.workers).entered();
     let (learner_bin, worker_bin) = (binary("learner")?, binary("worker")?);
     let cleaned = cleanup_dead_nodes();
     if cleaned > 0 {
@@ -150,6 +151,10 @@ pub fn run_fleet(
     let mut workers: Vec<WorkerProc> = (0..plan.workers)
         .map(|s| start_worker(s, 0))
         .collect::<anyhow::Result<_>>()?;
+    tracing::info!(
+        learner = learner.id(),
+        "started the learner and the workers"
+    );
     let csv_path = plan.out.join("fleet.csv");
     let mut csv = std::io::BufWriter::new(
         std::fs::File::create(&csv_path)
@@ -280,6 +285,7 @@ pub fn run_fleet(
         serde_json::to_string_pretty(&logs)?,
     )?;
     bar.finish_and_clear();
+    tracing::info!(%status, restarts, episodes = last.episodes, "the learner ended");
     drop(beats);
     drop(node);
     cleanup_dead_nodes();
