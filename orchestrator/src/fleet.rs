@@ -221,6 +221,8 @@ pub fn run_fleet(
                     && !status.success()
                 {
                     tracing::warn!(slot, %status, "worker exited: restarted");
+                    // Its ports stay registered with the services until cleaned up.
+                    cleanup_dead_nodes();
                     logs.push(w.log(slot));
                     *w = start_worker(slot, w.incarnation + 1)?;
                     restarts += 1;

@@ -131,11 +131,15 @@ fn over_iceoryx2(
     let names = ServiceNames::of(&format!("bench-{}-{tag}-{integrity}", std::process::id()));
     let queue = EpisodeQueue {
         max_words: rec.shape.words(),
-        depth: 8,
+        depth: 16,
         held: 2,
     };
     let ready = std::sync::Barrier::new(2);
     let bytes = (rec.shape.words() * 8) as u64 * n as u64;
+    // Credits: the producer stays within half the queue of the consumer, as the fleet's
+    // task window keeps workers, so iceoryx2's retry-until-delivered path (slow when a
+    // queue is full) is not what is measured.
+    let consumed = std::sync::atomic::AtomicUsize::new(0);
     let start = std::thread::scope(|scope| -> anyhow::Result<Instant> {
         let receiver = scope.spawn(|| -> anyhow::Result<Instant> {
             let node = FleetNode::without_signals("bench-receiver")?;
@@ -149,6 +153,7 @@ fn over_iceoryx2(
                         anyhow::ensure!(ep.is_intact(), "a torn sample");
                         std::hint::black_box(touch(ep.words()));
                         got += 1;
+                        consumed.store(got, std::sync::atomic::Ordering::Release);
                     }
                     None => std::thread::yield_now(),
                 }
@@ -159,6 +164,9 @@ fn over_iceoryx2(
         let mut tx = EpisodeSender::new(&node, &names, queue, 0, 0)?;
         ready.wait();
         for k in 0..n {
+            while k - consumed.load(std::sync::atomic::Ordering::Acquire) >= queue.depth / 2 {
+                std::thread::yield_now();
+            }
             // With integrity the producer writes the record and its checksum, the consumer
             // verifies it; without, the record is taken as written in place by the rollout.
             tx.send_with(rec.shape, k as u64, 0, integrity, |mut w| {
@@ -240,7 +248,7 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
             parse_scale(s).with_context(|| format!("--scales: `{s}` is not a scale like 10x3"))?;
         let rec = episode(u, v, 1);
         // Large records: fewer of them, so each path runs a second or more.
-        let n = (a.episodes * 30_000 / (rec.shape.words() * 8).max(1)).clamp(50, a.episodes);
+        let n = (a.episodes * 30_000 / (rec.shape.words() * 8).max(1)).clamp(500, a.episodes);
         let mb = (rec.shape.words() * 8) as f64 / 1e6;
         for (mode, integrity) in [("transport", false), ("with-checksum", true)] {
             let zero = over_iceoryx2(&rec, n, s, integrity)?;
