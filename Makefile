@@ -7,7 +7,8 @@ setup:
 	@scripts/setup.sh
 
 run: setup
-	cargo run --release -p orchestrator -- run $(EXPERIMENT)
+	cargo build --release --workspace --bins
+	target/release/orchestrator run $(EXPERIMENT)
 
 test: setup
 	cargo build --workspace --bins
