@@ -213,6 +213,60 @@ fn run_writes_a_report_and_rejects_a_bad_file() {
     );
 }
 
+/// The results without the timing column (times differ between runs, nothing else may).
+fn untimed(csv: &str) -> String {
+    csv.lines()
+        .map(|l| {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            cells.remove(9);
+            cells.join(",")
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn an_interrupted_run_resumes_to_the_same_results() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("small.toml");
+    std::fs::write(
+        &config,
+        "name = \"small\"\ninstances = 3\nseed = 10\nscales = [\"10x3\", \"20x6\"]\nmethods = [\"rsa\", \"greedy\", \"ga\"]\n[ga]\ngenerations = 20\n",
+    )
+    .unwrap();
+    let results = dir.path().join("results");
+    let o = orchestrator(&["run", p(&config), "--out", p(&results)]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let run = std::fs::read_dir(results.join("small"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let whole = std::fs::read_to_string(run.join("results.csv")).unwrap();
+    // As if the run had been killed: five solves missing, the last line torn.
+    let jobs = std::fs::read_to_string(run.join("jobs.jsonl")).unwrap();
+    let lines: Vec<&str> = jobs.lines().collect();
+    assert_eq!(lines.len(), 18);
+    let kept = lines[..13].join("\n") + "\n" + &lines[13][..20];
+    std::fs::write(run.join("jobs.jsonl"), kept).unwrap();
+    std::fs::remove_file(run.join("results.csv")).unwrap();
+    let o = orchestrator(&["run", p(&config), "--out", p(&results), "--resume"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(text(&o.stderr).contains("(5 to do)"), "{}", text(&o.stderr));
+    let resumed = std::fs::read_to_string(run.join("results.csv")).unwrap();
+    assert_eq!(untimed(&resumed), untimed(&whole));
+    // Nothing to resume elsewhere is an error naming the folder.
+    let o = orchestrator(&[
+        "run",
+        p(&config),
+        "--out",
+        p(&dir.path().join("none")),
+        "--resume",
+    ]);
+    assert!(!o.status.success() && text(&o.stderr).contains("no runs of `small`"));
+}
+
 #[test]
 fn bad_json_names_the_file_and_field() {
     let dir = tempfile::tempdir().unwrap();

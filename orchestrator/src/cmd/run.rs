@@ -5,10 +5,18 @@
 //! +- std and mean time per method and scale, the paper's numbers beside ours) and
 //! `manifest.json` (the resolved configuration, git revision, machine) under
 //! `{out}/{name}/{timestamp}/`.
+//!
+//! Every solve is appended to `jobs.jsonl` in that folder as it finishes. Ctrl-C lets the
+//! solves in progress finish, saves them and stops; `--resume` continues the newest run
+//! folder of the experiment, solving only what `jobs.jsonl` does not hold yet.
 
+use std::collections::HashMap;
 use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 
 use anyhow::Context;
 use rayon::prelude::*;
@@ -27,6 +35,118 @@ pub struct Args {
     /// Results root: the run goes to OUT/{name}/{timestamp}/.
     #[arg(long, default_value = "results")]
     out: PathBuf,
+    /// Continue the newest run folder of this experiment under OUT: finished solves are
+    /// kept, the others are run.
+    #[arg(long)]
+    resume: bool,
+}
+
+/// A finished solve as `jobs.jsonl` keeps it.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct SavedRow {
+    uavs: usize,
+    targets: usize,
+    instance: String,
+    seed: u64,
+    method: String,
+    effectiveness: f64,
+    benefit: f64,
+    seconds: f64,
+    tasks: usize,
+    bounds: Option<SavedBounds>,
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct SavedBounds {
+    lower: f64,
+    upper: f64,
+    gap: f64,
+    optimal: bool,
+    iterations: usize,
+    patterns: usize,
+}
+
+impl From<&Row> for SavedRow {
+    fn from(r: &Row) -> Self {
+        SavedRow {
+            uavs: r.scale.uavs,
+            targets: r.scale.targets,
+            instance: r.instance.clone(),
+            seed: r.seed,
+            method: r.method.clone(),
+            effectiveness: r.effectiveness,
+            benefit: r.benefit,
+            seconds: r.seconds,
+            tasks: r.tasks,
+            bounds: r.bounds.as_ref().map(|b| SavedBounds {
+                lower: b.lower,
+                upper: b.upper,
+                gap: b.gap,
+                optimal: b.status == ProofStatus::Optimal,
+                iterations: b.iterations,
+                patterns: b.patterns,
+            }),
+        }
+    }
+}
+
+impl From<SavedRow> for Row {
+    fn from(r: SavedRow) -> Self {
+        Row {
+            scale: Scale {
+                uavs: r.uavs,
+                targets: r.targets,
+            },
+            instance: r.instance,
+            seed: r.seed,
+            method: r.method,
+            effectiveness: r.effectiveness,
+            benefit: r.benefit,
+            seconds: r.seconds,
+            tasks: r.tasks,
+            bounds: r.bounds.map(|b| Bounds {
+                lower: b.lower,
+                upper: b.upper,
+                gap: b.gap,
+                status: if b.optimal {
+                    ProofStatus::Optimal
+                } else {
+                    ProofStatus::TimeLimit
+                },
+                iterations: b.iterations,
+                patterns: b.patterns,
+            }),
+        }
+    }
+}
+
+/// The newest run folder of experiment `name` under `out`.
+fn newest_run(out: &Path, name: &str) -> anyhow::Result<PathBuf> {
+    let root = out.join(name);
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&root)
+        .with_context(|| format!("--resume: no runs of `{name}` under {}", root.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("jobs.jsonl").exists())
+        .collect();
+    dirs.sort();
+    dirs.pop().with_context(|| {
+        format!(
+            "--resume: no run folder with a jobs.jsonl under {}",
+            root.display()
+        )
+    })
+}
+
+/// The solves `jobs.jsonl` holds, by (instance, method). A torn last line (the run was
+/// killed mid-write) is dropped: that solve runs again.
+fn read_jobs(path: &Path) -> anyhow::Result<HashMap<(String, String), Row>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(text
+        .lines()
+        .filter_map(|l| serde_json::from_str::<SavedRow>(l).ok())
+        .map(|r| ((r.instance.clone(), r.method.clone()), Row::from(r)))
+        .collect())
 }
 
 /// One solve of one instance by one method.
@@ -62,21 +182,57 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .flat_map(|inst| methods.iter().map(move |m| (inst, m)))
         .collect();
 
+    let dir = if args.resume {
+        newest_run(&args.out, &exp.name)?
+    } else {
+        args.out
+            .join(&exp.name)
+            .join(chrono::Utc::now().format("%Y%m%d-%H%M%S").to_string())
+    };
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let jobs_path = dir.join("jobs.jsonl");
+    let mut done = if args.resume {
+        read_jobs(&jobs_path)?
+    } else {
+        HashMap::new()
+    };
+    let log = Mutex::new(
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&jobs_path)
+            .with_context(|| format!("opening {}", jobs_path.display()))?,
+    );
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .context("installing the Ctrl-C handler")?;
+    }
+    let todo: Vec<_> = jobs
+        .iter()
+        .filter(|((_, _, s), m)| !done.contains_key(&(s.name.clone(), (*m).clone())))
+        .collect();
+
     let started = std::time::Instant::now();
     eprintln!(
-        "{}: {} instances x {} methods = {} solves on {} threads",
+        "{}: {} instances x {} methods = {} solves ({} to do) on {} threads",
         exp.name,
         instances.len(),
         methods.len(),
         jobs.len(),
+        todo.len(),
         rayon::current_num_threads()
     );
-    let rows = jobs
+    let fresh = todo
         .par_iter()
         .map(|((scale, seed, scenario), method)| {
+            if stop.load(Ordering::Relaxed) {
+                return Ok(None);
+            }
             let solver = crate::methods::build(method, &options, &rl)?;
             let solved = solve_timed(solver.as_ref(), scenario, *seed)?;
-            Ok(Row {
+            let row = Row {
                 scale: *scale,
                 instance: scenario.name.clone(),
                 seed: *seed,
@@ -86,16 +242,36 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 seconds: solved.seconds,
                 tasks: solved.solution.n_tasks(),
                 bounds: solved.bounds,
-            })
+            };
+            let line = serde_json::to_string(&SavedRow::from(&row))?;
+            let mut file = log.lock().expect("the job log's lock");
+            writeln!(file, "{line}").with_context(|| format!("writing {}", jobs_path.display()))?;
+            Ok(Some(row))
         })
-        .collect::<anyhow::Result<Vec<Row>>>()?;
+        .collect::<anyhow::Result<Vec<Option<Row>>>>()?;
+    for row in fresh.into_iter().flatten() {
+        done.insert((row.instance.clone(), row.method.clone()), row);
+    }
+    if stop.load(Ordering::Relaxed) {
+        eprintln!(
+            "interrupted: {} of {} solves are in {}; continue with `orchestrator run {} --resume`",
+            done.len(),
+            jobs.len(),
+            jobs_path.display(),
+            args.config.display()
+        );
+        return Ok(ExitCode::from(130));
+    }
     let wall = started.elapsed().as_secs_f64();
+    // Every row in job order, whichever run solved it.
+    let rows: Vec<Row> = jobs
+        .iter()
+        .map(|((_, _, s), m)| {
+            done.remove(&(s.name.clone(), (*m).clone()))
+                .expect("every job is solved")
+        })
+        .collect();
 
-    let dir = args
-        .out
-        .join(&exp.name)
-        .join(chrono::Utc::now().format("%Y%m%d-%H%M%S").to_string());
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     write(&dir.join("results.csv"), &csv(&exp, &rows))?;
     let table = markdown(&exp, &scales, &methods, &rows, &args.config, wall);
     write(&dir.join(format!("{}.md", exp.name)), &table)?;
