@@ -94,7 +94,7 @@ impl Default for GaSection {
 }
 
 /// A swarm size and a target count, written `MxN`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Scale {
     pub uavs: usize,
     pub targets: usize,

@@ -47,7 +47,8 @@ pub trait Solver: Send + Sync {
 }
 
 /// Whether the exact solver proved its solution optimal.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ProofStatus {
     /// (UB - LB) / LB is within the requested gap.
     Optimal,
@@ -65,7 +66,7 @@ impl ProofStatus {
 }
 
 /// What an exact method proves about its solution.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Bounds {
     /// E of the returned solution.
     pub lower: f64,

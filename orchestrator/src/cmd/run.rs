@@ -41,85 +41,6 @@ pub struct Args {
     resume: bool,
 }
 
-/// A finished solve as `jobs.jsonl` keeps it.
-#[derive(serde::Serialize, serde::Deserialize)]
-struct SavedRow {
-    uavs: usize,
-    targets: usize,
-    instance: String,
-    seed: u64,
-    method: String,
-    effectiveness: f64,
-    benefit: f64,
-    seconds: f64,
-    tasks: usize,
-    bounds: Option<SavedBounds>,
-}
-
-#[derive(serde::Serialize, serde::Deserialize)]
-struct SavedBounds {
-    lower: f64,
-    upper: f64,
-    gap: f64,
-    optimal: bool,
-    iterations: usize,
-    patterns: usize,
-}
-
-impl From<&Row> for SavedRow {
-    fn from(r: &Row) -> Self {
-        SavedRow {
-            uavs: r.scale.uavs,
-            targets: r.scale.targets,
-            instance: r.instance.clone(),
-            seed: r.seed,
-            method: r.method.clone(),
-            effectiveness: r.effectiveness,
-            benefit: r.benefit,
-            seconds: r.seconds,
-            tasks: r.tasks,
-            bounds: r.bounds.as_ref().map(|b| SavedBounds {
-                lower: b.lower,
-                upper: b.upper,
-                gap: b.gap,
-                optimal: b.status == ProofStatus::Optimal,
-                iterations: b.iterations,
-                patterns: b.patterns,
-            }),
-        }
-    }
-}
-
-impl From<SavedRow> for Row {
-    fn from(r: SavedRow) -> Self {
-        Row {
-            scale: Scale {
-                uavs: r.uavs,
-                targets: r.targets,
-            },
-            instance: r.instance,
-            seed: r.seed,
-            method: r.method,
-            effectiveness: r.effectiveness,
-            benefit: r.benefit,
-            seconds: r.seconds,
-            tasks: r.tasks,
-            bounds: r.bounds.map(|b| Bounds {
-                lower: b.lower,
-                upper: b.upper,
-                gap: b.gap,
-                status: if b.optimal {
-                    ProofStatus::Optimal
-                } else {
-                    ProofStatus::TimeLimit
-                },
-                iterations: b.iterations,
-                patterns: b.patterns,
-            }),
-        }
-    }
-}
-
 /// The newest run folder of experiment `name` under `out`.
 fn newest_run(out: &Path, name: &str) -> anyhow::Result<PathBuf> {
     let root = out.join(name);
@@ -144,12 +65,13 @@ fn read_jobs(path: &Path) -> anyhow::Result<HashMap<(String, String), Row>> {
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     Ok(text
         .lines()
-        .filter_map(|l| serde_json::from_str::<SavedRow>(l).ok())
-        .map(|r| ((r.instance.clone(), r.method.clone()), Row::from(r)))
+        .filter_map(|l| serde_json::from_str::<Row>(l).ok())
+        .map(|r| ((r.instance.clone(), r.method.clone()), r))
         .collect())
 }
 
-/// One solve of one instance by one method.
+/// One solve of one instance by one method (a line of `jobs.jsonl`).
+#[derive(serde::Serialize, serde::Deserialize)]
 struct Row {
     scale: Scale,
     instance: String,
@@ -243,7 +165,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 tasks: solved.solution.n_tasks(),
                 bounds: solved.bounds,
             };
-            let line = serde_json::to_string(&SavedRow::from(&row))?;
+            let line = serde_json::to_string(&row)?;
             let mut file = log.lock().expect("the job log's lock");
             writeln!(file, "{line}").with_context(|| format!("writing {}", jobs_path.display()))?;
             Ok(Some(row))
