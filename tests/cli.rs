@@ -3,6 +3,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+mod common;
+use common::{curve_episodes, p, text};
+
 fn orchestrator(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_orchestrator"))
         .args(args)
@@ -10,16 +13,8 @@ fn orchestrator(args: &[&str]) -> Output {
         .expect("the orchestrator binary runs")
 }
 
-fn text(out: &[u8]) -> String {
-    String::from_utf8_lossy(out).into_owned()
-}
-
 fn examples() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/examples")
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
 }
 
 #[test]
@@ -172,15 +167,21 @@ fn check_recomputes_the_independent_optimum_and_rejects_corruptions() {
     assert!(text(&o.stdout).contains("mismatch"));
 }
 
-#[test]
-fn run_writes_a_report_and_rejects_a_bad_file() {
-    let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("small.toml");
+/// A small experiment: 2 scales x 3 instances x 3 methods.
+fn small_experiment(dir: &Path) -> PathBuf {
+    let config = dir.join("small.toml");
     std::fs::write(
         &config,
         "name = \"small\"\ninstances = 3\nseed = 10\nscales = [\"10x3\", \"20x6\"]\nmethods = [\"rsa\", \"greedy\", \"ga\"]\n[ga]\ngenerations = 20\n",
     )
     .unwrap();
+    config
+}
+
+#[test]
+fn run_writes_a_report_and_rejects_a_bad_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_experiment(dir.path());
     let results = dir.path().join("results");
     let o = orchestrator(&["run", p(&config), "--out", p(&results)]);
     assert!(o.status.success(), "{}", text(&o.stderr));
@@ -228,12 +229,7 @@ fn untimed(csv: &str) -> String {
 #[test]
 fn an_interrupted_run_resumes_to_the_same_results() {
     let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("small.toml");
-    std::fs::write(
-        &config,
-        "name = \"small\"\ninstances = 3\nseed = 10\nscales = [\"10x3\", \"20x6\"]\nmethods = [\"rsa\", \"greedy\", \"ga\"]\n[ga]\ngenerations = 20\n",
-    )
-    .unwrap();
+    let config = small_experiment(dir.path());
     let results = dir.path().join("results");
     let o = orchestrator(&["run", p(&config), "--out", p(&results)]);
     assert!(o.status.success(), "{}", text(&o.stderr));
@@ -421,13 +417,7 @@ fn train_then_solve_with_the_rl_decoders() {
         "4",
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
-    let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
-    let episodes: Vec<usize> = curve
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect();
-    assert_eq!(episodes, (1..=12).collect::<Vec<_>>(), "{curve}");
+    assert_eq!(curve_episodes(&out), (1..=12).collect::<Vec<_>>());
     let checkpoint = out.join("policy.safetensors");
     let sol = dir.path().join("sol");
     let inst = examples().join("10x3-s101.json");

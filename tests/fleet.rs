@@ -6,6 +6,9 @@ use std::process::{Child, Command, Output};
 use std::sync::Once;
 use std::time::{Duration, Instant};
 
+mod common;
+use common::{curve_episodes, p, text};
+
 fn bin_dir() -> PathBuf {
     Path::new(env!("CARGO_BIN_EXE_orchestrator"))
         .parent()
@@ -38,14 +41,6 @@ fn fleet_binaries() {
 fn orchestrator() -> Command {
     fleet_binaries();
     Command::new(env!("CARGO_BIN_EXE_orchestrator"))
-}
-
-fn text(out: &[u8]) -> String {
-    String::from_utf8_lossy(out).into_owned()
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
 }
 
 /// A tiny network on two scales, so runs take a second or two.
@@ -293,12 +288,7 @@ fn ctrl_c_stops_the_fleet_keeps_the_checkpoint_and_resumes() {
         &["--workers", "2", "--resume", "--episodes", "16"],
     );
     assert!(o.status.success(), "{}", text(&o.stderr));
-    let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
-    let episodes: Vec<usize> = curve
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().parse().unwrap())
-        .collect();
+    let episodes = curve_episodes(&out);
     assert_eq!(
         episodes.len(),
         *episodes.last().unwrap(),

@@ -77,11 +77,7 @@ impl FleetRollouts {
     pub fn new(plan: FleetPlan, n_floats: usize, total_tasks: u64) -> anyhow::Result<Self> {
         let names = ServiceNames::of(&plan.run_id);
         let node = FleetNode::new("learner")?;
-        let queue = EpisodeQueue {
-            max_words: plan.max_record_words(),
-            depth: plan.window_tasks() + plan.workers,
-            held: plan.window_tasks() + plan.workers,
-        };
+        let queue = EpisodeQueue::bounded(plan.max_record_words(), plan.outstanding_tasks());
         Ok(FleetRollouts {
             episodes: EpisodeReceiver::new(&node, &names, queue)?,
             weights: WeightsSender::new(&node, &names, n_floats)?,

@@ -99,6 +99,21 @@ fn spawn(program: &Path, args: &[String], log: &Path) -> anyhow::Result<Child> {
         .with_context(|| format!("starting {}", program.display()))
 }
 
+/// Takes in heartbeats: the learner's newest, and each current worker's liveness and count.
+fn absorb(beats: Vec<Heartbeat>, last: &mut Heartbeat, workers: &mut [WorkerProc]) {
+    for beat in beats {
+        if beat.role == Role::Learner as u32 {
+            *last = beat;
+        } else if let Some(w) = workers.get_mut(beat.slot as usize)
+            && w.incarnation == beat.incarnation
+        {
+            w.last_beat = Instant::now();
+            w.episodes = beat.episodes;
+            w.finished |= beat.finished == 1;
+        }
+    }
+}
+
 fn signal(child: &Child, sig: i32) {
     // SAFETY: kill with a child's pid and a valid signal number.
     unsafe {
@@ -175,17 +190,7 @@ pub fn run_fleet(
     let mut stopping: Option<Instant> = None;
     let mut logs: Vec<WorkerLog> = Vec::new();
     let status = loop {
-        for beat in beats.drain() {
-            if beat.role == Role::Learner as u32 {
-                last = beat;
-            } else if let Some(w) = workers.get_mut(beat.slot as usize)
-                && w.incarnation == beat.incarnation
-            {
-                w.last_beat = Instant::now();
-                w.episodes = beat.episodes;
-                w.finished |= beat.finished == 1;
-            }
-        }
+        absorb(beats.drain(), &mut last, &mut workers);
         if let Some(status) = learner.try_wait()? {
             break status;
         }
@@ -270,16 +275,7 @@ pub fn run_fleet(
         }
         w.exited = Some(w.child.wait()?);
     }
-    for beat in beats.drain() {
-        if beat.role == Role::Learner as u32 {
-            last = beat;
-        } else if let Some(w) = workers.get_mut(beat.slot as usize)
-            && w.incarnation == beat.incarnation
-        {
-            w.episodes = beat.episodes;
-            w.finished |= beat.finished == 1;
-        }
-    }
+    absorb(beats.drain(), &mut last, &mut workers);
     logs.extend(workers.iter().enumerate().map(|(slot, w)| w.log(slot)));
     logs.sort_by_key(|l| (l.slot, l.incarnation));
     std::fs::write(

@@ -80,11 +80,7 @@ fn run() -> anyhow::Result<ExitCode> {
     tch::set_num_threads(1);
     let names = ServiceNames::of(&plan.run_id);
     let node = FleetNode::new(&format!("worker-{}-{}", args.slot, args.incarnation))?;
-    let queue = EpisodeQueue {
-        max_words: plan.max_record_words(),
-        depth: plan.window_tasks() + plan.workers,
-        held: plan.window_tasks() + plan.workers,
-    };
+    let queue = EpisodeQueue::bounded(plan.max_record_words(), plan.outstanding_tasks());
     let mut sender = EpisodeSender::new(&node, &names, queue, args.slot, args.incarnation)
         .context("opening the episode service")?;
     let weights = WeightsReceiver::new(&node, &names).context("opening the weights service")?;

@@ -46,7 +46,12 @@ impl EpisodeHeader {
 /// A cheap checksum of a payload (wrapping sum of the words, each rotated by its index), so
 /// a torn or overwritten sample would not pass unnoticed.
 pub fn checksum(words: &[u64]) -> u64 {
-    words.iter().enumerate().fold(0u64, |acc, (i, &w)| {
+    checksum_of(words.iter().copied())
+}
+
+/// [`checksum`] over any sequence of words.
+pub(crate) fn checksum_of(words: impl Iterator<Item = u64>) -> u64 {
+    words.enumerate().fold(0u64, |acc, (i, w)| {
         acc.wrapping_add(w.rotate_left((i % 64) as u32))
     })
 }
@@ -66,6 +71,18 @@ pub struct EpisodeQueue {
     pub depth: usize,
     /// Samples the learner may hold at once while it gathers an update.
     pub held: usize,
+}
+
+impl EpisodeQueue {
+    /// A queue for records of up to `max_words` that holds, and lets the learner hold,
+    /// `outstanding` samples.
+    pub fn bounded(max_words: usize, outstanding: usize) -> Self {
+        EpisodeQueue {
+            max_words,
+            depth: outstanding,
+            held: outstanding,
+        }
+    }
 }
 
 fn service(node: &FleetNode, names: &ServiceNames, q: EpisodeQueue) -> Result<EpisodeService> {
@@ -239,10 +256,5 @@ impl EpisodeReceiver {
             .receive()
             .map(|s| s.map(|sample| ReceivedEpisode { sample }))
             .map_err(|e| FleetError::new("receiving an episode", e))
-    }
-
-    /// Episodes waiting in the queue.
-    pub fn has_waiting(&self) -> bool {
-        self.subscriber.has_samples().unwrap_or(false)
     }
 }

@@ -28,8 +28,7 @@ pub struct WeightsHeader {
 
 /// The checksum of a weight vector (over the bits of the floats).
 pub fn weights_checksum(w: &[f32]) -> u64 {
-    let words: Vec<u64> = w.iter().map(|x| x.to_bits() as u64).collect();
-    crate::checksum(&words)
+    crate::episode::checksum_of(w.iter().map(|x| x.to_bits() as u64))
 }
 
 type WeightsService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<

@@ -58,7 +58,7 @@ fn rows_of(records: &[&Record], config: &TrainConfig) -> Rows {
     };
     for rec in records {
         let r = rec.shape.rollouts;
-        let (actions, rewards) = (rec.actions(), rec.rewards());
+        let (actions, rewards, behaviour) = (rec.actions(), rec.rewards(), rec.log_probs());
         let mut g = vec![0f32; rec.steps * r];
         let mut next = vec![0f64; r];
         for t in (0..rec.steps).rev() {
@@ -77,7 +77,7 @@ fn rows_of(records: &[&Record], config: &TrainConfig) -> Rows {
                 out.returns.push(g[t * r + k]);
                 out.discount.push(config.gamma.powi(t as i32) as f32);
                 out.advantage.push((e[k] - mean) as f32);
-                out.behaviour.push(rec.log_probs()[t * r + k]);
+                out.behaviour.push(behaviour[t * r + k]);
             }
         }
     }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::network::NetworkConfig;
-use crate::rollout::{max_record_words, tasks_per_update};
+use crate::rollout::{episodes_per_update, max_record_words, tasks_per_update};
 use crate::train::TrainConfig;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,12 +52,18 @@ impl FleetPlan {
 
     /// Episodes per update (tasks x rollouts each).
     pub fn episodes_per_update(&self) -> usize {
-        self.tasks_per_update() * self.train.samples_per_instance.max(1)
+        episodes_per_update(&self.train)
     }
 
     /// Tasks that may be out at once: the current update's and `max_policy_lag` more.
     pub fn window_tasks(&self) -> usize {
         (self.max_policy_lag + 1) * self.tasks_per_update()
+    }
+
+    /// Tasks that may be in flight or held at once: the window, plus one replay per worker
+    /// (what the episode queue must hold so that no send ever waits on a full queue).
+    pub fn outstanding_tasks(&self) -> usize {
+        self.window_tasks() + self.workers
     }
 
     /// The largest episode sample, in words.

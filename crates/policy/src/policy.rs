@@ -138,10 +138,6 @@ impl Policy {
         Ok(())
     }
 
-    pub fn precision(&self) -> Precision {
-        self.precision
-    }
-
     /// Log-probabilities `[B, U * V]` in f32 for decoding: evaluation mode, no gradient, in
     /// the chosen precision.
     pub fn infer_log_probs(&self, x: &Tensor, mask: &Tensor) -> Tensor {

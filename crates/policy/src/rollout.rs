@@ -65,6 +65,11 @@ pub fn tasks_per_update(config: &TrainConfig) -> usize {
         .div_ceil(config.samples_per_instance.max(1))
 }
 
+/// Episodes per update: its tasks times their rollouts.
+pub fn episodes_per_update(config: &TrainConfig) -> usize {
+    tasks_per_update(config) * config.samples_per_instance.max(1)
+}
+
 /// A read-only tensor over `data` without copying it.
 ///
 /// # Safety
@@ -111,25 +116,19 @@ pub fn play_observed<'a>(
     let mut t = 0;
     tch::no_grad(|| {
         while !batch.all_done() {
-            let features = out.features_mut(t);
-            batch.write_features(features);
-            // SAFETY: `features` outlives `x`, which is dropped at the end of this step.
+            out.write_state(t, &batch);
+            // SAFETY: the record outlives `x`, which is dropped at the end of this step.
             let x = unsafe {
                 borrow_tensor(
-                    features,
+                    out.features_mut(t),
                     &[r as i64, u as i64, v as i64, FEATURES as i64],
                     Kind::Float,
                 )
             };
             let x = x.to_device(policy.device);
-            let mask = out.mask_mut(t);
-            for (m, env) in mask.chunks_exact_mut(u * v).zip(batch.envs()) {
-                for (dst, &f) in m.iter_mut().zip(env.mask()) {
-                    *dst = f as u8;
-                }
-            }
             // SAFETY: as above; bytes of 0 and 1 are valid booleans.
-            let m = unsafe { borrow_tensor(mask, &[r as i64, (u * v) as i64], Kind::Bool) };
+            let m =
+                unsafe { borrow_tensor(out.mask_mut(t), &[r as i64, (u * v) as i64], Kind::Bool) };
             let m = m.to_device(policy.device);
             let log_p = policy.net.log_probs(&x, &m, false);
             let actions = sample_pairs(&log_p.exp(), v, rng);

@@ -32,7 +32,7 @@ use crate::adam::Adam;
 use crate::learn::{self, UpdateStats};
 use crate::network::NetworkConfig;
 use crate::policy::{Policy, PolicyError};
-use crate::rollout::{play_task, tasks_per_update};
+use crate::rollout::{episodes_per_update, play_task, tasks_per_update};
 
 /// Everything Algorithm 1 is configured by.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -295,7 +295,7 @@ pub fn train_with<R: Rollouts>(
         .map(|k| generate(&GeneratorConfig::paper(vu, vv), VALIDATION_SEED + k))
         .collect();
     let tasks = tasks_per_update(config);
-    let per_update = tasks * config.samples_per_instance.max(1);
+    let per_update = episodes_per_update(config);
     let mut rows = Vec::new();
     let mut update = first_episode / per_update;
     while state.episode < first_episode + config.episodes && !stop.load(Ordering::Relaxed) {
@@ -358,7 +358,7 @@ pub fn train_checkpointed<R: Rollouts>(
     rollouts: &mut R,
     checkpoint: &Path,
 ) -> Result<Vec<CurveRow>, PolicyError> {
-    let per_update = tasks_per_update(config) * config.samples_per_instance.max(1);
+    let per_update = episodes_per_update(config);
     let chunk = config.validate_every.max(per_update).div_ceil(per_update) * per_update;
     let target = state.episode + config.episodes;
     let mut rows = Vec::new();

@@ -91,11 +91,8 @@ fn episode(u: usize, v: usize, seed: u64) -> RecordBuf {
     let mut t = 0;
     let mut reward = [0.0];
     while !batch.all_done() {
-        batch.write_features(rec.features_mut(t));
+        rec.write_state(t, &batch);
         let env = &batch.envs()[0];
-        for (m, &f) in rec.mask_mut(t).iter_mut().zip(env.mask()) {
-            *m = f as u8;
-        }
         let feasible: Vec<usize> = (0..u * v).filter(|&k| env.mask()[k]).collect();
         let k = feasible[rng.random_range(0..feasible.len())];
         let pair = Pair {

@@ -18,7 +18,7 @@
 //! `steps_cap` bounds the steps of any rollout: every step spends one attack, so the sum of
 //! the swarm's attacks is enough ([`RecordShape::of`]).
 
-use super::FEATURES;
+use super::{EnvBatch, FEATURES};
 use crate::Scenario;
 
 /// The sizes a record is laid out by.
@@ -140,6 +140,23 @@ impl<'a> RecordMut<'a> {
         let n = self.shape.rollouts * self.shape.pairs();
         let start = self.shape.layout().mask;
         &mut self.section::<u8>(start, self.shape.rows() * self.shape.pairs())[t * n..(t + 1) * n]
+    }
+
+    /// Writes the state of step `t` from `batch` (its R environments, in order): the
+    /// features and the feasibility masks.
+    pub fn write_state(&mut self, t: usize, batch: &EnvBatch) {
+        assert_eq!(
+            batch.len(),
+            self.shape.rollouts,
+            "one environment per rollout"
+        );
+        batch.write_features(self.features_mut(t));
+        let pairs = self.shape.pairs();
+        for (m, env) in self.mask_mut(t).chunks_exact_mut(pairs).zip(batch.envs()) {
+            for (dst, &f) in m.iter_mut().zip(env.mask()) {
+                *dst = f as u8;
+            }
+        }
     }
 
     /// Step `t`'s actions, rewards and behaviour log-probabilities, one per rollout.
