@@ -1,4 +1,5 @@
-//! End-to-end tests of the real `orchestrator` binary: generate, solve, check, run.
+//! End-to-end tests of the real `orchestrator` binary: generate, solve, check, train.
+//! Experiment runs are in `experiments.rs`.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -165,102 +166,6 @@ fn check_recomputes_the_independent_optimum_and_rejects_corruptions() {
     let o = corrupt("\"effectiveness\": 118.5", "\"effectiveness\": 119.5");
     assert!(!o.status.success());
     assert!(text(&o.stdout).contains("mismatch"));
-}
-
-/// A small experiment: 2 scales x 3 instances x 3 methods.
-fn small_experiment(dir: &Path) -> PathBuf {
-    let config = dir.join("small.toml");
-    std::fs::write(
-        &config,
-        "name = \"small\"\ninstances = 3\nseed = 10\nscales = [\"10x3\", \"20x6\"]\nmethods = [\"rsa\", \"greedy\", \"ga\"]\n[ga]\ngenerations = 20\n",
-    )
-    .unwrap();
-    config
-}
-
-#[test]
-fn run_writes_a_report_and_rejects_a_bad_file() {
-    let dir = tempfile::tempdir().unwrap();
-    let config = small_experiment(dir.path());
-    let results = dir.path().join("results");
-    let o = orchestrator(&["run", p(&config), "--out", p(&results)]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let runs: Vec<_> = std::fs::read_dir(results.join("small")).unwrap().collect();
-    assert_eq!(runs.len(), 1);
-    let run = runs[0].as_ref().unwrap().path();
-    let csv = std::fs::read_to_string(run.join("results.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 2 * 3 * 3, "{csv}");
-    let md = std::fs::read_to_string(run.join("small.md")).unwrap();
-    assert!(
-        md.contains("| 10x3 |") && md.contains("| 20x6 |") && md.contains("(paper)"),
-        "{md}"
-    );
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("manifest.json")).unwrap()).unwrap();
-    assert_eq!(manifest["config"]["seed"], 10);
-
-    let bad = dir.path().join("bad.toml");
-    std::fs::write(&bad, "name = \"bad\"\ninstances = 3\nseed = 10\nscales = [\"10x3\"]\nmethods = [\"rsa\"]\nspeed = 3\n").unwrap();
-    let o = orchestrator(&["run", p(&bad), "--out", p(&results)]);
-    assert!(!o.status.success());
-    let err = text(&o.stderr);
-    assert!(
-        err.contains("bad.toml") && err.contains("speed") && err.contains("line 6"),
-        "{err}"
-    );
-    assert!(
-        !results.join("bad").exists(),
-        "a rejected file writes nothing"
-    );
-}
-
-/// The results without the timing column (times differ between runs, nothing else may).
-fn untimed(csv: &str) -> String {
-    csv.lines()
-        .map(|l| {
-            let mut cells: Vec<&str> = l.split(',').collect();
-            cells.remove(9);
-            cells.join(",")
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
-#[test]
-fn an_interrupted_run_resumes_to_the_same_results() {
-    let dir = tempfile::tempdir().unwrap();
-    let config = small_experiment(dir.path());
-    let results = dir.path().join("results");
-    let o = orchestrator(&["run", p(&config), "--out", p(&results)]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let run = std::fs::read_dir(results.join("small"))
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
-    let whole = std::fs::read_to_string(run.join("results.csv")).unwrap();
-    // As if the run had been killed: five solves missing, the last line torn.
-    let jobs = std::fs::read_to_string(run.join("jobs.jsonl")).unwrap();
-    let lines: Vec<&str> = jobs.lines().collect();
-    assert_eq!(lines.len(), 18);
-    let kept = lines[..13].join("\n") + "\n" + &lines[13][..20];
-    std::fs::write(run.join("jobs.jsonl"), kept).unwrap();
-    std::fs::remove_file(run.join("results.csv")).unwrap();
-    let o = orchestrator(&["run", p(&config), "--out", p(&results), "--resume"]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    assert!(text(&o.stderr).contains("(5 to do)"), "{}", text(&o.stderr));
-    let resumed = std::fs::read_to_string(run.join("results.csv")).unwrap();
-    assert_eq!(untimed(&resumed), untimed(&whole));
-    // Nothing to resume elsewhere is an error naming the folder.
-    let o = orchestrator(&[
-        "run",
-        p(&config),
-        "--out",
-        p(&dir.path().join("none")),
-        "--resume",
-    ]);
-    assert!(!o.status.success() && text(&o.stderr).contains("no runs of `small`"));
 }
 
 #[test]

@@ -7,9 +7,9 @@ mod cmd;
 mod device;
 mod experiment;
 mod fleet;
+mod manifest;
 mod methods;
-mod paper;
-mod report;
+mod training;
 
 use std::process::ExitCode;
 
@@ -38,6 +38,8 @@ enum Command {
     ImportWta(cmd::import_wta::Args),
     /// Run an experiment file (a TOML grid) and write its results and report.
     Run(cmd::run::Args),
+    /// Redraw the tables and figures of a run folder from its stored frames.
+    Report(cmd::report::Args),
     /// Train the attention policy (REINFORCE, with or without the critic) from a TOML file.
     Train(cmd::train::Args),
     /// Benchmarks of the fleet: transport (iceoryx2 against a socket), training throughput.
@@ -57,6 +59,7 @@ fn main() -> ExitCode {
         Command::Check(args) => cmd::check::run(args),
         Command::ImportWta(args) => cmd::import_wta::run(args),
         Command::Run(args) => cmd::run::run(args),
+        Command::Report(args) => cmd::report::run(args),
         Command::Train(args) => cmd::train::run(args),
         Command::Bench(args) => cmd::bench::run(args),
     };

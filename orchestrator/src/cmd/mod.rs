@@ -4,6 +4,7 @@ pub mod bench;
 pub mod check;
 pub mod generate;
 pub mod import_wta;
+pub mod report;
 pub mod run;
 pub mod solve;
 pub mod train;

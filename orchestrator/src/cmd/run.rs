@@ -1,17 +1,16 @@
 //! `orchestrator run`: an experiment file, end to end.
 //!
-//! Generates the instances of every scale, solves each with every method across the cores
-//! (rayon), and writes `results.csv` (one row per instance and method), `{name}.md` (mean
-//! +- std and mean time per method and scale, the paper's numbers beside ours) and
-//! `manifest.json` (the resolved configuration, git revision, machine) under
-//! `{out}/{name}/{timestamp}/`.
-//!
-//! Every solve is appended to `jobs.jsonl` in that folder as it finishes. Ctrl-C lets the
-//! solves in progress finish, saves them and stops; `--resume` continues the newest run
-//! folder of the experiment, solving only what `jobs.jsonl` does not hold yet.
+//! Three stages, each resumable: the named policies the RL methods need (trained on the
+//! fleet when their checkpoint is missing), the training jobs of `[train]` (one fleet run
+//! each, one after the other), and the solve jobs of `[solve]` (across the cores with
+//! rayon). Every finished job is appended to `jobs.jsonl` in the run folder
+//! `{out}/{name}/{timestamp}/` as it finishes; Ctrl-C lets the jobs in progress finish,
+//! keeps them and stops; `--resume` continues the newest run folder of the experiment and
+//! runs only what `jobs.jsonl` does not hold. At the end the rows become Polars frames
+//! (`results.parquet`, `curves.parquet`), and the reports are drawn from them
+//! (`orchestrator report` redraws them).
 
 use std::collections::HashMap;
-use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -19,14 +18,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use uav_model::generator::generate;
-use uav_model::{Scenario, swarm_cost};
-use uav_solvers::{Bounds, ProofStatus, solve_timed};
+use uav_model::swarm_cost;
+use uav_report::frames::{curve_frame, solve_frame, write_parquet};
+use uav_report::{CURVES, CurveRow, RESULTS, Report, SolveRow, write_reports};
+use uav_solvers::{Solver, solve_timed};
 
-use crate::experiment::{Experiment, Scale};
-use crate::paper;
-use crate::report::{format_seconds, mean_std};
+use crate::experiment::{Experiment, Override, PolicySource, SolveJob, TrainJob, p_mode_name};
+use crate::methods::RlOptions;
+use crate::training::{self, Ended, Runner, export_to, has_checkpoint};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -35,10 +38,91 @@ pub struct Args {
     /// Results root: the run goes to OUT/{name}/{timestamp}/.
     #[arg(long, default_value = "results")]
     out: PathBuf,
-    /// Continue the newest run folder of this experiment under OUT: finished solves are
+    /// Continue the newest run folder of this experiment under OUT: finished jobs are
     /// kept, the others are run.
     #[arg(long)]
     resume: bool,
+    /// Replace or add a key before the file is checked: `solve.KEY=VALUE` or
+    /// `solve.grid.KEY=[...]` (also `train.`), e.g. `--set train.grid.scale='["10x10"]'`.
+    /// Repeatable; the manifest records it.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<Override>,
+}
+
+/// One line of `jobs.jsonl`: a finished job.
+#[derive(Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+enum Record {
+    /// A named policy is ready at `checkpoint`.
+    Policy { name: String, checkpoint: PathBuf },
+    /// A training job's curve.
+    Train { job: String, rows: Vec<CurveRow> },
+    /// A solve job's row.
+    Solve(SolveRow),
+}
+
+/// What `jobs.jsonl` holds.
+#[derive(Default)]
+struct Done {
+    policies: HashMap<String, PathBuf>,
+    train: HashMap<String, Vec<CurveRow>>,
+    solve: HashMap<String, SolveRow>,
+}
+
+impl Done {
+    /// Reads `jobs.jsonl`. A torn last line (the run was killed mid-write) is dropped:
+    /// that job runs again.
+    fn read(path: &Path) -> anyhow::Result<Done> {
+        let mut done = Done::default();
+        if !path.exists() {
+            return Ok(done);
+        }
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        for record in text.lines().filter_map(|l| serde_json::from_str(l).ok()) {
+            match record {
+                Record::Policy { name, checkpoint } => {
+                    done.policies.insert(name, checkpoint);
+                }
+                Record::Train { job, rows } => {
+                    done.train.insert(job, rows);
+                }
+                Record::Solve(row) => {
+                    done.solve.insert(row.job.clone(), row);
+                }
+            }
+        }
+        Ok(done)
+    }
+}
+
+/// Appends records to `jobs.jsonl`, one line each, from any thread.
+struct JobLog {
+    path: PathBuf,
+    file: Mutex<std::fs::File>,
+}
+
+impl JobLog {
+    fn open(path: PathBuf) -> anyhow::Result<JobLog> {
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .with_context(|| format!("opening {}", path.display()))?;
+        Ok(JobLog {
+            path,
+            file: Mutex::new(file),
+        })
+    }
+
+    fn append(&self, record: &Record) -> anyhow::Result<()> {
+        let mut line = serde_json::to_string(record)?;
+        line.push('\n');
+        let mut file = self.file.lock().expect("the job log's lock");
+        file.write_all(line.as_bytes())
+            .and_then(|_| file.flush())
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
 }
 
 /// The newest run folder of experiment `name` under `out`.
@@ -58,52 +142,25 @@ fn newest_run(out: &Path, name: &str) -> anyhow::Result<PathBuf> {
     })
 }
 
-/// The solves `jobs.jsonl` holds, by (instance, method). A torn last line (the run was
-/// killed mid-write) is dropped: that solve runs again.
-fn read_jobs(path: &Path) -> anyhow::Result<HashMap<(String, String), Row>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(text
-        .lines()
-        .filter_map(|l| serde_json::from_str::<Row>(l).ok())
-        .map(|r| ((r.instance.clone(), r.method.clone()), r))
-        .collect())
+/// A job id as a folder name.
+fn folder_name(id: &str) -> String {
+    id.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "=.,-_".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
-/// One solve of one instance by one method (a line of `jobs.jsonl`).
-#[derive(serde::Serialize, serde::Deserialize)]
-struct Row {
-    scale: Scale,
-    instance: String,
-    seed: u64,
-    method: String,
-    effectiveness: f64,
-    benefit: f64,
-    seconds: f64,
-    tasks: usize,
-    /// From methods that prove bounds.
-    bounds: Option<Bounds>,
-}
+/// A stage stopped by Ctrl-C.
+struct Interrupted;
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let (exp, scales) = Experiment::read(&args.config)?;
-    let options = exp.solver_options();
-    let rl = crate::methods::RlOptions::default();
-    // Jobs run in parallel on rayon's threads: one libtorch thread each.
-    tch::set_num_threads(1);
-    let methods = exp.method_names();
-    let instances: Vec<(Scale, u64, Scenario)> = scales
-        .iter()
-        .flat_map(|&scale| {
-            let cfg = exp.generator(scale);
-            (0..exp.instances).map(move |k| (scale, exp.seed + k, generate(&cfg, exp.seed + k)))
-        })
-        .collect();
-    let jobs: Vec<(&(Scale, u64, Scenario), &String)> = instances
-        .iter()
-        .flat_map(|inst| methods.iter().map(move |m| (inst, m)))
-        .collect();
-
+    // Everything is checked before anything is written.
+    let exp = Experiment::read_with(&args.config, &args.set)?;
     let dir = if args.resume {
         newest_run(&args.out, &exp.name)?
     } else {
@@ -112,317 +169,325 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .join(chrono::Utc::now().format("%Y%m%d-%H%M%S").to_string())
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let jobs_path = dir.join("jobs.jsonl");
-    let mut done = if args.resume {
-        read_jobs(&jobs_path)?
-    } else {
-        HashMap::new()
-    };
-    let log = Mutex::new(
-        std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&jobs_path)
-            .with_context(|| format!("opening {}", jobs_path.display()))?,
-    );
+    let done = Done::read(&dir.join("jobs.jsonl"))?;
+    let log = JobLog::open(dir.join("jobs.jsonl"))?;
+    let earlier_wall = crate::manifest::read_wall(&dir);
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
         ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
             .context("installing the Ctrl-C handler")?;
     }
-    let todo: Vec<_> = jobs
-        .iter()
-        .filter(|((_, _, s), m)| !done.contains_key(&(s.name.clone(), (*m).clone())))
-        .collect();
-
     let started = std::time::Instant::now();
     eprintln!(
-        "{}: {} instances x {} methods = {} solves ({} to do) on {} threads",
+        "{}: {} training jobs, {} solve jobs; results in {}",
         exp.name,
-        instances.len(),
-        methods.len(),
-        jobs.len(),
-        todo.len(),
-        rayon::current_num_threads()
+        exp.train.len(),
+        exp.solve.len(),
+        dir.display()
     );
-    let fresh = todo
-        .par_iter()
-        .map(|((scale, seed, scenario), method)| {
-            if stop.load(Ordering::Relaxed) {
-                return Ok(None);
-            }
-            let solver = crate::methods::build(method, &options, &rl)?;
-            let solved = solve_timed(solver.as_ref(), scenario, *seed)?;
-            let row = Row {
-                scale: *scale,
-                instance: scenario.name.clone(),
-                seed: *seed,
-                method: (*method).clone(),
-                effectiveness: solved.effectiveness,
-                benefit: solved.effectiveness - swarm_cost(scenario),
-                seconds: solved.seconds,
-                tasks: solved.solution.n_tasks(),
-                bounds: solved.bounds,
-            };
-            let line = serde_json::to_string(&row)?;
-            let mut file = log.lock().expect("the job log's lock");
-            writeln!(file, "{line}").with_context(|| format!("writing {}", jobs_path.display()))?;
-            Ok(Some(row))
-        })
-        .collect::<anyhow::Result<Vec<Option<Row>>>>()?;
-    for row in fresh.into_iter().flatten() {
-        done.insert((row.instance.clone(), row.method.clone()), row);
-    }
-    if stop.load(Ordering::Relaxed) {
+    let stages = (|| -> anyhow::Result<Result<(Vec<CurveRow>, Vec<SolveRow>), Interrupted>> {
+        let checkpoints = match policies(&exp, &dir, &done, &log, &stop)? {
+            Ok(c) => c,
+            Err(i) => return Ok(Err(i)),
+        };
+        let curves = match train_jobs(&exp.train, &dir, &done, &log, &stop)? {
+            Ok(c) => c,
+            Err(i) => return Ok(Err(i)),
+        };
+        let rows = match solve_jobs(&exp.solve, &checkpoints, &done, &log, &stop)? {
+            Ok(r) => r,
+            Err(i) => return Ok(Err(i)),
+        };
+        Ok(Ok((curves, rows)))
+    })()?;
+    let wall = earlier_wall + started.elapsed().as_secs_f64();
+    let Ok((curves, rows)) = stages else {
+        crate::manifest::write(&exp, &dir, wall, false)?;
         eprintln!(
-            "interrupted: {} of {} solves are in {}; continue with `orchestrator run {} --resume`",
-            done.len(),
-            jobs.len(),
-            jobs_path.display(),
-            args.config.display()
+            "interrupted: the finished jobs are in {}; continue with `orchestrator run {} --resume{}`",
+            dir.join("jobs.jsonl").display(),
+            args.config.display(),
+            if args.out == Path::new("results") {
+                String::new()
+            } else {
+                format!(" --out {}", args.out.display())
+            }
         );
         return Ok(ExitCode::from(130));
+    };
+    if !exp.solve.is_empty() {
+        write_parquet(&mut solve_frame(&rows)?, &dir.join(RESULTS))?;
     }
-    let wall = started.elapsed().as_secs_f64();
-    // Every row in job order, whichever run solved it.
-    let rows: Vec<Row> = jobs
-        .iter()
-        .map(|((_, _, s), m)| {
-            done.remove(&(s.name.clone(), (*m).clone()))
-                .expect("every job is solved")
-        })
-        .collect();
-
-    write(&dir.join("results.csv"), &csv(&exp, &rows))?;
-    let table = markdown(&exp, &scales, &methods, &rows, &args.config, wall);
-    write(&dir.join(format!("{}.md", exp.name)), &table)?;
-    write(
-        &dir.join("manifest.json"),
-        &manifest(&exp, &args.config, wall)?,
-    )?;
-    print!("{table}");
-    eprintln!("wrote {}", dir.display());
+    if !exp.train.is_empty() {
+        write_parquet(&mut curve_frame(&curves)?, &dir.join(CURVES))?;
+    }
+    let manifest = crate::manifest::write(&exp, &dir, wall, true)?;
+    let report = Report {
+        dir: dir.clone(),
+        name: exp.name.clone(),
+        source: manifest.source,
+        kinds: exp.reports.clone(),
+    };
+    let written = write_reports(&report)?;
+    println!(
+        "{}: {} solves, {} training curves in {:.1} s; wrote {} files in {}",
+        exp.name,
+        rows.len(),
+        exp.train.len(),
+        wall,
+        written.files.len() + 2,
+        dir.display()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
-fn write(path: &Path, text: &str) -> anyhow::Result<()> {
-    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
-}
-
-fn csv(exp: &Experiment, rows: &[Row]) -> String {
-    let mut out = String::from(
-        "experiment,scale,uavs,targets,instance,seed,method,effectiveness,benefit,seconds,tasks,feasible,upper_bound,status\n",
-    );
-    for r in rows {
-        let (ub, status) = r.bounds.as_ref().map_or((String::new(), ""), |b| {
-            (b.upper.to_string(), b.status.as_str())
-        });
-        writeln!(
-            out,
-            "{},{},{},{},{},{},{},{},{},{},{},true,{ub},{status}",
-            exp.name,
-            r.scale,
-            r.scale.uavs,
-            r.scale.targets,
-            r.instance,
-            r.seed,
-            r.method,
-            r.effectiveness,
-            r.benefit,
-            r.seconds,
-            r.tasks
-        )
-        .unwrap();
-    }
-    out
-}
-
-fn markdown(
+/// Stage 1: a checkpoint for every named policy the solve jobs use.
+fn policies(
     exp: &Experiment,
-    scales: &[Scale],
-    methods: &[String],
-    rows: &[Row],
-    config: &Path,
-    wall: f64,
-) -> String {
-    let mut md = format!(
-        "# {}\n\nFrom `orchestrator run {}`: {} instances per scale (seeds {}..{}), p mode `{:?}`, \
-         distance model `{}`, T = {} h; {:.1} s wall on {} threads. Each cell: mean ± sample std of \
-         E(S) over the instances, then the mean solve time; the best mean per scale in bold.\n\n",
-        exp.name,
-        config.display(),
-        exp.instances,
-        exp.seed,
-        exp.seed + exp.instances - 1,
-        exp.generator.p_mode,
-        exp.generator.distance_model.as_str(),
-        exp.generator.time_limit_h,
-        wall,
-        rayon::current_num_threads()
-    );
-    md.push_str("| scale |");
-    for m in methods {
-        write!(md, " {m} |").unwrap();
-    }
-    md.push_str("\n|---|");
-    md.push_str(&"---|".repeat(methods.len()));
-    md.push('\n');
-    for &scale in scales {
-        let stats: Vec<(f64, f64, f64)> = methods
-            .iter()
-            .map(|m| {
-                let (e, t): (Vec<f64>, Vec<f64>) = rows
-                    .iter()
-                    .filter(|r| r.scale == scale && &r.method == m)
-                    .map(|r| (r.effectiveness, r.seconds))
-                    .unzip();
-                let (mean, std) = mean_std(&e);
-                (mean, std, t.iter().sum::<f64>() / t.len() as f64)
-            })
-            .collect();
-        let best = stats.iter().map(|s| s.0).fold(f64::NEG_INFINITY, f64::max);
-        write!(md, "| {scale} |").unwrap();
-        for (mean, std, t) in &stats {
-            let cell = format!("{mean:.2} ± {std:.2}");
-            let cell = if *mean == best {
-                format!("**{cell}**")
-            } else {
-                cell
-            };
-            write!(md, " {cell}, {} |", format_seconds(*t)).unwrap();
-        }
-        md.push('\n');
-    }
-
-    let with_paper: Vec<&String> = methods
-        .iter()
-        .filter(|m| paper::lookup("10x3", m).is_some())
-        .collect();
-    if !with_paper.is_empty() {
-        md.push_str(
-            "\nThe paper's Table 5 (its own instances, which are not published) beside ours, \
-             mean ± std and the ratio ours / paper:\n\n| scale |",
-        );
-        for m in &with_paper {
-            write!(md, " {m} (paper) | {m} (ours / paper) |").unwrap();
-        }
-        md.push_str("\n|---|");
-        md.push_str(&"---|---|".repeat(with_paper.len()));
-        md.push('\n');
-        for &scale in scales {
-            write!(md, "| {scale} |").unwrap();
-            for m in &with_paper {
-                let ours: Vec<f64> = rows
-                    .iter()
-                    .filter(|r| r.scale == scale && &&r.method == m)
-                    .map(|r| r.effectiveness)
-                    .collect();
-                match paper::lookup(&scale.to_string(), m) {
-                    Some((mean, std, t)) => write!(
-                        md,
-                        " {mean:.2} ± {std:.2}, {} | {:.3} |",
-                        format_seconds(t),
-                        mean_std(&ours).0 / mean
+    dir: &Path,
+    done: &Done,
+    log: &JobLog,
+    stop: &AtomicBool,
+) -> anyhow::Result<Result<HashMap<String, PathBuf>, Interrupted>> {
+    let mut used: Vec<&String> = exp.solve.iter().filter_map(|j| j.policy.as_ref()).collect();
+    used.sort();
+    used.dedup();
+    let mut out = HashMap::new();
+    for name in used {
+        let path = match &exp.policies[name] {
+            PolicySource::Checkpoint(path) => path.clone(),
+            PolicySource::Train { train, .. } => match (&train.checkpoint, done.policies.get(name))
+            {
+                (Some(c), _) if c.exists() => c.clone(),
+                (_, Some(c)) if c.exists() => c.clone(),
+                _ => {
+                    let target = train.checkpoint.clone().unwrap_or_else(|| {
+                        dir.join("policies").join(format!("{name}.safetensors"))
+                    });
+                    let work = dir.join("policies").join(folder_name(name));
+                    eprintln!(
+                        "policy `{name}`: no checkpoint at {}; training it in {}",
+                        target.display(),
+                        work.display()
+                    );
+                    let (config, network) = train.config().map_err(anyhow::Error::msg)?;
+                    let resume = has_checkpoint(&work).then(|| work.join("policy.safetensors"));
+                    let ended = training::train(
+                        &config,
+                        network,
+                        &Runner::for_file(train),
+                        &work,
+                        resume.as_deref(),
+                        stop,
                     )
-                    .unwrap(),
-                    None => md.push_str(" - | - |"),
+                    .with_context(|| format!("training policy `{name}`"))?;
+                    if matches!(ended, Ended::Stopped { .. }) {
+                        return Ok(Err(Interrupted));
+                    }
+                    export_to(&work.join("policy.safetensors"), &target)?;
+                    log.append(&Record::Policy {
+                        name: name.clone(),
+                        checkpoint: target.clone(),
+                    })?;
+                    target
                 }
-            }
-            md.push('\n');
-        }
+            },
+        };
+        out.insert(name.clone(), path);
     }
-    if methods.iter().any(|m| m == "exact") {
-        md.push_str(&gap_section(scales, methods, rows));
-    }
-    md
+    Ok(Ok(out))
 }
 
-/// Mean gap of every method to the proven optimum, and the exact solver's own record.
-fn gap_section(scales: &[Scale], methods: &[String], rows: &[Row]) -> String {
-    let optimum = |instance: &str| {
-        rows.iter()
-            .find(|r| r.instance == instance && r.method == "exact")
-            .and_then(|r| r.bounds.as_ref())
-            .map(|b| b.lower)
-    };
-    let mut md = String::from(
-        "\nMean gap to the exact optimum, (optimum - E) / optimum in percent (max in brackets); \
-         then the exact solver: instances proven optimal, median and max solve time, max gap \
-         (UB - LB) / LB:\n\n| scale |",
-    );
-    let others: Vec<&String> = methods.iter().filter(|m| *m != "exact").collect();
-    for m in &others {
-        write!(md, " {m} |").unwrap();
-    }
-    md.push_str(" exact: optimal | median time | max time | max gap |\n|---|");
-    md.push_str(&"---|".repeat(others.len() + 4));
-    md.push('\n');
-    for &scale in scales {
-        write!(md, "| {scale} |").unwrap();
-        for m in &others {
-            let gaps: Vec<f64> = rows
-                .iter()
-                .filter(|r| r.scale == scale && &&r.method == m)
-                .filter_map(|r| optimum(&r.instance).map(|o| 100.0 * (o - r.effectiveness) / o))
-                .collect();
-            let max = gaps.iter().cloned().fold(0.0, f64::max);
-            write!(md, " {:.3} ({max:.3}) |", mean_std(&gaps).0).unwrap();
+/// Stage 2: the training jobs, one fleet run each; their curves.
+fn train_jobs(
+    jobs: &[TrainJob],
+    dir: &Path,
+    done: &Done,
+    log: &JobLog,
+    stop: &AtomicBool,
+) -> anyhow::Result<Result<Vec<CurveRow>, Interrupted>> {
+    let mut curves = Vec::new();
+    for (i, job) in jobs.iter().enumerate() {
+        if let Some(rows) = done.train.get(&job.id) {
+            curves.extend(rows.iter().cloned());
+            continue;
         }
-        let exact: Vec<&Row> = rows
-            .iter()
-            .filter(|r| r.scale == scale && r.method == "exact")
-            .collect();
-        let mut times: Vec<f64> = exact.iter().map(|r| r.seconds).collect();
-        times.sort_by(f64::total_cmp);
-        let proven = exact
-            .iter()
-            .filter(|r| {
-                r.bounds
-                    .as_ref()
-                    .is_some_and(|b| b.status == ProofStatus::Optimal)
-            })
-            .count();
-        let max_gap = exact
-            .iter()
-            .filter_map(|r| r.bounds.as_ref().map(|b| b.gap))
-            .fold(0.0, f64::max);
-        writeln!(
-            md,
-            " {proven}/{} | {} | {} | {max_gap:.1e} |",
-            exact.len(),
-            format_seconds(times[times.len() / 2]),
-            format_seconds(*times.last().unwrap_or(&0.0))
+        let out = dir.join("train").join(folder_name(&job.id));
+        eprintln!("training job {}/{}: {}", i + 1, jobs.len(), job.id);
+        let (config, network) = job.train.config().map_err(anyhow::Error::msg)?;
+        let resume = has_checkpoint(&out).then(|| out.join("policy.safetensors"));
+        let ended = training::train(
+            &config,
+            network,
+            &Runner::for_file(&job.train),
+            &out,
+            resume.as_deref(),
+            stop,
         )
-        .unwrap();
+        .with_context(|| format!("training job {}", job.id))?;
+        if matches!(ended, Ended::Stopped { .. }) {
+            return Ok(Err(Interrupted));
+        }
+        let rows = read_curve(&out.join("curve.csv"), job)?;
+        log.append(&Record::Train {
+            job: job.id.clone(),
+            rows: rows.clone(),
+        })?;
+        curves.extend(rows);
     }
-    md
+    Ok(Ok(curves))
 }
 
-fn manifest(exp: &Experiment, config: &Path, wall: f64) -> anyhow::Result<String> {
-    let git = std::process::Command::new("git")
-        .args(["rev-parse", "HEAD"])
-        .output()
-        .ok()
-        .filter(|o| o.status.success())
-        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
-    let cpu = std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|t| {
-        t.lines()
-            .find(|l| l.starts_with("model name"))
-            .and_then(|l| l.split(':').nth(1))
-            .map(|s| s.trim().to_string())
-    });
-    let value = serde_json::json!({
-        "experiment": exp.name,
-        "config_file": config.display().to_string(),
-        "config": exp,
-        "git_revision": git,
-        "wall_seconds": wall,
-        "machine": {
-            "cores": std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
-            "threads": rayon::current_num_threads(),
-            "cpu": cpu,
-        },
-    });
-    Ok(serde_json::to_string_pretty(&value)?)
+/// A training job's `curve.csv` as rows.
+fn read_curve(path: &Path, job: &TrainJob) -> anyhow::Result<Vec<CurveRow>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let t = &job.train;
+    text.lines()
+        .skip(1)
+        .enumerate()
+        .map(|(i, line)| {
+            let f: Vec<&str> = line.split(',').collect();
+            let bad = || anyhow::anyhow!("{}: line {}: malformed", path.display(), i + 2);
+            if f.len() < 7 {
+                return Err(bad());
+            }
+            let num = |k: usize| f[k].parse::<f64>().map_err(|_| bad());
+            Ok(CurveRow {
+                job: job.id.clone(),
+                train_scales: t.scales.join("+"),
+                baseline: t.baseline.clone(),
+                seed: t.seed,
+                episodes: t.episodes as u32,
+                episodes_per_update: t.episodes_per_update as u32,
+                samples_per_instance: t.samples_per_instance as u32,
+                lr_policy: t.lr_policy,
+                lr_critic: t.lr_critic,
+                gamma: t.gamma,
+                episode: f[0].parse().map_err(|_| bad())?,
+                scale: f[1].to_string(),
+                sampled_effectiveness: num(2)?,
+                loss: num(3)?,
+                critic_loss: num(4)?,
+                entropy: num(5)?,
+                validation_greedy: f[6].parse().ok(),
+            })
+        })
+        .collect()
+}
+
+/// Stage 3: the solve jobs across the cores; every row in job order.
+fn solve_jobs(
+    jobs: &[SolveJob],
+    checkpoints: &HashMap<String, PathBuf>,
+    done: &Done,
+    log: &JobLog,
+    stop: &AtomicBool,
+) -> anyhow::Result<Result<Vec<SolveRow>, Interrupted>> {
+    let todo: Vec<&SolveJob> = jobs
+        .iter()
+        .filter(|j| !done.solve.contains_key(&j.id))
+        .collect();
+    // Jobs run in parallel on rayon's threads: one libtorch thread each.
+    tch::set_num_threads(1);
+    let bar = ProgressBar::new(todo.len() as u64).with_style(
+        ProgressStyle::with_template(
+            "solve [{elapsed_precise}] {wide_bar} {pos}/{len} jobs, ETA {eta}",
+        )
+        .expect("a valid template"),
+    );
+    if !todo.is_empty() {
+        eprintln!(
+            "solving {} jobs ({} done before) on {} threads",
+            todo.len(),
+            jobs.len() - todo.len(),
+            rayon::current_num_threads()
+        );
+    }
+    let fresh = todo
+        .par_iter()
+        .map_init(HashMap::<String, Box<dyn Solver>>::new, |solvers, job| {
+            if stop.load(Ordering::Relaxed) {
+                return Ok(None);
+            }
+            let row =
+                solve_one(job, checkpoints, solvers).with_context(|| format!("job {}", job.id))?;
+            log.append(&Record::Solve(row.clone()))?;
+            bar.inc(1);
+            Ok(Some(row))
+        })
+        .collect::<anyhow::Result<Vec<Option<SolveRow>>>>()?;
+    bar.finish_and_clear();
+    if stop.load(Ordering::Relaxed) {
+        return Ok(Err(Interrupted));
+    }
+    let mut fresh: HashMap<String, SolveRow> = fresh
+        .into_iter()
+        .flatten()
+        .map(|r| (r.job.clone(), r))
+        .collect();
+    Ok(Ok(jobs
+        .iter()
+        .map(|j| {
+            fresh
+                .remove(&j.id)
+                .or_else(|| done.solve.get(&j.id).cloned())
+                .expect("every job is solved")
+        })
+        .collect()))
+}
+
+/// Solves one job, with a solver built once per thread and method.
+fn solve_one(
+    job: &SolveJob,
+    checkpoints: &HashMap<String, PathBuf>,
+    solvers: &mut HashMap<String, Box<dyn Solver>>,
+) -> anyhow::Result<SolveRow> {
+    let options = job.solver_options();
+    let key = format!("{}|{:?}|{:?}", job.method, job.policy, job.ga);
+    if !solvers.contains_key(&key) {
+        let rl = RlOptions {
+            checkpoint: job
+                .policy
+                .as_ref()
+                .map(|p| checkpoints[p].clone())
+                .unwrap_or_default(),
+            ..RlOptions::default()
+        };
+        solvers.insert(
+            key.clone(),
+            crate::methods::build(&job.method, &options, &rl)?,
+        );
+    }
+    let solver = solvers[&key].as_ref();
+    let scenario = generate(&job.generator(), job.seed);
+    let solved = solve_timed(solver, &scenario, job.seed)?;
+    let cost = swarm_cost(&scenario);
+    let feasible = uav_model::feasibility::check(&scenario, &solved.solution).is_ok();
+    Ok(SolveRow {
+        job: job.id.clone(),
+        uavs: job.uavs as u32,
+        targets: job.targets as u32,
+        p_mode: p_mode_name(job.p_mode).into(),
+        distance_model: job.distance_model.as_str().into(),
+        time_limit_h: job.time_limit_h,
+        seed: job.seed,
+        instance: job.instance.clone(),
+        method: job.method.clone(),
+        policy: job.policy.clone(),
+        ga_generations: job.ga.map(|g| g.0 as u32),
+        ga_population: job.ga.map(|g| g.1 as u32),
+        effectiveness: solved.effectiveness,
+        benefit: solved.effectiveness - cost,
+        cost,
+        seconds: solved.seconds,
+        tasks: solved.solution.n_tasks() as u32,
+        feasible,
+        upper_bound: solved.bounds.as_ref().map(|b| b.upper),
+        status: solved
+            .bounds
+            .as_ref()
+            .map(|b| b.status.as_str().to_string()),
+    })
 }

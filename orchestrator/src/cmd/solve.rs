@@ -10,7 +10,7 @@ use uav_model::io::{SolutionFile, read_instance, write_solution};
 use uav_model::swarm_cost;
 use uav_solvers::{Bounds, ExactConfig, GaConfig, ProofStatus, Solved, SolverOptions, solve_timed};
 
-use crate::report::{format_seconds, mean};
+use uav_report::summary::{format_seconds, mean_std};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -259,9 +259,9 @@ fn compare(records: &[Record], methods: &[String]) -> String {
                 scale,
                 m,
                 rows.len(),
-                mean(&e),
-                gap_cell(gaps.map(|g| mean(&g))),
-                format_seconds(mean(&t))
+                mean_std(&e).0,
+                gap_cell(gaps.map(|g| mean_std(&g).0)),
+                format_seconds(mean_std(&t).0)
             ));
         }
     }

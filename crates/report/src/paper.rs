@@ -97,8 +97,10 @@ pub const TABLE5: &[(&str, [Cell; 5])] = &[
     ),
 ];
 
-/// The paper's (mean, std, seconds) for a method at a scale, if it reports one.
+/// The paper's (mean, std, seconds) for a method at a scale, if it reports one. A method
+/// label with its policy in brackets (`rl-greedy [10x3]`) reads as the method.
 pub fn lookup(scale: &str, method: &str) -> Option<(f64, f64, f64)> {
+    let method = method.split(" [").next().unwrap_or(method);
     TABLE5
         .iter()
         .find(|(s, _)| *s == scale)?

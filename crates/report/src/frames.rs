@@ -1,0 +1,254 @@
+//! The result rows, and their frames on disk (Parquet, the stored form, and CSV beside it).
+//!
+//! A run stores `results.parquet` (one [`SolveRow`] per job: one instance of one grid
+//! point solved by one method) and `curves.parquet` (one [`CurveRow`] per training episode
+//! of every training job). The CSV files are always written from the Parquet frames, by
+//! [`crate::write_reports`], so `orchestrator report` reproduces them byte for byte.
+
+use std::fs::File;
+use std::path::Path;
+
+use polars::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::{ReportError, Result};
+
+/// One solve: one instance of one grid point, by one method.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SolveRow {
+    /// The job's id: every parameter that decides its result.
+    pub job: String,
+    pub uavs: u32,
+    pub targets: u32,
+    pub p_mode: String,
+    pub distance_model: String,
+    pub time_limit_h: f64,
+    /// The instance's generator seed.
+    pub seed: u64,
+    /// Unique per generated instance (scale, generator settings and seed).
+    pub instance: String,
+    pub method: String,
+    /// The named policy of an RL method.
+    pub policy: Option<String>,
+    /// The GA's settings, for the GA.
+    pub ga_generations: Option<u32>,
+    pub ga_population: Option<u32>,
+    /// E(S).
+    pub effectiveness: f64,
+    /// B(S, U) = E(S) - C(U).
+    pub benefit: f64,
+    /// C(U): the unit costs of the swarm.
+    pub cost: f64,
+    pub seconds: f64,
+    pub tasks: u32,
+    /// Whether the solution passed the independent feasibility check.
+    pub feasible: bool,
+    /// From a method that proves bounds (the exact solver).
+    pub upper_bound: Option<f64>,
+    pub status: Option<String>,
+}
+
+/// One training episode of one training job (a line of its `curve.csv`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CurveRow {
+    pub job: String,
+    /// The training scales, `+`-joined (e.g. `10x10`).
+    pub train_scales: String,
+    pub baseline: String,
+    pub seed: u64,
+    pub episodes: u32,
+    pub episodes_per_update: u32,
+    pub samples_per_instance: u32,
+    pub lr_policy: f64,
+    pub lr_critic: f64,
+    pub gamma: f64,
+    pub episode: u32,
+    /// The scale of this episode's instance.
+    pub scale: String,
+    /// E(S) of the episode's sampled solution.
+    pub sampled_effectiveness: f64,
+    pub loss: f64,
+    pub critic_loss: f64,
+    pub entropy: f64,
+    /// The greedy decoder's mean E on the validation instances, where measured.
+    pub validation_greedy: Option<f64>,
+}
+
+fn strs<'a, T: 'a>(rows: &'a [T], f: impl Fn(&'a T) -> &'a str) -> Vec<&'a str> {
+    rows.iter().map(f).collect()
+}
+
+fn col<T, V>(name: &str, rows: &[T], f: impl Fn(&T) -> V) -> Column
+where
+    Series: NamedFrom<Vec<V>, [V]>,
+{
+    Column::new(name.into(), rows.iter().map(f).collect::<Vec<V>>())
+}
+
+/// The frame of solve rows, in the rows' order.
+pub fn solve_frame(rows: &[SolveRow]) -> Result<DataFrame> {
+    let scale: Vec<String> = rows
+        .iter()
+        .map(|r| format!("{}x{}", r.uavs, r.targets))
+        .collect();
+    Ok(DataFrame::new_infer_height(vec![
+        Column::new("job".into(), strs(rows, |r| &r.job)),
+        Column::new("scale".into(), scale),
+        col("uavs", rows, |r| r.uavs),
+        col("targets", rows, |r| r.targets),
+        Column::new("p_mode".into(), strs(rows, |r| &r.p_mode)),
+        Column::new("distance_model".into(), strs(rows, |r| &r.distance_model)),
+        col("time_limit_h", rows, |r| r.time_limit_h),
+        col("seed", rows, |r| r.seed),
+        Column::new("instance".into(), strs(rows, |r| &r.instance)),
+        Column::new("method".into(), strs(rows, |r| &r.method)),
+        Column::new(
+            "policy".into(),
+            rows.iter().map(|r| r.policy.as_deref()).collect::<Vec<_>>(),
+        ),
+        col("ga_generations", rows, |r| r.ga_generations),
+        col("ga_population", rows, |r| r.ga_population),
+        col("effectiveness", rows, |r| r.effectiveness),
+        col("benefit", rows, |r| r.benefit),
+        col("cost", rows, |r| r.cost),
+        col("seconds", rows, |r| r.seconds),
+        col("tasks", rows, |r| r.tasks),
+        col("feasible", rows, |r| r.feasible),
+        col("upper_bound", rows, |r| r.upper_bound),
+        Column::new(
+            "status".into(),
+            rows.iter().map(|r| r.status.as_deref()).collect::<Vec<_>>(),
+        ),
+    ])?)
+}
+
+/// The frame of curve rows, in the rows' order.
+pub fn curve_frame(rows: &[CurveRow]) -> Result<DataFrame> {
+    Ok(DataFrame::new_infer_height(vec![
+        Column::new("job".into(), strs(rows, |r| &r.job)),
+        Column::new("train_scales".into(), strs(rows, |r| &r.train_scales)),
+        Column::new("baseline".into(), strs(rows, |r| &r.baseline)),
+        col("seed", rows, |r| r.seed),
+        col("episodes", rows, |r| r.episodes),
+        col("episodes_per_update", rows, |r| r.episodes_per_update),
+        col("samples_per_instance", rows, |r| r.samples_per_instance),
+        col("lr_policy", rows, |r| r.lr_policy),
+        col("lr_critic", rows, |r| r.lr_critic),
+        col("gamma", rows, |r| r.gamma),
+        col("episode", rows, |r| r.episode),
+        Column::new("scale".into(), strs(rows, |r| &r.scale)),
+        col("sampled_effectiveness", rows, |r| r.sampled_effectiveness),
+        col("loss", rows, |r| r.loss),
+        col("critic_loss", rows, |r| r.critic_loss),
+        col("entropy", rows, |r| r.entropy),
+        col("validation_greedy", rows, |r| r.validation_greedy),
+    ])?)
+}
+
+/// Writes `frame` to `path` as Parquet (the form `report` reads back).
+pub fn write_parquet(frame: &mut DataFrame, path: &Path) -> Result<()> {
+    let file = File::create(path).map_err(ReportError::io(path))?;
+    ParquetWriter::new(file)
+        .finish(frame)
+        .map_err(|source| ReportError::Frame {
+            path: path.into(),
+            source,
+        })?;
+    Ok(())
+}
+
+/// Reads a Parquet frame.
+pub fn read_parquet(path: &Path) -> Result<DataFrame> {
+    let file = File::open(path).map_err(ReportError::io(path))?;
+    ParquetReader::new(file)
+        .finish()
+        .map_err(|source| ReportError::Frame {
+            path: path.into(),
+            source,
+        })
+}
+
+/// Writes `frame` to `path` as CSV (header, full float precision, empty for null).
+pub fn write_csv(frame: &mut DataFrame, path: &Path) -> Result<()> {
+    let mut file = File::create(path).map_err(ReportError::io(path))?;
+    CsvWriter::new(&mut file)
+        .n_threads(1)
+        .finish(frame)
+        .map_err(|source| ReportError::Frame {
+            path: path.into(),
+            source,
+        })
+}
+
+/// A string column's values (null as "").
+pub fn str_values(frame: &DataFrame, name: &str) -> Result<Vec<String>> {
+    Ok(frame
+        .column(name)?
+        .str()?
+        .iter()
+        .map(|v| v.unwrap_or_default().to_string())
+        .collect())
+}
+
+/// A numeric column's values as f64 (null as None).
+pub fn f64_values(frame: &DataFrame, name: &str) -> Result<Vec<Option<f64>>> {
+    let column = frame.column(name)?.cast(&DataType::Float64)?;
+    Ok(column.f64()?.iter().collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub(crate) fn row(method: &str, uavs: u32, seed: u64, e: f64) -> SolveRow {
+        SolveRow {
+            job: format!("{uavs}x3/s{seed}/{method}"),
+            uavs,
+            targets: 3,
+            p_mode: "pair".into(),
+            distance_model: "sequential".into(),
+            time_limit_h: 0.1,
+            seed,
+            instance: format!("{uavs}x3-pair-s{seed}"),
+            method: method.into(),
+            policy: method.starts_with("rl").then(|| "10x3".into()),
+            ga_generations: (method == "ga").then_some(200),
+            ga_population: (method == "ga").then_some(60),
+            effectiveness: e,
+            benefit: e - 10.0,
+            cost: 10.0,
+            seconds: 0.01,
+            tasks: 12,
+            feasible: true,
+            upper_bound: (method == "exact").then_some(e),
+            status: (method == "exact").then(|| "optimal".into()),
+        }
+    }
+
+    #[test]
+    fn parquet_round_trip_gives_the_same_csv() {
+        let dir = tempfile::tempdir().unwrap();
+        let rows = vec![
+            row("greedy", 10, 1, 120.123456789012345),
+            row("exact", 10, 1, 121.5),
+            row("rl-greedy", 20, 2, 1.0 / 3.0),
+        ];
+        let mut frame = solve_frame(&rows).unwrap();
+        write_csv(&mut frame, &dir.path().join("a.csv")).unwrap();
+        write_parquet(&mut frame, &dir.path().join("a.parquet")).unwrap();
+        let mut back = read_parquet(&dir.path().join("a.parquet")).unwrap();
+        assert!(back.equals_missing(&frame));
+        write_csv(&mut back, &dir.path().join("b.csv")).unwrap();
+        let (a, b) = (
+            std::fs::read(dir.path().join("a.csv")).unwrap(),
+            std::fs::read(dir.path().join("b.csv")).unwrap(),
+        );
+        assert_eq!(a, b);
+        let text = String::from_utf8(a).unwrap();
+        assert!(text.starts_with("job,scale,uavs,targets,"), "{text}");
+        assert!(
+            text.contains("0.3333333333333333"),
+            "full precision: {text}"
+        );
+    }
+}

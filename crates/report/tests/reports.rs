@@ -1,0 +1,194 @@
+//! Every report drawn from synthetic frames: the files appear, the CSV are rewritten byte
+//! for byte, and a second drawing gives the same tables. The figures are left in
+//! `target/tmp/report-demo/` to look at.
+
+use std::path::Path;
+
+use uav_report::frames::{curve_frame, solve_frame, write_parquet};
+use uav_report::{CURVES, CurveRow, RESULTS, Report, ReportKind, SolveRow, write_reports};
+
+fn solve_row(
+    method: &str,
+    policy: Option<&str>,
+    uavs: u32,
+    targets: u32,
+    seed: u64,
+    p_mode: &str,
+) -> SolveRow {
+    // A smooth, method-dependent value with some instance noise.
+    let base =
+        12.0 * uavs as f64 * (targets as f64).sqrt() / (1.0 + uavs as f64 / (8.0 * targets as f64));
+    let noise = ((seed * 7919 % 13) as f64 - 6.0) * 0.4;
+    let factor = match method {
+        "exact" => 1.0,
+        "greedy" => 0.995,
+        "rl-greedy" => 0.98 - if policy == Some("20x6") { 0.01 } else { 0.0 },
+        "ga" => 0.97,
+        _ => 0.9,
+    };
+    let e = base * factor + noise * factor;
+    let cost = uavs as f64 * 1.8;
+    SolveRow {
+        job: format!("{uavs}x{targets}/{p_mode}/s{seed}/{method}/{policy:?}"),
+        uavs,
+        targets,
+        p_mode: p_mode.into(),
+        distance_model: "sequential".into(),
+        time_limit_h: 0.1,
+        seed,
+        instance: format!("{uavs}x{targets}-{p_mode}-s{seed}"),
+        method: method.into(),
+        policy: policy.map(str::to_string),
+        ga_generations: (method == "ga").then_some(200),
+        ga_population: (method == "ga").then_some(60),
+        effectiveness: e,
+        benefit: e - cost,
+        cost,
+        seconds: 0.001 * uavs as f64,
+        tasks: uavs,
+        feasible: true,
+        upper_bound: (method == "exact").then_some(e),
+        status: (method == "exact").then(|| "optimal".into()),
+    }
+}
+
+fn write_frames(dir: &Path) {
+    let mut rows = Vec::new();
+    for p_mode in ["pair", "constant"] {
+        for (uavs, targets) in [(10, 3), (20, 3), (10, 6), (20, 6), (10, 10), (50, 10)] {
+            for seed in 0..5 {
+                for method in ["rsa", "ga", "greedy", "exact"] {
+                    rows.push(solve_row(method, None, uavs, targets, seed, p_mode));
+                }
+                for policy in ["10x3", "20x6"] {
+                    rows.push(solve_row(
+                        "rl-greedy",
+                        Some(policy),
+                        uavs,
+                        targets,
+                        seed,
+                        p_mode,
+                    ));
+                }
+            }
+        }
+        for targets in [3, 6, 10] {
+            for uavs in (5..=40).step_by(5) {
+                for seed in 0..4 {
+                    rows.push(solve_row("greedy", None, uavs, targets, 100 + seed, p_mode));
+                }
+            }
+        }
+    }
+    write_parquet(&mut solve_frame(&rows).unwrap(), &dir.join(RESULTS)).unwrap();
+    let mut curves = Vec::new();
+    for scale in ["10x10", "50x10"] {
+        for baseline in ["none", "critic"] {
+            for seed in 0..3u64 {
+                let rate = if baseline == "critic" { 60.0 } else { 150.0 };
+                let top = if scale == "10x10" { 210.0 } else { 515.0 };
+                for episode in 1..=300u32 {
+                    let wobble = ((episode as u64 * 31 + seed * 17) % 11) as f64 - 5.0;
+                    curves.push(CurveRow {
+                        job: format!("{scale}-{baseline}-{seed}"),
+                        train_scales: scale.into(),
+                        baseline: baseline.into(),
+                        seed,
+                        episodes: 300,
+                        episodes_per_update: 10,
+                        samples_per_instance: 1,
+                        lr_policy: 1e-4,
+                        lr_critic: 1e-3,
+                        gamma: 0.98,
+                        episode,
+                        scale: scale.into(),
+                        sampled_effectiveness: top * (1.0 - 0.3 * (-(episode as f64) / rate).exp())
+                            + wobble,
+                        loss: 0.0,
+                        critic_loss: 0.0,
+                        entropy: 1.0,
+                        validation_greedy: (episode % 100 == 0).then_some(top),
+                    });
+                }
+            }
+        }
+    }
+    write_parquet(&mut curve_frame(&curves).unwrap(), &dir.join(CURVES)).unwrap();
+}
+
+#[test]
+fn every_report_is_drawn_and_redrawn_identically() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("report-demo");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    write_frames(&dir);
+    let report = Report {
+        dir: dir.clone(),
+        name: "demo".into(),
+        source: "Synthetic frames of the report crate's test.".into(),
+        kinds: ReportKind::ALL.to_vec(),
+    };
+    write_reports(&report).unwrap();
+    for f in [
+        "results.csv",
+        "curves.csv",
+        "table5.md",
+        "table5.csv",
+        "README.md",
+        "fig3.png",
+        "fig3.svg",
+        "fig4.png",
+        "fig4.svg",
+        "fig5.png",
+        "fig5.svg",
+        "heatmap.png",
+        "heatmap.svg",
+    ] {
+        assert!(dir.join(f).exists(), "{f} is missing");
+    }
+    let read = |f: &str| std::fs::read(dir.join(f)).unwrap();
+    let first: Vec<Vec<u8>> = [
+        "results.csv",
+        "curves.csv",
+        "table5.csv",
+        "table5.md",
+        "README.md",
+        "fig5.svg",
+    ]
+    .iter()
+    .map(|f| read(f))
+    .collect();
+    write_reports(&report).unwrap();
+    for (f, bytes) in [
+        "results.csv",
+        "curves.csv",
+        "table5.csv",
+        "table5.md",
+        "README.md",
+        "fig5.svg",
+    ]
+    .iter()
+    .zip(&first)
+    {
+        assert_eq!(&read(f), bytes, "{f} changed on redrawing");
+    }
+    let readme = String::from_utf8(read("README.md")).unwrap();
+    assert!(
+        readme.contains("![") && readme.contains("fig4.png"),
+        "{readme}"
+    );
+    assert!(readme.contains("peaks: rsa, p pair: F3 at M ="), "{readme}");
+}
+
+#[test]
+fn a_report_without_its_frame_is_an_error_that_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = Report {
+        dir: dir.path().into(),
+        name: "empty".into(),
+        source: String::new(),
+        kinds: vec![ReportKind::Fig3],
+    };
+    let e = write_reports(&report).unwrap_err().to_string();
+    assert!(e.contains("fig3") && e.contains("curves.parquet"), "{e}");
+}

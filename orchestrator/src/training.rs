@@ -1,0 +1,327 @@
+//! Training files and one training run (on the fleet or in this process): what
+//! `orchestrator train` and the training stages of `orchestrator run` share.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use serde::{Deserialize, Serialize};
+use uav_policy::plan::FleetPlan;
+use uav_policy::train::{PlayHere, open_curve, train_checkpointed};
+use uav_policy::{NetworkConfig, Policy, TrainConfig, TrainState};
+
+use crate::device::Choice;
+use crate::fleet::run_fleet;
+
+/// The `[fleet]` section of a training file.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct FleetSection {
+    pub workers: Option<usize>,
+    pub max_policy_lag: Option<usize>,
+}
+
+/// A training file (`experiments/train-*.toml`).
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainFile {
+    pub episodes: usize,
+    pub episodes_per_update: usize,
+    pub seed: u64,
+    pub gamma: f64,
+    pub lr_policy: f64,
+    pub lr_critic: f64,
+    /// none, critic or shared.
+    pub baseline: String,
+    #[serde(default = "one")]
+    pub samples_per_instance: usize,
+    #[serde(default)]
+    pub entropy: f64,
+    pub scales: Vec<String>,
+    pub validation_instances: usize,
+    pub validate_every: usize,
+    /// Output folder for the curve and the checkpoint (`train --out` or the experiment's
+    /// run folder otherwise).
+    #[serde(default)]
+    pub out: Option<PathBuf>,
+    /// Where the final policy is also written (where `solve` looks by default).
+    #[serde(default)]
+    pub checkpoint: Option<PathBuf>,
+    #[serde(default)]
+    pub network: NetworkSection,
+    #[serde(default)]
+    pub fleet: FleetSection,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkSection {
+    pub hidden: i64,
+    pub stacks: i64,
+    pub heads: i64,
+    pub ff: i64,
+}
+
+impl Default for NetworkSection {
+    fn default() -> Self {
+        let c = NetworkConfig::default();
+        NetworkSection {
+            hidden: c.hidden,
+            stacks: c.stacks,
+            heads: c.heads,
+            ff: c.ff,
+        }
+    }
+}
+
+fn one() -> usize {
+    1
+}
+
+/// The keys a training file may have.
+pub const KEYS: &[&str] = &[
+    "episodes",
+    "episodes_per_update",
+    "seed",
+    "gamma",
+    "lr_policy",
+    "lr_critic",
+    "baseline",
+    "samples_per_instance",
+    "entropy",
+    "scales",
+    "validation_instances",
+    "validate_every",
+    "out",
+    "checkpoint",
+    "network",
+    "fleet",
+];
+
+/// A training file's text as a table, for experiments that override some of its keys.
+pub fn read_table(path: &Path) -> anyhow::Result<toml::Table> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+impl TrainFile {
+    pub fn read(path: &Path) -> anyhow::Result<TrainFile> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let file: TrainFile =
+            toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        file.config()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        Ok(file)
+    }
+
+    /// From a table (a training file with an experiment's overrides); errors name the key.
+    pub fn from_table(table: toml::Table) -> Result<TrainFile, String> {
+        let file: TrainFile = serde_path_to_error::deserialize(toml::Value::Table(table))
+            .map_err(|e| format!("key `{}`: {}", e.path(), e.inner()))?;
+        file.config()?;
+        Ok(file)
+    }
+
+    /// The trainer's configuration and the network's shape, checked.
+    pub fn config(&self) -> Result<(TrainConfig, NetworkConfig), String> {
+        let scales = self
+            .scales
+            .iter()
+            .map(|s| {
+                uav_model::generator::parse_scale(s).ok_or_else(|| {
+                    format!("key `scales`: `{s}` is not a scale like \"10x3\" (targets 3, 6 or 10)")
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let n = &self.network;
+        let checks = [
+            (scales.is_empty(), "scales", "must name at least one scale"),
+            (self.episodes == 0, "episodes", "must be at least 1"),
+            (
+                self.episodes_per_update == 0,
+                "episodes_per_update",
+                "must be at least 1",
+            ),
+            (
+                self.samples_per_instance == 0,
+                "samples_per_instance",
+                "must be at least 1",
+            ),
+            (
+                n.heads <= 0 || n.hidden <= 0 || n.hidden % n.heads != 0,
+                "network.hidden",
+                "must be a positive multiple of network.heads",
+            ),
+        ];
+        if let Some((_, key, why)) = checks.iter().find(|c| c.0) {
+            return Err(format!("key `{key}`: {why}"));
+        }
+        let config = TrainConfig {
+            episodes: self.episodes,
+            episodes_per_update: self.episodes_per_update,
+            lr_policy: self.lr_policy,
+            lr_critic: self.lr_critic,
+            gamma: self.gamma,
+            baseline: self
+                .baseline
+                .parse()
+                .map_err(|e| format!("key `baseline`: {e}"))?,
+            samples_per_instance: self.samples_per_instance,
+            entropy: self.entropy,
+            seed: self.seed,
+            scales,
+            validation_instances: self.validation_instances,
+            validate_every: self.validate_every,
+        };
+        let network = NetworkConfig {
+            hidden: n.hidden,
+            stacks: n.stacks,
+            heads: n.heads,
+            ff: n.ff,
+        };
+        Ok((config, network))
+    }
+}
+
+/// How a training run is carried out.
+#[derive(Debug, Clone)]
+pub struct Runner {
+    /// Rollout worker processes; 0 trains in this process.
+    pub workers: usize,
+    pub max_policy_lag: usize,
+    /// libtorch threads of the trainer or the learner.
+    pub threads: usize,
+    pub hang_timeout: Duration,
+    pub device: Choice,
+}
+
+impl Runner {
+    /// The default: the file's `[fleet]` section, else, lag 0, the cores minus one
+    /// workers, or training in this process on fewer than 4 cores: there the fleet's one
+    /// worker and its learner share two cores and take turns (lag 0), and one process with
+    /// both cores trains about twice as fast (37.6 against 13 to 19 episodes/s at 10x3).
+    pub fn for_file(file: &TrainFile) -> Runner {
+        let cores = cores();
+        let workers = file
+            .fleet
+            .workers
+            .unwrap_or(if cores >= 4 { cores - 1 } else { 0 });
+        Runner {
+            workers,
+            max_policy_lag: file.fleet.max_policy_lag.unwrap_or(0),
+            threads: if workers == 0 {
+                cores
+            } else {
+                cores.saturating_sub(workers).max(1)
+            },
+            hang_timeout: Duration::from_secs(30),
+            device: Choice::Auto,
+        }
+    }
+}
+
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// How a training run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Ended {
+    Finished {
+        episodes: usize,
+    },
+    /// Ctrl-C: the checkpoint and the curve so far are in the output folder.
+    Stopped {
+        episodes: usize,
+    },
+}
+
+/// Trains into `out` (`curve.csv`, `policy.safetensors` with the training state),
+/// continuing from `resume_from` when given, until done or `stop`.
+pub fn train(
+    config: &TrainConfig,
+    network: NetworkConfig,
+    runner: &Runner,
+    out: &Path,
+    resume_from: Option<&Path>,
+    stop: &AtomicBool,
+) -> anyhow::Result<Ended> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let checkpoint = out.join("policy.safetensors");
+    if runner.workers == 0 {
+        tch::set_num_threads(runner.threads.max(1) as i32);
+        let device = runner.device.resolve()?;
+        let (mut policy, mut state) = TrainState::start(config, network, device, resume_from)?;
+        let mut curve = open_curve(&out.join("curve.csv"), state.episode)?;
+        train_checkpointed(
+            &mut policy,
+            config,
+            &mut state,
+            &mut curve,
+            stop,
+            &mut PlayHere(config),
+            &checkpoint,
+        )?;
+        curve.flush()?;
+        let episodes = state.episode;
+        return Ok(if stop.load(Ordering::Relaxed) {
+            Ended::Stopped { episodes }
+        } else {
+            Ended::Finished { episodes }
+        });
+    }
+    let plan = FleetPlan {
+        run_id: format!(
+            "{}-{}",
+            std::process::id(),
+            chrono::Utc::now().timestamp_millis()
+        ),
+        train: config.clone(),
+        network,
+        workers: runner.workers,
+        max_policy_lag: runner.max_policy_lag,
+        out: out.to_path_buf(),
+        resume_from: resume_from.map(Path::to_path_buf),
+        learner_threads: runner.threads,
+    };
+    let outcome = run_fleet(&plan, runner.hang_timeout, stop, config.episodes as u64)?;
+    let episodes = outcome.last.episodes as usize;
+    if outcome.stopped {
+        return Ok(Ended::Stopped { episodes });
+    }
+    if !outcome.learner.success() {
+        bail!(
+            "the learner failed ({}); see {}",
+            outcome.learner,
+            out.join("fleet.log").display()
+        );
+    }
+    tracing::info!(
+        workers = runner.workers,
+        restarts = outcome.restarts,
+        dropped_stale = outcome.last.dropped_stale,
+        dropped_repeat = outcome.last.dropped_repeat,
+        "fleet finished"
+    );
+    Ok(Ended::Finished { episodes })
+}
+
+/// Writes the policy and critic of a training checkpoint to `to`, without the training
+/// state (a third of the size): the file `solve` loads.
+pub fn export_to(from: &Path, to: &Path) -> anyhow::Result<()> {
+    if let Some(dir) = to.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    Policy::load(from, tch::Device::Cpu)?
+        .save(to)
+        .with_context(|| format!("writing {}", to.display()))
+}
+
+/// Whether `out` holds a checkpoint to resume from.
+pub fn has_checkpoint(out: &Path) -> bool {
+    out.join("policy.safetensors").exists()
+}

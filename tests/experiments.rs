@@ -1,0 +1,314 @@
+//! End-to-end tests of `orchestrator run` and `orchestrator report` on experiment files:
+//! the real binary, the real fleet for training jobs, the real frames and figures.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+mod common;
+use common::{p, text};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The orchestrator, run from the repository root (experiment files name paths from it).
+fn orchestrator() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_orchestrator"));
+    c.current_dir(root());
+    c
+}
+
+fn run(args: &[&str]) -> Output {
+    orchestrator()
+        .args(args)
+        .output()
+        .expect("the orchestrator binary runs")
+}
+
+/// The only run folder of experiment `name` under `results`.
+fn run_dir(results: &Path, name: &str) -> PathBuf {
+    let dirs: Vec<PathBuf> = std::fs::read_dir(results.join(name))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(dirs.len(), 1, "{dirs:?}");
+    dirs[0].clone()
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// A CSV without its timing columns (times differ between runs; nothing else may).
+fn untimed(csv: &str) -> String {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| header[i] != "seconds")
+        .collect();
+    std::iter::once(header.join(","))
+        .chain(lines.map(|l| {
+            let cells: Vec<&str> = l.split(',').collect();
+            keep.iter()
+                .map(|&i| cells.get(i).copied().unwrap_or(""))
+                .collect::<Vec<_>>()
+                .join(",")
+        }))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn quick_runs_end_to_end_and_report_redraws_it_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let results = dir.path().join("results");
+    let o = run(&["run", "experiments/quick.toml", "--out", p(&results)]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let run_dir = run_dir(&results, "quick");
+    let files = [
+        "manifest.json",
+        "jobs.jsonl",
+        "results.parquet",
+        "results.csv",
+        "curves.parquet",
+        "curves.csv",
+        "table5.md",
+        "table5.csv",
+        "fig3.png",
+        "fig3.svg",
+        "fig4.png",
+        "fig4.svg",
+        "fig5.png",
+        "fig5.svg",
+        "heatmap.png",
+        "heatmap.svg",
+        "README.md",
+    ];
+    for f in files {
+        assert!(run_dir.join(f).exists(), "{f} is missing");
+    }
+    // 2 x 2 scales x 3 instances x (2 RL policies + 4 other methods).
+    let csv = read(&run_dir.join("results.csv"));
+    assert_eq!(csv.lines().count(), 1 + 4 * 3 * 6, "{csv}");
+    assert!(
+        csv.lines().skip(1).all(|l| l.contains(",true,")),
+        "all feasible: {csv}"
+    );
+    // 4 training jobs of 48 episodes.
+    assert_eq!(
+        read(&run_dir.join("curves.csv")).lines().count(),
+        1 + 4 * 48
+    );
+    let readme = read(&run_dir.join("README.md"));
+    for want in [
+        "![",
+        "fig3.png",
+        "fig4.png",
+        "fig5.png",
+        "heatmap.png",
+        "### E(S)",
+        "paper",
+    ] {
+        assert!(readme.contains(want), "README lacks {want}:\n{readme}");
+    }
+    let manifest: serde_json::Value =
+        serde_json::from_str(&read(&run_dir.join("manifest.json"))).unwrap();
+    assert_eq!(manifest["finished"], true);
+    assert_eq!(manifest["resolved"]["solve_jobs"], 72);
+    assert!(
+        manifest["machine"]["torch"]
+            .as_str()
+            .unwrap()
+            .starts_with("2.11"),
+        "{manifest}"
+    );
+    assert!(manifest["git_revision"].is_string() || manifest["git_revision"].is_null());
+
+    // `report` redraws every table from the stored frames, byte for byte.
+    let tables = [
+        "results.csv",
+        "curves.csv",
+        "table5.csv",
+        "table5.md",
+        "README.md",
+    ];
+    let before: Vec<String> = tables.iter().map(|f| read(&run_dir.join(f))).collect();
+    for f in tables.iter().chain(&["fig3.png", "fig5.svg"]) {
+        std::fs::remove_file(run_dir.join(f)).unwrap();
+    }
+    let o = run(&["report", p(&run_dir)]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    for (f, b) in tables.iter().zip(&before) {
+        assert_eq!(&read(&run_dir.join(f)), b, "{f} differs after `report`");
+    }
+    assert!(run_dir.join("fig3.png").exists() && run_dir.join("fig5.svg").exists());
+}
+
+/// A small grid with a training stage and a solve stage.
+fn resumable(dir: &Path) -> PathBuf {
+    let config = dir.join("resumable.toml");
+    std::fs::write(
+        &config,
+        r#"name = "resumable"
+reports = ["table5", "fig3"]
+
+[train]
+base = "experiments/train-quick.toml"
+episodes = 96
+validate_every = 48
+
+[train.grid]
+seed = [3, 4]
+
+[solve]
+repeats = 4
+seed = 10
+generations = 10
+
+[solve.grid]
+scale = ["10x3", "20x6"]
+method = ["rsa", "greedy", "ga"]
+"#,
+    )
+    .unwrap();
+    config
+}
+
+fn frames(run_dir: &Path) -> (String, String, String) {
+    (
+        untimed(&read(&run_dir.join("results.csv"))),
+        read(&run_dir.join("curves.csv")),
+        untimed(&read(&run_dir.join("table5.csv"))),
+    )
+}
+
+#[test]
+fn an_interrupted_grid_resumes_to_the_same_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = resumable(dir.path());
+    let whole = dir.path().join("whole");
+    let o = run(&["run", p(&config), "--out", p(&whole)]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let expected = frames(&run_dir(&whole, "resumable"));
+
+    // Ctrl-C in the middle of the first training job: the run stops with 130 and keeps
+    // the job's checkpoint; --resume continues it and runs the rest.
+    let cut = dir.path().join("cut");
+    let mut child = orchestrator()
+        .args(["run", p(&config), "--out", p(&cut)])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    let curve = loop {
+        let found = std::fs::read_dir(cut.join("resumable"))
+            .ok()
+            .and_then(|mut d| d.next())
+            .map(|e| e.unwrap().path().join("train/seed=3/curve.csv"))
+            .filter(|c| read_lines(c) > 20);
+        if let Some(c) = found {
+            break c;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "the first training job never got going"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130), "stopped by Ctrl-C");
+    let stopped_at = read_lines(&curve);
+    assert!(
+        stopped_at < 1 + 96,
+        "stopped before the job's end ({stopped_at} lines)"
+    );
+    let run_cut = run_dir(&cut, "resumable");
+    assert!(!run_cut.join("results.parquet").exists());
+    let o = run(&["run", p(&config), "--out", p(&cut), "--resume"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(frames(&run_cut), expected);
+
+    // As if killed in the solve stage: the last solves gone, the last line torn.
+    let jobs = read(&run_cut.join("jobs.jsonl"));
+    let lines: Vec<&str> = jobs.lines().collect();
+    assert_eq!(lines.len(), 2 + 2 * 4 * 3);
+    let kept = lines[..lines.len() - 5].join("\n") + "\n" + &lines[lines.len() - 5][..30];
+    std::fs::write(run_cut.join("jobs.jsonl"), kept).unwrap();
+    for f in ["results.parquet", "results.csv", "table5.csv"] {
+        std::fs::remove_file(run_cut.join(f)).unwrap();
+    }
+    let o = run(&["run", p(&config), "--out", p(&cut), "--resume"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let err = text(&o.stderr);
+    assert!(err.contains("solving 5 jobs (19 done before)"), "{err}");
+    assert!(
+        !err.contains("training job"),
+        "no training job runs again: {err}"
+    );
+    assert_eq!(frames(&run_cut), expected);
+
+    // Nothing to resume elsewhere is an error naming the folder.
+    let o = run(&[
+        "run",
+        p(&config),
+        "--out",
+        p(&dir.path().join("none")),
+        "--resume",
+    ]);
+    assert!(!o.status.success() && text(&o.stderr).contains("no runs of `resumable`"));
+}
+
+fn read_lines(path: &Path) -> usize {
+    std::fs::read_to_string(path).map_or(0, |t| t.lines().count())
+}
+
+#[test]
+fn a_malformed_experiment_names_the_key_and_line_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let results = dir.path().join("results");
+    let good = read(&root().join("experiments/quick.toml"));
+    for (from, to, wanted) in [
+        (
+            "method = [\"rl-greedy\",",
+            "method = [\"rl-magic\",",
+            &["quick.toml", "line 31", "method", "rl-magic"][..],
+        ),
+        (
+            "repeats = 3",
+            "repeats = 3\nspeed = 4",
+            &["line 24", "solve.speed", "unknown key"],
+        ),
+        (
+            "uavs = [5, 10]",
+            "uavs = { from = 10, to = 5 }",
+            &["line 30", "solve.grid.uavs", "from <= to"],
+        ),
+        (
+            "baseline = [\"none\", \"critic\"]",
+            "baseline = [\"none\", \"crtic\"]",
+            &["line 19", "baseline", "crtic"],
+        ),
+        (
+            "\"heatmap\"]",
+            "\"heatmaps\"]",
+            &["line 7", "reports", "heatmaps"],
+        ),
+        ("seed = 1000", "seed = 1000\nseed = 2", &["line 25", "seed"]),
+    ] {
+        assert!(good.contains(from), "{from}");
+        let path = dir.path().join("quick.toml");
+        std::fs::write(&path, good.replacen(from, to, 1)).unwrap();
+        let o = run(&["run", p(&path), "--out", p(&results)]);
+        assert!(!o.status.success());
+        let err = text(&o.stderr);
+        for w in wanted {
+            assert!(err.contains(w), "`{w}` not in: {err}");
+        }
+        assert!(!results.exists(), "a rejected file writes nothing");
+    }
+    let o = run(&["report", p(dir.path())]);
+    assert!(!o.status.success() && text(&o.stderr).contains("manifest.json"));
+}
