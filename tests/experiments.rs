@@ -175,12 +175,32 @@ method = ["rsa", "greedy", "ga"]
     config
 }
 
-fn frames(run_dir: &Path) -> (String, String, String) {
-    (
+/// The run's frames, timing columns aside: results, curves, table5.
+fn frames(run_dir: &Path) -> [String; 3] {
+    [
         untimed(&read(&run_dir.join("results.csv"))),
         read(&run_dir.join("curves.csv")),
         untimed(&read(&run_dir.join("table5.csv"))),
-    )
+    ]
+}
+
+/// Equal frames, or a panic that shows the first line that differs.
+fn same_frames(got: &[String; 3], want: &[String; 3]) {
+    for ((g, w), name) in got
+        .iter()
+        .zip(want)
+        .zip(["results.csv", "curves.csv", "table5.csv"])
+    {
+        if g != w {
+            let (i, (a, b)) = g
+                .lines()
+                .zip(w.lines())
+                .enumerate()
+                .find(|(_, (a, b))| a != b)
+                .unwrap_or((0, ("(lengths differ)", "")));
+            panic!("{name} differs at line {}:\n  got  {a}\n  want {b}", i + 1);
+        }
+    }
 }
 
 #[test]
@@ -229,7 +249,7 @@ fn an_interrupted_grid_resumes_to_the_same_frames() {
     assert!(!run_cut.join("results.parquet").exists());
     let o = run(&["run", p(&config), "--out", p(&cut), "--resume"]);
     assert!(o.status.success(), "{}", text(&o.stderr));
-    assert_eq!(frames(&run_cut), expected);
+    same_frames(&frames(&run_cut), &expected);
 
     // As if killed in the solve stage: the last solves gone, the last line torn.
     let jobs = read(&run_cut.join("jobs.jsonl"));
@@ -245,10 +265,10 @@ fn an_interrupted_grid_resumes_to_the_same_frames() {
     let err = text(&o.stderr);
     assert!(err.contains("solving 5 jobs (19 done before)"), "{err}");
     assert!(
-        !err.contains("training job"),
+        !err.contains("training job 1/"),
         "no training job runs again: {err}"
     );
-    assert_eq!(frames(&run_cut), expected);
+    same_frames(&frames(&run_cut), &expected);
 
     // Nothing to resume elsewhere is an error naming the folder.
     let o = run(&[

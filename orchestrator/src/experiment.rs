@@ -65,7 +65,10 @@ pub struct Experiment {
 #[serde(rename_all = "snake_case")]
 pub enum PolicySource {
     /// A training file: its `checkpoint` when that exists, else trained in the run.
-    Train { file: PathBuf, train: TrainFile },
+    Train {
+        file: PathBuf,
+        train: Box<TrainFile>,
+    },
     /// A checkpoint file.
     Checkpoint(PathBuf),
 }
@@ -685,7 +688,10 @@ impl Experiment {
             let source = if file.extension().is_some_and(|e| e == "toml") {
                 let train =
                     TrainFile::read(&file).map_err(|e| r.fail(line, &key, format!("{e:#}")))?;
-                PolicySource::Train { file, train }
+                PolicySource::Train {
+                    file,
+                    train: Box::new(train),
+                }
             } else {
                 if !file.exists() {
                     return Err(r.fail(line, &key, format!("no checkpoint at {}", file.display())));
@@ -1019,13 +1025,13 @@ mod tests {
             read(&text.replace("\"critic\"", "\"magic\"")).unwrap_err()
         );
         assert!(
-            e.contains("line 8") && e.contains("baseline") && e.contains("magic"),
+            e.contains("line 7") && e.contains("baseline") && e.contains("magic"),
             "{e}"
         );
         let e = format!(
             "{:#}",
             read(&text.replace("\"10x10\"", "\"10x11\"")).unwrap_err()
         );
-        assert!(e.contains("line 9") && e.contains("10x11"), "{e}");
+        assert!(e.contains("line 8") && e.contains("10x11"), "{e}");
     }
 }

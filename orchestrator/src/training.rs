@@ -300,12 +300,9 @@ pub fn train(
             out.join("fleet.log").display()
         );
     }
-    tracing::info!(
-        workers = runner.workers,
-        restarts = outcome.restarts,
-        dropped_stale = outcome.last.dropped_stale,
-        dropped_repeat = outcome.last.dropped_repeat,
-        "fleet finished"
+    println!(
+        "fleet: {} workers, {} restarts, {} episodes dropped as stale, {} as repeats",
+        runner.workers, outcome.restarts, outcome.last.dropped_stale, outcome.last.dropped_repeat
     );
     Ok(Ended::Finished { episodes })
 }
@@ -321,7 +318,37 @@ pub fn export_to(from: &Path, to: &Path) -> anyhow::Result<()> {
         .with_context(|| format!("writing {}", to.display()))
 }
 
-/// Whether `out` holds a checkpoint to resume from.
-pub fn has_checkpoint(out: &Path) -> bool {
-    out.join("policy.safetensors").exists()
+/// Trains `config.episodes` episodes in all into `out`: from scratch, or, when `out`
+/// holds the checkpoint of an interrupted run, only the episodes it lacks.
+pub fn train_to_total(
+    config: &TrainConfig,
+    network: NetworkConfig,
+    runner: &Runner,
+    out: &Path,
+    stop: &AtomicBool,
+) -> anyhow::Result<Ended> {
+    let checkpoint = out.join("policy.safetensors");
+    if !checkpoint.exists() {
+        return train(config, network, runner, out, None, stop);
+    }
+    let done = episodes_done(&checkpoint)?;
+    if done >= config.episodes {
+        return Ok(Ended::Finished { episodes: done });
+    }
+    let rest = TrainConfig {
+        episodes: config.episodes - done,
+        ..config.clone()
+    };
+    train(&rest, network, runner, out, Some(&checkpoint), stop)
+}
+
+/// The episodes a training checkpoint has done (`train.episode`).
+fn episodes_done(checkpoint: &Path) -> anyhow::Result<usize> {
+    let tensors = tch::Tensor::read_safetensors(checkpoint)
+        .with_context(|| format!("reading {}", checkpoint.display()))?;
+    let (_, t) = tensors
+        .iter()
+        .find(|(n, _)| n == "train.episode")
+        .with_context(|| format!("{}: no training state", checkpoint.display()))?;
+    Ok(t.int64_value(&[0]) as usize)
 }

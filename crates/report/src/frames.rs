@@ -229,7 +229,7 @@ mod tests {
     fn parquet_round_trip_gives_the_same_csv() {
         let dir = tempfile::tempdir().unwrap();
         let rows = vec![
-            row("greedy", 10, 1, 120.123456789012345),
+            row("greedy", 10, 1, 120.123_456_789_012_34),
             row("exact", 10, 1, 121.5),
             row("rl-greedy", 20, 2, 1.0 / 3.0),
         ];

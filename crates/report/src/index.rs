@@ -5,7 +5,6 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use plotters::prelude::SeriesLabelPosition;
 use polars::prelude::DataFrame;
 use serde::{Deserialize, Serialize};
 
@@ -62,7 +61,7 @@ impl ReportKind {
     }
 
     /// Whether it is drawn from the training curves (else from the solve results).
-    fn from_curves(self) -> bool {
+    fn reads_curves(self) -> bool {
         self == ReportKind::Fig3
     }
 }
@@ -102,7 +101,7 @@ pub fn write_reports(report: &Report) -> Result<RunInfo> {
     let curves = load(dir, CURVES, "curves.csv", &mut info)?;
     let mut sections = Vec::new();
     for &kind in &report.kinds {
-        let frame = if kind.from_curves() {
+        let frame = if kind.reads_curves() {
             curves.as_ref()
         } else {
             results.as_ref()
@@ -112,7 +111,7 @@ pub fn write_reports(report: &Report) -> Result<RunInfo> {
             message: format!(
                 "{} has no {}",
                 dir.display(),
-                if kind.from_curves() { CURVES } else { RESULTS }
+                if kind.reads_curves() { CURVES } else { RESULTS }
             ),
         })?;
         let section = match kind {
@@ -305,11 +304,10 @@ fn fig5(dir: &Path, name: &str, frame: &DataFrame, info: &mut RunInfo) -> Result
                         })
                         .collect();
                     points.sort_by(|a, b| a.0.total_cmp(&b.0));
-                    let line = Line {
+                    Line {
                         label: format!("F{t}"),
                         points,
-                    };
-                    line
+                    }
                 })
                 .collect();
             let at: Vec<String> = lines
@@ -329,7 +327,6 @@ fn fig5(dir: &Path, name: &str, frame: &DataFrame, info: &mut RunInfo) -> Result
         panels,
         mark_peak: true,
         integer_x: true,
-        legend: SeriesLabelPosition::LowerRight,
     };
     save(&figure, dir, "fig5")?;
     info.files
@@ -441,7 +438,6 @@ fn fig3(dir: &Path, name: &str, frame: &DataFrame, info: &mut RunInfo) -> Result
         panels,
         mark_peak: false,
         integer_x: true,
-        legend: SeriesLabelPosition::LowerRight,
     };
     save(&figure, dir, "fig3")?;
     info.files

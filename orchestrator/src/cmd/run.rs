@@ -29,7 +29,7 @@ use uav_solvers::{Solver, solve_timed};
 
 use crate::experiment::{Experiment, Override, PolicySource, SolveJob, TrainJob, p_mode_name};
 use crate::methods::RlOptions;
-use crate::training::{self, Ended, Runner, export_to, has_checkpoint};
+use crate::training::{Ended, Runner, export_to, train_to_total};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -58,7 +58,7 @@ enum Record {
     /// A training job's curve.
     Train { job: String, rows: Vec<CurveRow> },
     /// A solve job's row.
-    Solve(SolveRow),
+    Solve(Box<SolveRow>),
 }
 
 /// What `jobs.jsonl` holds.
@@ -88,7 +88,7 @@ impl Done {
                     done.train.insert(job, rows);
                 }
                 Record::Solve(row) => {
-                    done.solve.insert(row.job.clone(), row);
+                    done.solve.insert(row.job.clone(), *row);
                 }
             }
         }
@@ -158,6 +158,9 @@ fn folder_name(id: &str) -> String {
 /// A stage stopped by Ctrl-C.
 struct Interrupted;
 
+/// What the stages give: the curves and the solve rows, or an interruption.
+type Staged = Result<(Vec<CurveRow>, Vec<SolveRow>), Interrupted>;
+
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     // Everything is checked before anything is written.
     let exp = Experiment::read_with(&args.config, &args.set)?;
@@ -186,7 +189,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         exp.solve.len(),
         dir.display()
     );
-    let stages = (|| -> anyhow::Result<Result<(Vec<CurveRow>, Vec<SolveRow>), Interrupted>> {
+    let stages = (|| -> anyhow::Result<Staged> {
         let checkpoints = match policies(&exp, &dir, &done, &log, &stop)? {
             Ok(c) => c,
             Err(i) => return Ok(Err(i)),
@@ -272,16 +275,9 @@ fn policies(
                         work.display()
                     );
                     let (config, network) = train.config().map_err(anyhow::Error::msg)?;
-                    let resume = has_checkpoint(&work).then(|| work.join("policy.safetensors"));
-                    let ended = training::train(
-                        &config,
-                        network,
-                        &Runner::for_file(train),
-                        &work,
-                        resume.as_deref(),
-                        stop,
-                    )
-                    .with_context(|| format!("training policy `{name}`"))?;
+                    let ended =
+                        train_to_total(&config, network, &Runner::for_file(train), &work, stop)
+                            .with_context(|| format!("training policy `{name}`"))?;
                     if matches!(ended, Ended::Stopped { .. }) {
                         return Ok(Err(Interrupted));
                     }
@@ -316,16 +312,8 @@ fn train_jobs(
         let out = dir.join("train").join(folder_name(&job.id));
         eprintln!("training job {}/{}: {}", i + 1, jobs.len(), job.id);
         let (config, network) = job.train.config().map_err(anyhow::Error::msg)?;
-        let resume = has_checkpoint(&out).then(|| out.join("policy.safetensors"));
-        let ended = training::train(
-            &config,
-            network,
-            &Runner::for_file(&job.train),
-            &out,
-            resume.as_deref(),
-            stop,
-        )
-        .with_context(|| format!("training job {}", job.id))?;
+        let ended = train_to_total(&config, network, &Runner::for_file(&job.train), &out, stop)
+            .with_context(|| format!("training job {}", job.id))?;
         if matches!(ended, Ended::Stopped { .. }) {
             return Ok(Err(Interrupted));
         }
@@ -385,10 +373,15 @@ fn solve_jobs(
     log: &JobLog,
     stop: &AtomicBool,
 ) -> anyhow::Result<Result<Vec<SolveRow>, Interrupted>> {
-    let todo: Vec<&SolveJob> = jobs
+    let mut todo: Vec<&SolveJob> = jobs
         .iter()
         .filter(|j| !done.solve.contains_key(&j.id))
         .collect();
+    // Run the methods of an instance together, so the threads mostly run different methods
+    // side by side (a MILP beside a policy's forward passes). In grid order they ran the
+    // same RL decoder side by side, and each RL job took about 1.5 times as long (Table 5,
+    // rl-sample-10 at 50x10: 137 s against 88 s). The results keep the grid's order.
+    todo.sort_by(|a, b| a.instance.cmp(&b.instance));
     // Jobs run in parallel on rayon's threads: one libtorch thread each.
     tch::set_num_threads(1);
     let bar = ProgressBar::new(todo.len() as u64).with_style(
@@ -413,7 +406,7 @@ fn solve_jobs(
             }
             let row =
                 solve_one(job, checkpoints, solvers).with_context(|| format!("job {}", job.id))?;
-            log.append(&Record::Solve(row.clone()))?;
+            log.append(&Record::Solve(Box::new(row.clone())))?;
             bar.inc(1);
             Ok(Some(row))
         })

@@ -3,7 +3,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{Figure, Plot, Stringify, colour, font, panels};
+use super::{Figure, Plot, Stringify, colour, font, legend_and_panels};
 
 /// One method's bars across a panel's groups: (mean, error) or nothing where not run.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,14 +35,19 @@ impl Figure for BarFigure {
     fn size(&self) -> (u32, u32) {
         (
             (520 * self.columns.max(1) as u32 + 40).max(super::title_width(&self.title)),
-            440 * self.rows.max(1) as u32 + 50,
+            440 * self.rows.max(1) as u32 + 84,
         )
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Plot<()> {
-        let areas = panels(root, &self.title, self.rows, self.columns)?;
-        for (i, (panel, area)) in self.panels.iter().zip(&areas).enumerate() {
-            draw_panel(panel, area, i == 0)?;
+        let labels: Vec<String> = self
+            .panels
+            .first()
+            .map(|p| p.series.iter().map(|s| s.label.clone()).collect())
+            .unwrap_or_default();
+        let areas = legend_and_panels(root, &self.title, &labels, self.rows, self.columns)?;
+        for (panel, area) in self.panels.iter().zip(&areas) {
+            draw_panel(panel, area)?;
         }
         Ok(())
     }
@@ -70,11 +75,7 @@ fn y_range(panel: &BarPanel) -> std::ops::Range<f64> {
     lo..hi + 0.12 * (hi - lo)
 }
 
-fn draw_panel<DB: DrawingBackend>(
-    panel: &BarPanel,
-    area: &DrawingArea<DB, Shift>,
-    legend: bool,
-) -> Plot<()> {
+fn draw_panel<DB: DrawingBackend>(panel: &BarPanel, area: &DrawingArea<DB, Shift>) -> Plot<()> {
     // Integer x in half-bar units: bar k of group g spans [2(gw + k), 2(gw + k) + 2],
     // where w = bars + 1 leaves a bar's gap between groups.
     let bars = panel.series.len() as i32;
@@ -112,7 +113,7 @@ fn draw_panel<DB: DrawingBackend>(
     for (k, series) in panel.series.iter().enumerate() {
         let c = colour(k);
         let x = |g: usize| 2 * (g as i32 * w + k as i32);
-        let drawn = chart
+        chart
             .draw_series(series.values.iter().enumerate().filter_map(|(g, v)| {
                 let (mean, _) = (*v)?;
                 Some(Rectangle::new(
@@ -121,11 +122,6 @@ fn draw_panel<DB: DrawingBackend>(
                 ))
             }))
             .s()?;
-        if legend {
-            drawn
-                .label(series.label.as_str())
-                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], c.filled()));
-        }
         chart
             .draw_series(series.values.iter().enumerate().filter_map(|(g, v)| {
                 let (mean, err) = (*v)?;
@@ -133,16 +129,6 @@ fn draw_panel<DB: DrawingBackend>(
                     ErrorBar::new_vertical(x(g) + 1, mean - err, mean, mean + err, BLACK, 6)
                 })
             }))
-            .s()?;
-    }
-    if legend {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font(font(12))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(180, 180, 180))
-            .draw()
             .s()?;
     }
     Ok(())

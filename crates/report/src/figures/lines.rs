@@ -4,7 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{Figure, Plot, Stringify, colour, font, padded, panels};
+use super::{Figure, Plot, Stringify, colour, font, legend_and_panels, padded};
 
 /// One curve: (x, mean, half-width of its band) in x order.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,7 +28,6 @@ pub struct LineFigure {
     pub mark_peak: bool,
     /// Whether x values are integers (printed without decimals).
     pub integer_x: bool,
-    pub legend: SeriesLabelPosition,
 }
 
 impl Line {
@@ -56,12 +55,17 @@ impl Figure for LineFigure {
     fn size(&self) -> (u32, u32) {
         (
             (560 * self.columns() as u32 + 40).max(super::title_width(&self.title)),
-            420 * self.rows() as u32 + 50,
+            420 * self.rows() as u32 + 84,
         )
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Plot<()> {
-        let areas = panels(root, &self.title, self.rows(), self.columns())?;
+        let labels: Vec<String> = self
+            .panels
+            .first()
+            .map(|p| p.lines.iter().map(|l| l.label.clone()).collect())
+            .unwrap_or_default();
+        let areas = legend_and_panels(root, &self.title, &labels, self.rows(), self.columns())?;
         for (panel, area) in self.panels.iter().zip(&areas) {
             draw_panel(self, panel, area)?;
         }
@@ -127,29 +131,17 @@ fn draw_panel<DB: DrawingBackend>(
                 line.points.iter().map(|p| (p.0, p.1)),
                 c.stroke_width(2),
             ))
-            .s()?
-            .label(line.label.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
-        if fig.mark_peak {
-            if let Some((x, y, _)) = line.peak() {
-                // The label goes left of a peak near the right edge, so it is not clipped.
-                let dx = if x > right { -70 } else { 6 };
-                chart
-                    .draw_series([EmptyElement::at((x, y))
-                        + Circle::new((0, 0), 5, c.filled())
-                        + Text::new(format!("peak {}", x_fmt(&x)), (dx, -18), font(13))])
-                    .s()?;
-            }
+            .s()?;
+        if let Some((x, y, _)) = line.peak().filter(|_| fig.mark_peak) {
+            // The label goes left of a peak near the right edge, so it is not clipped.
+            let dx = if x > right { -70 } else { 6 };
+            chart
+                .draw_series([EmptyElement::at((x, y))
+                    + Circle::new((0, 0), 5, c.filled())
+                    + Text::new(format!("peak {}", x_fmt(&x)), (dx, -18), font(13))])
+                .s()?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(fig.legend.clone())
-        .label_font(font(13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(180, 180, 180))
-        .draw()
-        .s()?;
     Ok(())
 }
 

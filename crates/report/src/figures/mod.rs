@@ -92,6 +92,30 @@ pub fn font(size: u32) -> TextStyle<'static> {
     (FAMILY, size).into_font().color(&BLACK)
 }
 
+/// A figure's one legend: coloured marks and labels in a row, in a strip of its own under
+/// the title (so it covers no data), and the panel grid below it.
+pub fn legend_and_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    labels: &[String],
+    rows: usize,
+    cols: usize,
+) -> Plot<Vec<DrawingArea<DB, Shift>>> {
+    let body = root.titled(title, font(22)).s()?;
+    let (strip, rest) = body.split_vertically(34);
+    let mut x = 50;
+    for (k, label) in labels.iter().enumerate() {
+        strip
+            .draw(&Rectangle::new([(x, 10), (x + 14, 24)], colour(k).filled()))
+            .s()?;
+        strip
+            .draw(&Text::new(label.clone(), (x + 20, 10), font(14)))
+            .s()?;
+        x += 40 + 8 * label.chars().count() as i32;
+    }
+    Ok(rest.split_evenly((rows.max(1), cols.max(1))))
+}
+
 /// A row-by-column grid of panels below a title line.
 pub fn panels<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
