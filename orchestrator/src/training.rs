@@ -203,7 +203,7 @@ impl Runner {
     /// The default: the file's `[fleet]` section, else, lag 0, the cores minus one
     /// workers, or training in this process on fewer than 4 cores: there the fleet's one
     /// worker and its learner share two cores and take turns (lag 0), and one process with
-    /// both cores trains about twice as fast (37.6 against 13 to 19 episodes/s at 10x3).
+    /// both cores trains about twice as fast (about 25 against 13 episodes/s at 10x3 here).
     pub fn for_file(file: &TrainFile) -> Runner {
         let cores = cores();
         let workers = file
