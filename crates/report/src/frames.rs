@@ -197,9 +197,10 @@ pub fn f64_values(frame: &DataFrame, name: &str) -> Result<Vec<Option<f64>>> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
+    /// A solve row for the crate's tests; method `bad` is infeasible.
     pub(crate) fn row(method: &str, uavs: u32, seed: u64, e: f64) -> SolveRow {
         SolveRow {
             job: format!("{uavs}x3/s{seed}/{method}"),
@@ -219,7 +220,7 @@ mod tests {
             cost: 10.0,
             seconds: 0.01,
             tasks: 12,
-            feasible: true,
+            feasible: method != "bad",
             upper_bound: (method == "exact").then_some(e),
             status: (method == "exact").then(|| "optimal".into()),
         }

@@ -206,28 +206,7 @@ mod tests {
     use crate::frames::{SolveRow, solve_frame};
 
     fn row(method: &str, seed: u64, e: f64) -> SolveRow {
-        SolveRow {
-            job: format!("{seed}/{method}"),
-            uavs: 10,
-            targets: 3,
-            p_mode: "pair".into(),
-            distance_model: "sequential".into(),
-            time_limit_h: 0.1,
-            seed,
-            instance: format!("i{seed}"),
-            method: method.into(),
-            policy: None,
-            ga_generations: None,
-            ga_population: None,
-            effectiveness: e,
-            benefit: e - 10.0,
-            cost: 10.0,
-            seconds: 1.0,
-            tasks: 3,
-            feasible: method != "bad",
-            upper_bound: None,
-            status: None,
-        }
+        crate::frames::tests::row(method, 10, seed, e)
     }
 
     #[test]
