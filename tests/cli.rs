@@ -377,3 +377,77 @@ fn train_then_solve_with_the_rl_decoders() {
         text(&o.stderr)
     );
 }
+
+#[test]
+fn a_quick_training_try_never_replaces_the_files_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    // The committed policy, copied: the training file below names the copy as its
+    // `checkpoint`, as experiments/train-10x3.toml names the committed file.
+    let committed =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../checkpoints/policy-10x3.safetensors");
+    let checkpoint = dir.path().join("policy.safetensors");
+    std::fs::copy(&committed, &checkpoint).unwrap();
+    let original = std::fs::read(&checkpoint).unwrap();
+    let config = dir.path().join("train.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "episodes = 8\nepisodes_per_update = 4\nseed = 1\ngamma = 0.98\nlr_policy = 1e-3\nlr_critic = 1e-3\n\
+             baseline = \"critic\"\nscales = [\"10x3\"]\nvalidation_instances = 2\nvalidate_every = 4\n\
+             out = \"{}\"\ncheckpoint = \"{}\"\n[network]\nhidden = 16\nstacks = 1\nheads = 2\nff = 32\n",
+            dir.path().join("own").display(),
+            checkpoint.display()
+        ),
+    )
+    .unwrap();
+    let train = |extra: &[&str]| {
+        let mut args = vec!["train", p(&config), "--device", "cpu", "--workers", "0"];
+        args.extend_from_slice(extra);
+        orchestrator(&args)
+    };
+    let scratch = dir.path().join("scratch");
+    for extra in [&["--episodes", "4"][..], &["--out", p(&scratch)][..]] {
+        let o = train(extra);
+        assert!(o.status.success(), "{extra:?}: {}", text(&o.stderr));
+        assert!(
+            text(&o.stdout).contains("not exported to") && text(&o.stdout).contains("--export"),
+            "{extra:?}: {}",
+            text(&o.stdout)
+        );
+        assert_eq!(std::fs::read(&checkpoint).unwrap(), original, "{extra:?}");
+    }
+    // The file's own configuration would replace a policy it did not start from: refused
+    // before training, unless forced.
+    let own_curve = dir.path().join("own").join("curve.csv");
+    let before = std::fs::read(&own_curve).unwrap();
+    let o = train(&[]);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("--force"), "{}", text(&o.stderr));
+    assert_eq!(
+        std::fs::read(&own_curve).unwrap(),
+        before,
+        "refused before training"
+    );
+    assert_eq!(std::fs::read(&checkpoint).unwrap(), original);
+    // --export writes where it is told, and says so.
+    let elsewhere = dir.path().join("mine.safetensors");
+    let o = train(&["--episodes", "4", "--export", p(&elsewhere)]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stdout).contains(&format!(
+            "exported the policy (without its training state) to {}",
+            elsewhere.display()
+        )),
+        "{}",
+        text(&o.stdout)
+    );
+    assert!(elsewhere.exists());
+    assert_eq!(std::fs::read(&checkpoint).unwrap(), original);
+    // --export onto the checkpoint replaces it only with --force.
+    let o = train(&["--episodes", "4", "--export", p(&checkpoint)]);
+    assert!(!o.status.success() && text(&o.stderr).contains("--force"));
+    assert_eq!(std::fs::read(&checkpoint).unwrap(), original);
+    let o = train(&["--episodes", "4", "--export", p(&checkpoint), "--force"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_ne!(std::fs::read(&checkpoint).unwrap(), original);
+}

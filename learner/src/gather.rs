@@ -17,8 +17,8 @@ use uav_fleet::{
     ServiceNames, WeightsHeader, WeightsSender,
 };
 use uav_model::sim::Record;
+use uav_plan::FleetPlan;
 use uav_policy::learn::UpdateStats;
-use uav_policy::plan::FleetPlan;
 use uav_policy::train::{HoldsRecord, Rollouts};
 use uav_policy::{Policy, PolicyError};
 
@@ -97,12 +97,11 @@ impl FleetRollouts {
     /// Publishes the weights of version `updates` and the window of tasks they open.
     pub fn publish(&mut self, policy: &Policy, updates: u64, finished: bool) -> anyhow::Result<()> {
         self.version = updates;
-        let g = self.plan.tasks_per_update() as u64;
+        let window = self.plan.window(updates, self.total_tasks);
         let header = WeightsHeader {
             version: updates,
-            first_needed_task: updates * g,
-            window_end_task: ((updates + 1 + self.plan.max_policy_lag as u64) * g)
-                .min(self.total_tasks),
+            first_needed_task: window.first_needed,
+            window_end_task: window.end,
             total_tasks: self.total_tasks,
             finished: finished as u64,
             ..WeightsHeader::default()
@@ -170,7 +169,7 @@ impl FleetRollouts {
         if h.task < first || self.held.contains_key(&h.task) {
             // A restarted worker replays its slot's tasks from the update in progress.
             self.summary.dropped_repeat += 1;
-        } else if h.weight_version + (self.plan.max_policy_lag as u64) < current {
+        } else if self.plan.is_stale(h.weight_version, current) {
             self.summary.dropped_stale += 1;
         } else {
             self.held.insert(h.task, ep);

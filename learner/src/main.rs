@@ -16,10 +16,9 @@ use std::sync::atomic::AtomicBool;
 use anyhow::Context;
 use clap::Parser;
 use tch::Device;
+use uav_plan::{FleetPlan, RunFolder, open_curve, tasks_per_update};
 use uav_policy::TrainState;
-use uav_policy::plan::FleetPlan;
-use uav_policy::rollout::tasks_per_update;
-use uav_policy::train::{open_curve, train_checkpointed};
+use uav_policy::train::train_checkpointed;
 
 use gather::FleetRollouts;
 
@@ -53,7 +52,7 @@ fn run() -> anyhow::Result<ExitCode> {
     let plan = FleetPlan::read(&args.plan).map_err(anyhow::Error::msg)?;
     tch::set_num_threads(plan.learner_threads.max(1) as i32);
     let config = &plan.train;
-    let checkpoint = plan.out.join("policy.safetensors");
+    let checkpoint = RunFolder::new(&plan.out).checkpoint();
     let (mut policy, mut state) = TrainState::start(
         config,
         plan.network,
@@ -64,7 +63,7 @@ fn run() -> anyhow::Result<ExitCode> {
     let updates_done = (state.episode / per_update) as u64;
     let total_updates = ((state.episode + config.episodes).div_ceil(per_update)) as u64;
     let total_tasks = total_updates * tasks_per_update(config) as u64;
-    let curve_path = plan.out.join("curve.csv");
+    let curve_path = RunFolder::new(&plan.out).curve();
     let mut curve = open_curve(&curve_path, state.episode)?;
     let mut fleet = FleetRollouts::new(plan.clone(), policy.flat_weights().len(), total_tasks)
         .context("opening the fleet's services")?;
@@ -90,7 +89,7 @@ fn run() -> anyhow::Result<ExitCode> {
     fleet.publish(&policy, (state.episode / per_update) as u64, true)?;
     let summary = fleet.summary();
     std::fs::write(
-        plan.out.join("learner-summary.json"),
+        RunFolder::new(&plan.out).learner_summary(),
         serde_json::to_string_pretty(&summary)?,
     )?;
     fleet.beat(true);

@@ -16,9 +16,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use indicatif::{ProgressBar, ProgressStyle};
 use uav_fleet::{FleetNode, Heartbeat, HeartbeatReceiver, Role, ServiceNames, cleanup_dead_nodes};
-use uav_policy::plan::FleetPlan;
+use uav_plan::{FleetPlan, RunFolder};
 
 /// How a fleet run ended.
 #[derive(Debug)]
@@ -138,7 +137,7 @@ pub fn run_fleet(
     let node = FleetNode::without_signals(&format!("orchestrator-{}", std::process::id()))?;
     let beats = HeartbeatReceiver::new(&node, &names)?;
     let plan_arg = plan_path.display().to_string();
-    let log = plan.out.join("fleet.log");
+    let log = RunFolder::new(&plan.out).fleet_log();
     let mut learner = spawn(&learner_bin, &["--plan".into(), plan_arg.clone()], &log)?;
     let start_worker = |slot: usize, incarnation: u32| -> anyhow::Result<WorkerProc> {
         let child = spawn(
@@ -170,18 +169,13 @@ pub fn run_fleet(
         learner = learner.id(),
         "started the learner and the workers"
     );
-    let csv_path = plan.out.join("fleet.csv");
+    let csv_path = RunFolder::new(&plan.out).fleet_csv();
     let mut csv = std::io::BufWriter::new(
         std::fs::File::create(&csv_path)
             .with_context(|| format!("creating {}", csv_path.display()))?,
     );
     writeln!(csv, "{FLEET_CSV_HEADER}")?;
-    let bar = ProgressBar::new(total_episodes);
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} episodes {msg}")
-            .expect("a valid template")
-            .progress_chars("=> "),
-    );
+    let bar = crate::progress::Progress::new("train", "episodes", total_episodes);
     let started = Instant::now();
     let mut last = Heartbeat::default();
     let mut restarts = 0u64;
@@ -234,7 +228,7 @@ pub fn run_fleet(
                 }
             }
         }
-        bar.set_position(last.episodes.min(total_episodes));
+        bar.set(last.episodes.min(total_episodes));
         if last_row.elapsed() >= Duration::from_secs(1) {
             let dt = last_row.elapsed().as_secs_f64();
             let alive = workers.iter().filter(|w| w.exited.is_none()).count();
@@ -279,10 +273,10 @@ pub fn run_fleet(
     logs.extend(workers.iter().enumerate().map(|(slot, w)| w.log(slot)));
     logs.sort_by_key(|l| (l.slot, l.incarnation));
     std::fs::write(
-        plan.out.join("workers.json"),
+        RunFolder::new(&plan.out).workers(),
         serde_json::to_string_pretty(&logs)?,
     )?;
-    bar.finish_and_clear();
+    bar.finish();
     tracing::info!(%status, restarts, episodes = last.episodes, "the learner ended");
     drop(beats);
     drop(node);

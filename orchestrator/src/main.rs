@@ -6,9 +6,10 @@
 mod cmd;
 mod device;
 mod experiment;
+mod export;
 mod fleet;
 mod manifest;
-mod methods;
+mod progress;
 mod training;
 
 use std::process::ExitCode;
@@ -28,7 +29,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Generate paper instances (SPEC §2) as instance files.
+    /// Generate paper instances (docs/model.md §2) as instance files.
     Generate(cmd::generate::Args),
     /// Solve instance files with one or more methods and write solution files.
     Solve(cmd::solve::Args),

@@ -62,9 +62,9 @@ pub fn write(exp: &Experiment, dir: &Path, wall: f64, finished: bool) -> anyhow:
         instances: exp
             .solve
             .iter()
-            .map(|j| j.seed)
+            .map(|j| j.point.seed)
             .min()
-            .zip(exp.solve.iter().map(|j| j.seed).max()),
+            .zip(exp.solve.iter().map(|j| j.point.seed).max()),
         training: {
             let mut s: Vec<u64> = exp.train.iter().map(|j| j.train.seed).collect();
             s.sort();

@@ -8,12 +8,16 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
-use uav_policy::plan::FleetPlan;
-use uav_policy::train::{PlayHere, open_curve, train_checkpointed};
-use uav_policy::{NetworkConfig, Policy, TrainConfig, TrainState};
+use uav_model::sim::RecordBuf;
+use uav_plan::{FleetPlan, NetworkConfig, RunFolder, TrainConfig, episodes_per_update, open_curve};
+use uav_policy::learn::UpdateStats;
+use uav_policy::state::episodes_done;
+use uav_policy::train::{PlayHere, Rollouts, train_checkpointed};
+use uav_policy::{Policy, PolicyError, TrainState};
 
 use crate::device::Choice;
 use crate::fleet::run_fleet;
+use crate::progress::Progress;
 
 /// The `[fleet]` section of a training file.
 #[derive(Debug, Clone, Default, Deserialize, Serialize)]
@@ -50,55 +54,14 @@ pub struct TrainFile {
     #[serde(default)]
     pub checkpoint: Option<PathBuf>,
     #[serde(default)]
-    pub network: NetworkSection,
+    pub network: NetworkConfig,
     #[serde(default)]
     pub fleet: FleetSection,
-}
-
-#[derive(Debug, Clone, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct NetworkSection {
-    pub hidden: i64,
-    pub stacks: i64,
-    pub heads: i64,
-    pub ff: i64,
-}
-
-impl Default for NetworkSection {
-    fn default() -> Self {
-        let c = NetworkConfig::default();
-        NetworkSection {
-            hidden: c.hidden,
-            stacks: c.stacks,
-            heads: c.heads,
-            ff: c.ff,
-        }
-    }
 }
 
 fn one() -> usize {
     1
 }
-
-/// The keys a training file may have.
-pub const KEYS: &[&str] = &[
-    "episodes",
-    "episodes_per_update",
-    "seed",
-    "gamma",
-    "lr_policy",
-    "lr_critic",
-    "baseline",
-    "samples_per_instance",
-    "entropy",
-    "scales",
-    "validation_instances",
-    "validate_every",
-    "out",
-    "checkpoint",
-    "network",
-    "fleet",
-];
 
 /// A training file's text as a table, for experiments that override some of its keys.
 pub fn read_table(path: &Path) -> anyhow::Result<toml::Table> {
@@ -177,13 +140,7 @@ impl TrainFile {
             validation_instances: self.validation_instances,
             validate_every: self.validate_every,
         };
-        let network = NetworkConfig {
-            hidden: n.hidden,
-            stacks: n.stacks,
-            heads: n.heads,
-            ff: n.ff,
-        };
-        Ok((config, network))
+        Ok((config, self.network))
     }
 }
 
@@ -224,6 +181,40 @@ impl Runner {
     }
 }
 
+/// The single-process trainer's rollouts, with each update's episodes shown as progress.
+struct PlayShown<'a> {
+    play: PlayHere<'a>,
+    progress: Progress,
+    per_update: u64,
+    /// The update the run started at (after a resume, not 0).
+    first_update: u64,
+}
+
+impl Rollouts for PlayShown<'_> {
+    type Held = RecordBuf;
+
+    fn gather(
+        &mut self,
+        policy: &Policy,
+        first: u64,
+        count: usize,
+        stop: &AtomicBool,
+    ) -> Result<Option<Vec<RecordBuf>>, PolicyError> {
+        self.play.gather(policy, first, count, stop)
+    }
+
+    fn updated(
+        &mut self,
+        _policy: &Policy,
+        updates: u64,
+        _stats: &UpdateStats,
+    ) -> Result<(), PolicyError> {
+        self.progress
+            .set((updates - self.first_update.min(updates)) * self.per_update);
+        Ok(())
+    }
+}
+
 pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
@@ -251,21 +242,29 @@ pub fn train(
     stop: &AtomicBool,
 ) -> anyhow::Result<Ended> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let checkpoint = out.join("policy.safetensors");
+    let folder = RunFolder::new(out);
+    let checkpoint = folder.checkpoint();
     if runner.workers == 0 {
         tch::set_num_threads(runner.threads.max(1) as i32);
         let device = runner.device.resolve()?;
         let (mut policy, mut state) = TrainState::start(config, network, device, resume_from)?;
-        let mut curve = open_curve(&out.join("curve.csv"), state.episode)?;
+        let mut curve = open_curve(&folder.curve(), state.episode)?;
+        let mut play = PlayShown {
+            play: PlayHere(config),
+            progress: Progress::new("train", "episodes", config.episodes as u64),
+            per_update: episodes_per_update(config) as u64,
+            first_update: (state.episode / episodes_per_update(config)) as u64,
+        };
         train_checkpointed(
             &mut policy,
             config,
             &mut state,
             &mut curve,
             stop,
-            &mut PlayHere(config),
+            &mut play,
             &checkpoint,
         )?;
+        play.progress.finish();
         curve.flush()?;
         let episodes = state.episode;
         return Ok(if stop.load(Ordering::Relaxed) {
@@ -297,7 +296,7 @@ pub fn train(
         bail!(
             "the learner failed ({}); see {}",
             outcome.learner,
-            out.join("fleet.log").display()
+            folder.fleet_log().display()
         );
     }
     println!(
@@ -305,17 +304,6 @@ pub fn train(
         runner.workers, outcome.restarts, outcome.last.dropped_stale, outcome.last.dropped_repeat
     );
     Ok(Ended::Finished { episodes })
-}
-
-/// Writes the policy and critic of a training checkpoint to `to`, without the training
-/// state (a third of the size): the file `solve` loads.
-pub fn export_to(from: &Path, to: &Path) -> anyhow::Result<()> {
-    if let Some(dir) = to.parent() {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    Policy::load(from, tch::Device::Cpu)?
-        .save(to)
-        .with_context(|| format!("writing {}", to.display()))
 }
 
 /// Trains `config.episodes` episodes in all into `out`: from scratch, or, when `out`
@@ -327,7 +315,7 @@ pub fn train_to_total(
     out: &Path,
     stop: &AtomicBool,
 ) -> anyhow::Result<Ended> {
-    let checkpoint = out.join("policy.safetensors");
+    let checkpoint = RunFolder::new(out).checkpoint();
     if !checkpoint.exists() {
         return train(config, network, runner, out, None, stop);
     }
@@ -340,15 +328,4 @@ pub fn train_to_total(
         ..config.clone()
     };
     train(&rest, network, runner, out, Some(&checkpoint), stop)
-}
-
-/// The episodes a training checkpoint has done (`train.episode`).
-fn episodes_done(checkpoint: &Path) -> anyhow::Result<usize> {
-    let tensors = tch::Tensor::read_safetensors(checkpoint)
-        .with_context(|| format!("reading {}", checkpoint.display()))?;
-    let (_, t) = tensors
-        .iter()
-        .find(|(n, _)| n == "train.episode")
-        .with_context(|| format!("{}: no training state", checkpoint.display()))?;
-    Ok(t.int64_value(&[0]) as usize)
 }

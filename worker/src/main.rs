@@ -1,7 +1,7 @@
 //! `worker`: a rollout process of the fleet.
 //!
 //! Plays the tasks of its slot (task k belongs to slot k % workers, see
-//! `uav_policy::rollout`) with the newest weights the learner published: the simulator and
+//! `uav_plan::task`) with the newest weights the learner published: the simulator and
 //! the policy (CPU, one libtorch thread, no gradient) write each step straight into a loaned
 //! shared-memory sample, which is sent when the task is done. A task is started only inside
 //! the window the newest weights open, which bounds the policy lag; outside it the worker
@@ -22,9 +22,9 @@ use uav_fleet::{
     WeightsHeader, WeightsReceiver,
 };
 use uav_model::sim::RecordShape;
+use uav_plan::{FleetPlan, Task, TaskWindow};
 use uav_policy::Policy;
-use uav_policy::plan::FleetPlan;
-use uav_policy::rollout::{Task, play_observed};
+use uav_policy::rollout::play_observed;
 
 #[derive(Parser)]
 #[command(name = "worker", version, about = "A rollout process of the fleet")]
@@ -123,14 +123,15 @@ fn run() -> anyhow::Result<ExitCode> {
         if h.finished == 1 {
             break;
         }
-        if next < h.first_needed_task {
-            // Tasks before the update in progress are learned from already.
-            next = h.first_needed_task + (slot + slots - h.first_needed_task % slots) % slots;
-        }
-        if next >= h.window_end_task {
+        let window = TaskWindow {
+            first_needed: h.first_needed_task,
+            end: h.window_end_task,
+        };
+        let Some(index) = window.next_for_slot(next, slot, slots) else {
             node.tick(Duration::from_millis(1));
             continue;
-        }
+        };
+        next = index;
         let task = Task::new(&plan.train, next);
         let scenario = task.scenario();
         let shape = RecordShape::of(&scenario, task.rollouts);

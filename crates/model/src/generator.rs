@@ -1,4 +1,4 @@
-//! The paper's instance generator (SPEC §2, Tables 2 and 3).
+//! The paper's instance generator (docs/model.md §2, Tables 2 and 3).
 //!
 //! Every quantity is a field of [`GeneratorConfig`] whose `Default` is the paper's value.
 //! Generation is a pure function of the configuration and a seed: the random stream is
@@ -37,6 +37,33 @@ impl UavType {
             t("II", 500.0, 2, 20.0, 2.0),
             t("III", 600.0, 3, 25.0, 3.0),
         ]
+    }
+}
+
+/// How an experiment places its targets: in the paper's formation of that size (3, 6 or 10
+/// targets), or uniformly at random (any number).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Layout {
+    #[default]
+    Formation,
+    Uniform,
+}
+
+impl Layout {
+    /// The formation of `n` targets in this layout, if there is one.
+    pub fn formation(self, n: usize) -> Option<Formation> {
+        match self {
+            Layout::Formation => Formation::paper(n),
+            Layout::Uniform => (n > 0).then_some(Formation::Uniform { count: n }),
+        }
+    }
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Layout::Formation => "formation",
+            Layout::Uniform => "uniform",
+        }
     }
 }
 
@@ -211,7 +238,7 @@ pub fn parse_scale(s: &str) -> Option<(usize, usize)> {
     (m > 0 && Formation::paper(n).is_some()).then_some((m, n))
 }
 
-/// Numbers of type I, II and III UAVs in a swarm of `m` (SPEC §2):
+/// Numbers of type I, II and III UAVs in a swarm of `m` (docs/model.md §2):
 /// n_III = round(m/5), n_I = ceil((m - n_III)/2), n_II = m - n_III - n_I.
 pub fn type_mix(m: usize) -> [usize; 3] {
     // m/5 never ends in .5, so rounding has no ties: round(m/5) = floor((m + 2)/5).

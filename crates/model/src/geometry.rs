@@ -13,7 +13,7 @@ pub fn distance(a: Point, b: Point) -> f64 {
     (dx * dx + dy * dy).sqrt()
 }
 
-/// One task's flight: from `pos` toward `target` until it is within `range` (SPEC §1).
+/// One task's flight: from `pos` toward `target` until it is within `range` (docs/model.md §1).
 ///
 /// Returns the distance flown and the position after the leg. Under
 /// [`DistanceModel::FromStart`] the caller passes the start position every time and

@@ -1,4 +1,4 @@
-//! The problem model of heterogeneous-UAV task assignment (SPEC §1-§3, §8).
+//! The problem model of heterogeneous-UAV task assignment (docs/model.md §1-§3, §8).
 //!
 //! Everything the solvers, the policy and the programs share, with no knowledge of torch
 //! or of inter-process transport:
@@ -25,5 +25,5 @@ pub use objective::{benefit, effectiveness, swarm_cost};
 pub use scenario::{DistanceModel, InvalidScenario, Scenario, Target, Uav};
 pub use solution::Solution;
 
-/// Tolerance on flight budgets, in km (SPEC §1): a plan may overrun `speed * T` by this much.
+/// Tolerance on flight budgets, in km (docs/model.md §1): a plan may overrun `speed * T` by this much.
 pub const BUDGET_TOLERANCE_KM: f64 = 1e-9;

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// One UAV (SPEC §1). `kind` is a free label; only the numeric fields matter.
+/// One UAV (docs/model.md §1). `kind` is a free label; only the numeric fields matter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Uav {
     pub kind: String,
@@ -30,7 +30,7 @@ pub struct Target {
     pub value: f64,
 }
 
-/// How flight distance is counted (SPEC §1).
+/// How flight distance is counted (docs/model.md §1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DistanceModel {
@@ -75,7 +75,7 @@ pub struct Scenario {
     p: Vec<f64>,
 }
 
-/// A field of a scenario that breaks the rules of SPEC §8, named by its JSON path.
+/// A field of a scenario that breaks the rules of docs/model.md §8, named by its JSON path.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("field `{field}`: {reason}")]
 pub struct InvalidScenario {

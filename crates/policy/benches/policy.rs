@@ -12,7 +12,7 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use tch::{Device, Kind, Tensor};
 use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::sim::FEATURES;
-use uav_policy::train::Baseline;
+use uav_policy::Baseline;
 use uav_policy::{
     Decoding, NetworkConfig, Policy, Precision, TrainConfig, TrainState, decode, train,
 };

@@ -3,26 +3,19 @@
 //! Both run under no-grad with batch norm in evaluation mode. Sampling plays its K rollouts
 //! as one batch: one forward pass per step for all K.
 
+use std::path::PathBuf;
 use std::sync::Mutex;
 
-use tch::Tensor;
+use tch::{Device, Tensor};
 use uav_model::sim::{EnvBatch, Pair};
 use uav_model::{Scenario, Solution, effectiveness};
-use uav_solvers::{SolveError, Solver};
+pub use uav_solvers::Decoding;
+use uav_solvers::{BuildError, BuildRl, Method, SolveError, Solver};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::policy::{BatchInput, Policy, pairs_of, sample_pairs};
-
-/// How the decoder picks each step's pair.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Decoding {
-    /// The most probable pair.
-    Greedy,
-    /// K sampled rollouts, the best kept.
-    Sample(usize),
-}
+use crate::policy::{BatchInput, Policy, Precision, pairs_of, sample_pairs};
 
 /// A trained policy used as a solver. The policy sits behind a mutex because libtorch
 /// tensors may not be shared between threads.
@@ -33,10 +26,7 @@ pub struct RlSolver {
 
 impl Solver for RlSolver {
     fn name(&self) -> String {
-        match self.decoding {
-            Decoding::Greedy => "rl-greedy".into(),
-            Decoding::Sample(k) => format!("rl-sample-{k}"),
-        }
+        Method::rl(self.decoding).name()
     }
 
     fn solve(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError> {
@@ -45,6 +35,48 @@ impl Solver for RlSolver {
             message: "the policy's lock is poisoned".into(),
         })?;
         Ok(decode(&policy, scenario, self.decoding, seed))
+    }
+}
+
+/// A policy checkpoint as the source of the RL methods: what extends the method registry
+/// of `uav-solvers` with the decoders.
+#[derive(Debug, Clone)]
+pub struct PolicyCheckpoint {
+    pub path: PathBuf,
+    pub device: Device,
+    /// Inference number format.
+    pub precision: Precision,
+}
+
+impl PolicyCheckpoint {
+    /// The checkpoint at `path`, decoded on CPU in the automatic precision.
+    pub fn cpu(path: impl Into<PathBuf>) -> Self {
+        PolicyCheckpoint {
+            path: path.into(),
+            device: Device::Cpu,
+            precision: Precision::Auto,
+        }
+    }
+}
+
+impl BuildRl for PolicyCheckpoint {
+    fn build_rl(&self, decoding: Decoding) -> Result<Box<dyn Solver>, BuildError> {
+        let err = |message: String| BuildError {
+            method: Method::rl(decoding).name(),
+            message,
+        };
+        if !self.path.exists() {
+            return Err(err(format!("no checkpoint at {}", self.path.display())));
+        }
+        let mut policy = Policy::load(&self.path, self.device)
+            .map_err(|e| err(format!("loading the policy: {e}")))?;
+        policy
+            .set_precision(self.precision)
+            .map_err(|e| err(e.to_string()))?;
+        Ok(Box::new(RlSolver {
+            policy: Mutex::new(policy),
+            decoding,
+        }))
     }
 }
 

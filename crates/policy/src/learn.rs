@@ -1,4 +1,4 @@
-//! One Algorithm 1 update from recorded tasks (SPEC §5), wherever they were played.
+//! One Algorithm 1 update from recorded tasks (docs/model.md §5), wherever they were played.
 //!
 //! For every played step t of every rollout: G_t = sum_{k>=t} gamma^(k-t) r_k, and
 //! delta = G_t - v(s_t) with the critic, G_t without a baseline, or E(rollout) minus the
@@ -15,9 +15,11 @@
 use tch::{Kind, Tensor};
 use uav_model::sim::{FEATURES, Record};
 
+use uav_plan::{Baseline, TrainConfig};
+
 use crate::policy::Policy;
-use crate::rollout::borrow_tensor;
-use crate::train::{Baseline, TrainConfig, TrainState};
+use crate::state::TrainState;
+use crate::tensor::borrow_tensor;
 
 /// At most this many (state, pair) rows go through the network at once, which bounds the
 /// memory of the activations kept for the backward pass (about 1 GB at the Table 4 sizes).

@@ -1,4 +1,4 @@
-//! The policy network of Sec. 3.1 (SPEC §4) and its critic.
+//! The policy network of Sec. 3.1 (docs/model.md §4) and its critic.
 //!
 //! Input `[B, N_U, N_V, 12]` (the features of [`uav_model::sim::features`]). A feed-forward
 //! embedding 12 -> H of every pair; N stacks of an agent-wise communication layer
@@ -15,25 +15,7 @@ use tch::nn::{self, Module, ModuleT};
 use tch::{Kind, Tensor};
 use uav_model::sim::FEATURES;
 
-/// Sizes of the network (Table 4 defaults).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct NetworkConfig {
-    pub hidden: i64,
-    pub stacks: i64,
-    pub heads: i64,
-    pub ff: i64,
-}
-
-impl Default for NetworkConfig {
-    fn default() -> Self {
-        NetworkConfig {
-            hidden: 128,
-            stacks: 2,
-            heads: 4,
-            ff: 512,
-        }
-    }
-}
+pub use uav_plan::NetworkConfig;
 
 fn linear(p: nn::Path, i: i64, o: i64) -> nn::Linear {
     let cfg = nn::LinearConfig {

@@ -3,7 +3,8 @@
 use std::sync::atomic::AtomicBool;
 
 use tch::Device;
-use uav_policy::train::{Baseline, CURVE_HEADER};
+use uav_plan::CURVE_HEADER;
+use uav_policy::Baseline;
 use uav_policy::{NetworkConfig, Policy, TrainConfig, TrainState, train};
 
 static GO_ON: AtomicBool = AtomicBool::new(false);
@@ -17,7 +18,7 @@ fn tiny() -> NetworkConfig {
     }
 }
 
-fn run(config: &TrainConfig) -> (String, Vec<uav_policy::CurveRow>) {
+fn run(config: &TrainConfig) -> (String, Vec<uav_policy::CurvePoint>) {
     tch::set_num_threads(1);
     let mut policy = Policy::seeded(tiny(), Device::Cpu, config.seed);
     let mut curve = Vec::new();

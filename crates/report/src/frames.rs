@@ -20,6 +20,9 @@ pub struct SolveRow {
     pub job: String,
     pub uavs: u32,
     pub targets: u32,
+    /// `formation` (the paper's) or `uniform`.
+    #[serde(default = "formation")]
+    pub layout: String,
     pub p_mode: String,
     pub distance_model: String,
     pub time_limit_h: f64,
@@ -74,6 +77,10 @@ pub struct CurveRow {
     pub validation_greedy: Option<f64>,
 }
 
+fn formation() -> String {
+    "formation".into()
+}
+
 fn strs<'a, T: 'a>(rows: &'a [T], f: impl Fn(&'a T) -> &'a str) -> Vec<&'a str> {
     rows.iter().map(f).collect()
 }
@@ -96,6 +103,7 @@ pub fn solve_frame(rows: &[SolveRow]) -> Result<DataFrame> {
         Column::new("scale".into(), scale),
         col("uavs", rows, |r| r.uavs),
         col("targets", rows, |r| r.targets),
+        Column::new("layout".into(), strs(rows, |r| &r.layout)),
         Column::new("p_mode".into(), strs(rows, |r| &r.p_mode)),
         Column::new("distance_model".into(), strs(rows, |r| &r.distance_model)),
         col("time_limit_h", rows, |r| r.time_limit_h),
@@ -206,6 +214,7 @@ pub(crate) mod tests {
             job: format!("{uavs}x3/s{seed}/{method}"),
             uavs,
             targets: 3,
+            layout: "formation".into(),
             p_mode: "pair".into(),
             distance_model: "sequential".into(),
             time_limit_h: 0.1,

@@ -13,11 +13,12 @@ pub mod figures;
 pub mod frames;
 pub mod index;
 pub mod paper;
+pub mod reports;
 pub mod summary;
-pub mod table5;
 
 pub use error::ReportError;
 pub use frames::{CurveRow, SolveRow};
-pub use index::{CURVES, RESULTS, Report, ReportKind, RunInfo, write_reports};
+pub use index::{CURVES, RESULTS, RunInfo, RunReport, write_reports};
+pub use reports::{Report, ReportKind};
 
 pub type Result<T> = std::result::Result<T, ReportError>;

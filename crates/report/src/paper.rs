@@ -1,4 +1,4 @@
-//! The paper's Table 5 (SPEC §7): mean, std over 20 instances and time per method and scale.
+//! The paper's Table 5 (docs/model.md §7): mean, std over 20 instances and time per method and scale.
 
 /// One cell of the table: (method, mean, std, seconds).
 type Cell = (&'static str, f64, f64, f64);

@@ -8,20 +8,19 @@ use polars::prelude::*;
 use crate::Result;
 use crate::frames::{f64_values, str_values};
 
-/// The method whose E is the optimum the others are measured against.
-pub const REFERENCE: &str = "exact";
-
-/// The frame with `optimum` (the exact solver's E on the same instance, where solved) and
-/// `gap` ((optimum - E) / optimum, in percent) columns added.
+/// The frame with `optimum` and `gap` ((optimum - E) / optimum, in percent) columns added.
+/// The optimum of an instance is the E of the row that proves bounds on it (a `status`, from
+/// the exact solver), where there is one: the reference every other method is measured
+/// against, found by what the row holds, not by its method's name.
 pub fn with_gap(frame: &DataFrame) -> Result<DataFrame> {
     let instances = str_values(frame, "instance")?;
-    let methods = str_values(frame, "method")?;
+    let proven = str_values(frame, "status")?;
     let e = f64_values(frame, "effectiveness")?;
     let optimum: HashMap<&str, f64> = instances
         .iter()
-        .zip(&methods)
+        .zip(&proven)
         .zip(&e)
-        .filter(|((_, m), _)| *m == REFERENCE)
+        .filter(|((_, s), _)| !s.is_empty())
         .filter_map(|((i, _), e)| e.map(|e| (i.as_str(), e)))
         .collect();
     let opt: Vec<Option<f64>> = instances
@@ -70,8 +69,10 @@ pub fn with_labels(frame: &DataFrame) -> Result<DataFrame> {
 /// One group of the summary.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Summary {
-    /// The group's key values, as text, in the order of `by`.
-    pub key: Vec<String>,
+    /// The group's key columns and their values, as text, in the order of `by`.
+    pub key: Vec<(String, String)>,
+    /// Whether the group's rows prove bounds: they are the optimum the gaps are measured to.
+    pub reference: bool,
     pub n: usize,
     pub mean: f64,
     pub std: f64,
@@ -86,14 +87,23 @@ pub struct Summary {
 }
 
 impl Summary {
-    pub fn get(&self, i: usize) -> &str {
-        &self.key[i]
+    /// The group's value of key column `column`.
+    ///
+    /// # Panics
+    /// When `column` is not one the summary was grouped by: a report's own mistake.
+    pub fn get(&self, column: &str) -> &str {
+        self.key
+            .iter()
+            .find(|(c, _)| c == column)
+            .map(|(_, v)| v.as_str())
+            .unwrap_or_else(|| panic!("the summary is not grouped by `{column}`"))
     }
 }
 
 /// The frame grouped by `by` (groups in order of first appearance), with `n`, `mean`,
 /// `std` (sample), `benefit_mean`, `benefit_std`, `seconds`, `gap_mean`, `gap_std`, `gap_max` and
-/// `infeasible` per group (the `gap` column of [`with_gap`] is added when missing).
+/// `infeasible` and `reference` (rows with a proof `status`) per group (the `gap` column of
+/// [`with_gap`] is added when missing).
 pub fn summary_frame(frame: &DataFrame, by: &[&str]) -> Result<DataFrame> {
     let keys: Vec<Expr> = by.iter().map(|c| col(*c)).collect();
     let frame = if frame.column("gap").is_ok() {
@@ -119,6 +129,11 @@ pub fn summary_frame(frame: &DataFrame, by: &[&str]) -> Result<DataFrame> {
                 .cast(DataType::UInt32)
                 .sum()
                 .alias("infeasible"),
+            col("status")
+                .is_not_null()
+                .cast(DataType::UInt32)
+                .sum()
+                .alias("reference"),
         ])
         .collect()?)
 }
@@ -142,9 +157,15 @@ pub fn summarize(frame: &DataFrame, by: &[&str]) -> Result<Vec<Summary>> {
     let (bm, bs, secs) = (num("benefit_mean")?, num("benefit_std")?, num("seconds")?);
     let (gm, gs, gx) = (num("gap_mean")?, num("gap_std")?, num("gap_max")?);
     let bad = num("infeasible")?;
+    let proven = num("reference")?;
     Ok((0..s.height())
         .map(|i| Summary {
-            key: keys.iter().map(|k| k[i].clone()).collect(),
+            key: by
+                .iter()
+                .zip(&keys)
+                .map(|(c, k)| (c.to_string(), k[i].clone()))
+                .collect(),
+            reference: proven[i].unwrap_or(0.0) > 0.0,
             n: n[i].unwrap_or(0.0) as usize,
             mean: mean[i].unwrap_or(f64::NAN),
             std: std[i].unwrap_or(0.0),
@@ -221,8 +242,9 @@ mod tests {
         let frame = with_gap(&solve_frame(&rows).unwrap()).unwrap();
         let s = summarize(&frame, &["scale", "method"]).unwrap();
         assert_eq!(s.len(), 3);
-        assert_eq!(s[0].key, ["10x3", "exact"]);
-        assert_eq!(s[1].key, ["10x3", "greedy"]);
+        assert_eq!((s[0].get("scale"), s[0].get("method")), ("10x3", "exact"));
+        assert_eq!(s[1].get("method"), "greedy");
+        assert!(s[0].reference && !s[1].reference);
         assert_eq!(s[1].n, 2);
         assert_eq!(s[1].mean, 140.0);
         assert!((s[1].std - 70.710678).abs() < 1e-5);

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use uav_report::frames::{curve_frame, solve_frame, write_parquet};
-use uav_report::{CURVES, CurveRow, RESULTS, Report, ReportKind, SolveRow, write_reports};
+use uav_report::{CURVES, CurveRow, RESULTS, ReportKind, RunReport, SolveRow, write_reports};
 
 fn solve_row(
     method: &str,
@@ -32,6 +32,7 @@ fn solve_row(
         job: format!("{uavs}x{targets}/{p_mode}/s{seed}/{method}/{policy:?}"),
         uavs,
         targets,
+        layout: "formation".into(),
         p_mode: p_mode.into(),
         distance_model: "sequential".into(),
         time_limit_h: 0.1,
@@ -122,11 +123,14 @@ fn every_report_is_drawn_and_redrawn_identically() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     write_frames(&dir);
-    let report = Report {
+    let report = RunReport {
         dir: dir.clone(),
         name: "demo".into(),
         source: "Synthetic frames of the report crate's test.".into(),
-        kinds: ReportKind::ALL.to_vec(),
+        kinds: ReportKind::names()
+            .into_iter()
+            .filter_map(ReportKind::parse)
+            .collect(),
     };
     write_reports(&report).unwrap();
     for f in [
@@ -183,11 +187,11 @@ fn every_report_is_drawn_and_redrawn_identically() {
 #[test]
 fn a_report_without_its_frame_is_an_error_that_says_so() {
     let dir = tempfile::tempdir().unwrap();
-    let report = Report {
+    let report = RunReport {
         dir: dir.path().into(),
         name: "empty".into(),
         source: String::new(),
-        kinds: vec![ReportKind::Fig3],
+        kinds: vec![ReportKind::parse("fig3").unwrap()],
     };
     let e = write_reports(&report).unwrap_err().to_string();
     assert!(e.contains("fig3") && e.contains("curves.parquet"), "{e}");

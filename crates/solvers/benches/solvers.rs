@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use uav_model::Scenario;
 use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::sim::Env;
-use uav_solvers::{METHODS, SolverOptions, by_name, random_episode};
+use uav_solvers::{SolverOptions, by_name, classical_names, random_episode};
 
 fn scenario(m: usize, n: usize) -> Scenario {
     generate(&GeneratorConfig::paper(m, n), 42)
@@ -71,9 +71,9 @@ fn solve(c: &mut Criterion) {
     g.sample_size(20);
     for (m, n) in [(10, 3), (50, 10)] {
         let s = scenario(m, n);
-        for method in METHODS {
+        for method in classical_names() {
             let solver = by_name(method, &SolverOptions::default()).unwrap();
-            g.bench_function(BenchmarkId::new(*method, format!("{m}x{n}")), |b| {
+            g.bench_function(BenchmarkId::new(method, format!("{m}x{n}")), |b| {
                 b.iter(|| black_box(solver.solve(&s, 7).unwrap()))
             });
         }

@@ -9,13 +9,15 @@
 //!   [`exact`]);
 //! - `{method}+polish`: any method followed by the local search of [`polish`].
 //!
-//! Every method is reachable by name through [`by_name`], so the command line, the
-//! experiment grids and the reports pick up a new method from one registry line. The RL
-//! decoders of the policy crate implement the same trait.
+//! Every method name is parsed once into a [`Method`] ([`method`]): the registry of
+//! classical methods is one list there, so the command line, the experiment grids and the
+//! reports pick up a new method from one registry line. The RL decoders of the policy crate
+//! implement the same trait and are built through [`method::BuildRl`].
 
 pub mod exact;
 pub mod ga;
 mod greedy;
+pub mod method;
 pub mod polish;
 mod rsa;
 
@@ -24,6 +26,9 @@ use uav_model::{Scenario, Solution};
 pub use exact::{Exact, ExactConfig};
 pub use ga::{Ga, GaConfig};
 pub use greedy::{Greedy, greedy_episode};
+pub use method::{
+    BuildError, BuildRl, Decoding, Method, NoPolicy, Param, UnknownMethod, classical_names,
+};
 pub use polish::{Polished, polish};
 pub use rsa::{Rsa, random_episode};
 
@@ -89,14 +94,6 @@ pub struct SolveError {
     pub message: String,
 }
 
-/// A method name the registry does not know.
-#[derive(Debug, thiserror::Error)]
-#[error("unknown method `{0}` (known: {known})", known = METHODS.join(", "))]
-pub struct UnknownMethod(pub String);
-
-/// The methods [`by_name`] knows; each also exists as `{method}+polish`.
-pub const METHODS: &[&str] = &["rsa", "greedy", "ga", "exact"];
-
 /// Settings of the methods that have any.
 #[derive(Debug, Clone)]
 pub struct SolverOptions {
@@ -116,23 +113,13 @@ impl Default for SolverOptions {
     }
 }
 
-/// The solver called `name`: a name of [`METHODS`], optionally followed by `+polish`.
-pub fn by_name(name: &str, options: &SolverOptions) -> Result<Box<dyn Solver>, UnknownMethod> {
-    if let Some(inner) = name.strip_suffix("+polish") {
-        return Ok(Box::new(Polished {
-            inner: by_name(inner, options).map_err(|_| UnknownMethod(name.to_string()))?,
-            budget: options.polish_budget,
-        }));
-    }
-    Ok(match name {
-        "rsa" => Box::new(Rsa),
-        "greedy" => Box::new(Greedy),
-        "ga" => Box::new(Ga::new(options.ga.clone())),
-        "exact" => Box::new(Exact {
-            config: options.exact.clone(),
-        }),
-        other => return Err(UnknownMethod(other.to_string())),
-    })
+/// The solver of a method name that needs no policy (`greedy`, `ga+polish`, ...).
+pub fn by_name(name: &str, options: &SolverOptions) -> Result<Box<dyn Solver>, BuildError> {
+    let method: Method = name.parse().map_err(|e: UnknownMethod| BuildError {
+        method: name.to_string(),
+        message: e.to_string(),
+    })?;
+    method.build(options, &NoPolicy)
 }
 
 /// A solve, timed and verified.
@@ -144,9 +131,19 @@ pub struct Solved {
     pub seconds: f64,
     /// Bounds, from methods that prove them.
     pub bounds: Option<Bounds>,
+    /// The first constraint the solution breaks, `None` when it is feasible. An infeasible
+    /// solution is a solver's bug; it is kept, flagged, so that tables count it.
+    pub violation: Option<uav_model::Violation>,
 }
 
-/// Runs `solver` on `scenario`, times it, and checks that what it returns is feasible.
+impl Solved {
+    pub fn feasible(&self) -> bool {
+        self.violation.is_none()
+    }
+}
+
+/// Runs `solver` on `scenario`, times it, and checks whether what it returns is feasible
+/// (the one place every method's solutions are checked).
 pub fn solve_timed(
     solver: &dyn Solver,
     scenario: &Scenario,
@@ -155,12 +152,9 @@ pub fn solve_timed(
     let start = std::time::Instant::now();
     let (solution, bounds) = solver.solve_with_bounds(scenario, seed)?;
     let seconds = start.elapsed().as_secs_f64();
-    uav_model::check(scenario, &solution).map_err(|v| SolveError {
-        method: solver.name(),
-        message: format!("returned an infeasible solution: {v}"),
-    })?;
     Ok(Solved {
         effectiveness: uav_model::effectiveness(scenario, &solution),
+        violation: uav_model::check(scenario, &solution).err(),
         solution,
         seconds,
         bounds,

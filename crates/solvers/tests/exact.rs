@@ -9,7 +9,7 @@ use uav_model::generator::{Formation, GeneratorConfig, PMode, generate};
 use uav_model::io::read_instance;
 use uav_model::{DistanceModel, Scenario, Solution, Target, Uav, check, effectiveness};
 use uav_solvers::{
-    Exact, ExactConfig, METHODS, ProofStatus, Solver, SolverOptions, by_name, polish,
+    Exact, ExactConfig, ProofStatus, Solver, SolverOptions, by_name, classical_names, polish,
 };
 
 /// Every feasible plan of UAV i, by brute force over task sequences, as distinct multisets.
@@ -149,7 +149,7 @@ proptest! {
         let bounds = bounds.unwrap();
         prop_assert!(check(&s, &sol).is_ok());
         prop_assert!(bounds.upper >= bounds.lower && (effectiveness(&s, &sol) - bounds.lower).abs() < 1e-9);
-        for method in METHODS.iter().filter(|m| **m != "exact") {
+        for method in classical_names().into_iter().filter(|m| *m != "exact") {
             for name in [method.to_string(), format!("{method}+polish")] {
                 let other = by_name(&name, &SolverOptions::default()).unwrap().solve(&s, seed).unwrap();
                 prop_assert!(effectiveness(&s, &other) <= bounds.upper + 1e-9, "{} beats UB", name);

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use uav_model::io::{read_instance, read_solution};
 use uav_model::{check, effectiveness};
-use uav_solvers::{Greedy, METHODS, Solver, SolverOptions, by_name};
+use uav_solvers::{Greedy, Solver, SolverOptions, by_name, classical_names};
 
 fn examples() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/examples")
@@ -40,7 +40,7 @@ fn independent_optima_are_feasible_and_bound_every_method() {
             "{stem}"
         );
         assert!((exact.effectiveness - optimum).abs() < 1e-4);
-        for method in METHODS {
+        for method in classical_names() {
             let sol = by_name(method, &SolverOptions::default())
                 .unwrap()
                 .solve(&s, 1)

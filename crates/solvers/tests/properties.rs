@@ -5,7 +5,7 @@ use proptest::prelude::*;
 use uav_model::generator::{Formation, GeneratorConfig, PMode, generate};
 use uav_model::sim::Env;
 use uav_model::{DistanceModel, Scenario, check, effectiveness};
-use uav_solvers::{ExactConfig, METHODS, SolverOptions, by_name, greedy_episode};
+use uav_solvers::{ExactConfig, SolverOptions, by_name, classical_names, greedy_episode};
 
 fn scenarios() -> impl Strategy<Value = Scenario> {
     (
@@ -40,7 +40,7 @@ proptest! {
 
     #[test]
     fn every_solver_is_feasible_and_reproducible(s in scenarios(), seed in any::<u64>()) {
-        let methods = METHODS.iter().filter(|m| **m != "exact").map(|m| m.to_string());
+        let methods = classical_names().into_iter().filter(|m| *m != "exact").map(|m| m.to_string());
         for method in methods.chain(["greedy+polish".to_string()]) {
             let solver = by_name(&method, &SolverOptions::default()).unwrap();
             let sol = solver.solve(&s, seed).unwrap();

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, bail};
-use uav_report::{Report, write_reports};
+use uav_report::{RunReport, write_reports};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -22,7 +22,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             args.dir.display()
         );
     }
-    let report = Report {
+    let report = RunReport {
         dir: args.dir.clone(),
         name: manifest.experiment,
         source: manifest.source,

@@ -18,18 +18,19 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use uav_model::generator::generate;
 use uav_model::swarm_cost;
 use uav_report::frames::{curve_frame, solve_frame, write_parquet};
-use uav_report::{CURVES, CurveRow, RESULTS, Report, SolveRow, write_reports};
+use uav_report::{CURVES, CurveRow, RESULTS, RunReport, SolveRow, write_reports};
 use uav_solvers::{Solver, solve_timed};
 
 use crate::experiment::{Experiment, Override, PolicySource, SolveJob, TrainJob, p_mode_name};
-use crate::methods::RlOptions;
-use crate::training::{Ended, Runner, export_to, train_to_total};
+use crate::export::{Replace, export};
+use crate::training::{Ended, Runner, train_to_total};
+use uav_plan::{RunFolder, read_curve};
+use uav_policy::PolicyCheckpoint;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -226,7 +227,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         write_parquet(&mut curve_frame(&curves)?, &dir.join(CURVES))?;
     }
     let manifest = crate::manifest::write(&exp, &dir, wall, true)?;
-    let report = Report {
+    let report = RunReport {
         dir: dir.clone(),
         name: exp.name.clone(),
         source: manifest.source,
@@ -253,7 +254,7 @@ fn policies(
     log: &JobLog,
     stop: &AtomicBool,
 ) -> anyhow::Result<Result<HashMap<String, PathBuf>, Interrupted>> {
-    let mut used: Vec<&String> = exp.solve.iter().filter_map(|j| j.policy.as_ref()).collect();
+    let mut used: Vec<&str> = exp.solve.iter().filter_map(|j| j.policy()).collect();
     used.sort();
     used.dedup();
     let mut out = HashMap::new();
@@ -281,16 +282,29 @@ fn policies(
                     if matches!(ended, Ended::Stopped { .. }) {
                         return Ok(Err(Interrupted));
                     }
-                    export_to(&work.join("policy.safetensors"), &target)?;
+                    // Trained only because `target` was missing: a file that appeared there
+                    // meanwhile is not replaced.
+                    export(
+                        &RunFolder::new(&work).checkpoint(),
+                        &target,
+                        Replace::Missing,
+                        false,
+                    )
+                    .with_context(|| format!("policy `{name}`"))?;
+                    println!(
+                        "policy `{name}`: exported to {} (trained in {})",
+                        target.display(),
+                        work.display()
+                    );
                     log.append(&Record::Policy {
-                        name: name.clone(),
+                        name: name.to_string(),
                         checkpoint: target.clone(),
                     })?;
                     target
                 }
             },
         };
-        out.insert(name.clone(), path);
+        out.insert(name.to_string(), path);
     }
     Ok(Ok(out))
 }
@@ -317,7 +331,7 @@ fn train_jobs(
         if matches!(ended, Ended::Stopped { .. }) {
             return Ok(Err(Interrupted));
         }
-        let rows = read_curve(&out.join("curve.csv"), job)?;
+        let rows = curve_rows(&RunFolder::new(&out), job)?;
         log.append(&Record::Train {
             job: job.id.clone(),
             rows: rows.clone(),
@@ -327,42 +341,31 @@ fn train_jobs(
     Ok(Ok(curves))
 }
 
-/// A training job's `curve.csv` as rows.
-fn read_curve(path: &Path, job: &TrainJob) -> anyhow::Result<Vec<CurveRow>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+/// A training job's curve as frame rows.
+fn curve_rows(folder: &RunFolder, job: &TrainJob) -> anyhow::Result<Vec<CurveRow>> {
     let t = &job.train;
-    text.lines()
-        .skip(1)
-        .enumerate()
-        .map(|(i, line)| {
-            let f: Vec<&str> = line.split(',').collect();
-            let bad = || anyhow::anyhow!("{}: line {}: malformed", path.display(), i + 2);
-            if f.len() < 7 {
-                return Err(bad());
-            }
-            let num = |k: usize| f[k].parse::<f64>().map_err(|_| bad());
-            Ok(CurveRow {
-                job: job.id.clone(),
-                train_scales: t.scales.join("+"),
-                baseline: t.baseline.clone(),
-                seed: t.seed,
-                episodes: t.episodes as u32,
-                episodes_per_update: t.episodes_per_update as u32,
-                samples_per_instance: t.samples_per_instance as u32,
-                lr_policy: t.lr_policy,
-                lr_critic: t.lr_critic,
-                gamma: t.gamma,
-                episode: f[0].parse().map_err(|_| bad())?,
-                scale: f[1].to_string(),
-                sampled_effectiveness: num(2)?,
-                loss: num(3)?,
-                critic_loss: num(4)?,
-                entropy: num(5)?,
-                validation_greedy: f[6].parse().ok(),
-            })
+    Ok(read_curve(&folder.curve())?
+        .into_iter()
+        .map(|p| CurveRow {
+            job: job.id.clone(),
+            train_scales: t.scales.join("+"),
+            baseline: t.baseline.clone(),
+            seed: t.seed,
+            episodes: t.episodes as u32,
+            episodes_per_update: t.episodes_per_update as u32,
+            samples_per_instance: t.samples_per_instance as u32,
+            lr_policy: t.lr_policy,
+            lr_critic: t.lr_critic,
+            gamma: t.gamma,
+            episode: p.episode as u32,
+            scale: format!("{}x{}", p.scale.0, p.scale.1),
+            sampled_effectiveness: p.sampled_effectiveness,
+            loss: p.loss,
+            critic_loss: p.critic_loss,
+            entropy: p.entropy,
+            validation_greedy: p.validation_greedy,
         })
-        .collect()
+        .collect())
 }
 
 /// Stage 3: the solve jobs across the cores; every row in job order.
@@ -384,12 +387,7 @@ fn solve_jobs(
     todo.sort_by(|a, b| a.instance.cmp(&b.instance));
     // Jobs run in parallel on rayon's threads: one libtorch thread each.
     tch::set_num_threads(1);
-    let bar = ProgressBar::new(todo.len() as u64).with_style(
-        ProgressStyle::with_template(
-            "solve [{elapsed_precise}] {wide_bar} {pos}/{len} jobs, ETA {eta}",
-        )
-        .expect("a valid template"),
-    );
+    let bar = crate::progress::Progress::new("solve", "jobs", todo.len() as u64);
     if !todo.is_empty() {
         eprintln!(
             "solving {} jobs ({} done before) on {} threads",
@@ -411,7 +409,7 @@ fn solve_jobs(
             Ok(Some(row))
         })
         .collect::<anyhow::Result<Vec<Option<SolveRow>>>>()?;
-    bar.finish_and_clear();
+    bar.finish();
     if stop.load(Ordering::Relaxed) {
         return Ok(Err(Interrupted));
     }
@@ -437,46 +435,40 @@ fn solve_one(
     checkpoints: &HashMap<String, PathBuf>,
     solvers: &mut HashMap<String, Box<dyn Solver>>,
 ) -> anyhow::Result<SolveRow> {
-    let options = job.solver_options();
-    let key = format!("{}|{:?}|{:?}", job.method, job.policy, job.ga);
-    if !solvers.contains_key(&key) {
-        let rl = RlOptions {
-            checkpoint: job
-                .policy
-                .as_ref()
+    if !solvers.contains_key(&job.solver) {
+        let rl = PolicyCheckpoint::cpu(
+            job.policy()
                 .map(|p| checkpoints[p].clone())
                 .unwrap_or_default(),
-            ..RlOptions::default()
-        };
-        solvers.insert(
-            key.clone(),
-            crate::methods::build(&job.method, &options, &rl)?,
         );
+        let solver = job.method().build(&job.solver_options(), &rl)?;
+        solvers.insert(job.solver.clone(), solver);
     }
-    let solver = solvers[&key].as_ref();
-    let scenario = generate(&job.generator(), job.seed);
-    let solved = solve_timed(solver, &scenario, job.seed)?;
+    let solver = solvers[&job.solver].as_ref();
+    let p = &job.point;
+    let scenario = generate(&job.generator(), p.seed);
+    let solved = solve_timed(solver, &scenario, p.seed)?;
     let cost = swarm_cost(&scenario);
-    let feasible = uav_model::feasibility::check(&scenario, &solved.solution).is_ok();
     Ok(SolveRow {
         job: job.id.clone(),
-        uavs: job.uavs as u32,
-        targets: job.targets as u32,
-        p_mode: p_mode_name(job.p_mode).into(),
-        distance_model: job.distance_model.as_str().into(),
-        time_limit_h: job.time_limit_h,
-        seed: job.seed,
+        uavs: job.uavs() as u32,
+        targets: job.targets() as u32,
+        layout: p.layout.as_str().into(),
+        p_mode: p_mode_name(p.p_mode).into(),
+        distance_model: p.distance_model.as_str().into(),
+        time_limit_h: p.time_limit_h,
+        seed: p.seed,
         instance: job.instance.clone(),
-        method: job.method.clone(),
-        policy: job.policy.clone(),
-        ga_generations: job.ga.map(|g| g.0 as u32),
-        ga_population: job.ga.map(|g| g.1 as u32),
+        method: job.method().name(),
+        policy: job.policy().map(str::to_string),
+        ga_generations: job.ga().map(|g| g.0 as u32),
+        ga_population: job.ga().map(|g| g.1 as u32),
         effectiveness: solved.effectiveness,
         benefit: solved.effectiveness - cost,
         cost,
         seconds: solved.seconds,
         tasks: solved.solution.n_tasks() as u32,
-        feasible,
+        feasible: solved.feasible(),
         upper_bound: solved.bounds.as_ref().map(|b| b.upper),
         status: solved
             .bounds

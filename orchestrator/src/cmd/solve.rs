@@ -8,7 +8,10 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use uav_model::io::{SolutionFile, read_instance, write_solution};
 use uav_model::swarm_cost;
-use uav_solvers::{Bounds, ExactConfig, GaConfig, ProofStatus, Solved, SolverOptions, solve_timed};
+use uav_policy::PolicyCheckpoint;
+use uav_solvers::{
+    Bounds, ExactConfig, GaConfig, Method, ProofStatus, Solved, SolverOptions, solve_timed,
+};
 
 use uav_report::summary::{format_seconds, mean_std};
 
@@ -42,7 +45,7 @@ pub struct Args {
     #[arg(long, default_value_t = ExactConfig::default().time_limit_s)]
     exact_time_limit: f64,
     /// The policy checkpoint of the RL methods.
-    #[arg(long, default_value = crate::methods::DEFAULT_CHECKPOINT)]
+    #[arg(long, default_value = DEFAULT_CHECKPOINT)]
     checkpoint: PathBuf,
     /// K of `rl-sample`: rollouts per instance, played as one batch.
     #[arg(long, default_value_t = 10)]
@@ -62,11 +65,14 @@ pub struct Args {
     instances: Vec<PathBuf>,
 }
 
+/// Where `solve` looks for the policy when no checkpoint is named.
+pub const DEFAULT_CHECKPOINT: &str = "checkpoints/policy-10x3.safetensors";
+
 /// One instance solved by one method.
 struct Record {
     stem: String,
     scale: String,
-    method: String,
+    method: Method,
     solved: Solved,
 }
 
@@ -86,30 +92,37 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         },
         polish_budget: Duration::from_secs_f64(args.polish_seconds),
     };
-    let names: Vec<String> = args
+    let methods = args
         .methods
         .iter()
         .map(|m| {
-            if args.polish && m != "exact" && !m.ends_with("+polish") {
-                format!("{m}+polish")
+            let method = Method::parse_with(m, args.samples)?;
+            Ok(if args.polish {
+                method.polished()
             } else {
-                m.clone()
-            }
+                method
+            })
         })
-        .collect();
-    let rl = crate::methods::RlOptions {
-        checkpoint: args.checkpoint.clone(),
-        samples: args.samples,
-        device: if names.iter().any(|m| m.starts_with("rl-")) {
+        .collect::<anyhow::Result<Vec<Method>>>()?;
+    let rl = PolicyCheckpoint {
+        path: args.checkpoint.clone(),
+        device: if methods.iter().any(Method::needs_policy) {
             args.device.resolve()?
         } else {
             tch::Device::Cpu
         },
         precision: args.precision,
     };
-    let solvers = names
+    let solvers = methods
         .iter()
-        .map(|m| crate::methods::build(m, &options, &rl))
+        .map(|m| {
+            m.build(&options, &rl).map_err(|e| {
+                anyhow::anyhow!(
+                    "{e} (train a policy with `orchestrator train experiments/train-10x3.toml`, \
+                     or name one with --checkpoint)"
+                )
+            })
+        })
         .collect::<anyhow::Result<Vec<_>>>()?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
@@ -127,8 +140,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         };
         let stem = stem(path);
         let total_value: f64 = scenario.targets.iter().map(|t| t.value).sum();
-        for solver in &solvers {
-            let name = solver.name();
+        for (method, solver) in methods.iter().zip(&solvers) {
+            let name = method.name();
             let solved = match solve_timed(solver.as_ref(), &scenario, args.seed) {
                 Ok(s) => s,
                 Err(e) => {
@@ -137,6 +150,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                     continue;
                 }
             };
+            if let Some(v) = &solved.violation {
+                eprintln!(
+                    "error: {}: {name} returned an infeasible solution: {v}",
+                    path.display()
+                );
+                failures += 1;
+                continue;
+            }
             let out = args.out.join(format!("{stem}.{name}.json"));
             write_solution(&out, &solution_file(&scenario.name, &name, &solved))?;
             let proof = solved.bounds.as_ref().map(describe).unwrap_or_default();
@@ -151,13 +172,13 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             records.push(Record {
                 stem: stem.clone(),
                 scale: format!("{}x{}", scenario.n_uavs(), scenario.n_targets()),
-                method: name,
+                method: *method,
                 solved,
             });
         }
     }
     if args.compare {
-        print!("{}", compare(&records, &names));
+        print!("{}", compare(&records, &methods));
     }
     Ok(if failures == 0 {
         ExitCode::SUCCESS
@@ -201,7 +222,7 @@ fn describe(b: &Bounds) -> String {
 fn optimum(records: &[Record], stem: &str) -> Option<f64> {
     records
         .iter()
-        .find(|r| r.stem == stem && r.method == "exact")
+        .find(|r| r.stem == stem && r.method.proves_optimum())
         .and_then(|r| r.solved.bounds.as_ref())
         .map(|b| match b.status {
             ProofStatus::Optimal => b.lower,
@@ -214,8 +235,8 @@ fn gap_percent(records: &[Record], r: &Record) -> Option<f64> {
     (opt > 0.0).then(|| 100.0 * (opt - r.solved.effectiveness) / opt)
 }
 
-fn compare(records: &[Record], methods: &[String]) -> String {
-    let has_exact = methods.iter().any(|m| m == "exact");
+fn compare(records: &[Record], methods: &[Method]) -> String {
+    let has_exact = methods.iter().any(Method::proves_optimum);
     let mut out = String::from("\nper instance:\n");
     out.push_str(&format!(
         "{:<24} {:<14} {:>12} {:>10} {:>12}\n",
@@ -226,7 +247,7 @@ fn compare(records: &[Record], methods: &[String]) -> String {
         out.push_str(&format!(
             "{:<24} {:<14} {:>12.4} {:>10} {:>12}\n",
             r.stem,
-            r.method,
+            r.method.name(),
             r.solved.effectiveness,
             gap_cell(gap_percent(records, r)),
             format_seconds(r.solved.seconds)
@@ -246,7 +267,7 @@ fn compare(records: &[Record], methods: &[String]) -> String {
         for m in methods {
             let rows: Vec<&Record> = records
                 .iter()
-                .filter(|r| r.scale == *scale && &r.method == m)
+                .filter(|r| r.scale == *scale && r.method == *m)
                 .collect();
             if rows.is_empty() {
                 continue;
@@ -257,7 +278,7 @@ fn compare(records: &[Record], methods: &[String]) -> String {
             out.push_str(&format!(
                 "{:<8} {:<14} {:>4} {:>12.4} {:>10} {:>12}\n",
                 scale,
-                m,
+                m.name(),
                 rows.len(),
                 mean_std(&e).0,
                 gap_cell(gaps.map(|g| mean_std(&g).0)),

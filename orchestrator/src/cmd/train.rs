@@ -2,15 +2,17 @@
 //! learner (`--workers N`; by default the cores minus one on 4 cores or more) or in this
 //! one process (`--workers 0`, the default on fewer cores).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
+use uav_plan::{RunFolder, read_curve};
 
 use crate::device::Choice;
-use crate::training::{Ended, Runner, TrainFile, cores, export_to, train};
+use crate::export::{Export, export, may_replace};
+use crate::training::{Ended, Runner, TrainFile, cores, train};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -25,6 +27,15 @@ pub struct Args {
     /// Override the output folder (curve.csv and policy.safetensors go there).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Also write the final policy here (without its training state). Without it, the
+    /// policy goes to the file's `checkpoint` only when the run trains the file's own
+    /// configuration into its own `out` (no --episodes, --seed, --resume-from or other
+    /// --out).
+    #[arg(long, value_name = "PATH")]
+    export: Option<PathBuf>,
+    /// Let the export replace an existing policy file that the run did not start from.
+    #[arg(long)]
+    force: bool,
     /// Resume the run in OUT from its checkpoint `OUT/policy.safetensors`: the episode
     /// count, the optimizers' moments and the curve continue from it.
     #[arg(long)]
@@ -87,11 +98,33 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             args.config.display()
         )
     })?;
-    let checkpoint = out.join("policy.safetensors");
+    let folder = RunFolder::new(&out);
+    let checkpoint = folder.checkpoint();
     let resume_from = args
         .resume_from
         .clone()
         .or(args.resume.then(|| checkpoint.clone()));
+    let overrides: Vec<String> = [
+        (args.episodes.is_some(), "--episodes"),
+        (args.seed.is_some(), "--seed"),
+        (args.out.is_some() && args.out != file.out, "--out"),
+        (args.resume_from.is_some(), "--resume-from"),
+    ]
+    .iter()
+    .filter(|(set, _)| *set)
+    .map(|(_, flag)| flag.to_string())
+    .collect();
+    let export_to = Export::decide(
+        file.checkpoint.as_deref(),
+        args.export.as_deref(),
+        overrides,
+    );
+    // Decided before the run writes anything: a quick try never replaces a policy it did
+    // not start from.
+    let replace = match &export_to {
+        Export::To(target) => Some(may_replace(target, resume_from.as_deref(), args.force)?),
+        _ => None,
+    };
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
@@ -117,27 +150,28 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Ended::Finished { episodes } => episodes,
     };
     let secs = started.elapsed().as_secs_f64();
-    if let Some(path) = &file.checkpoint {
-        export_to(&checkpoint, path)?;
-    }
-    let last = last_validation(&out.join("curve.csv"));
+    let last = read_curve(&folder.curve())?
+        .iter()
+        .rev()
+        .find_map(|p| p.validation_greedy);
     println!(
         "{} episodes in {:.1} s ({:.1} episodes/s); last validation greedy E {}; wrote {} and {}",
         episodes,
         secs,
         episodes as f64 / secs,
         last.map_or("-".into(), |v| format!("{v:.3}")),
-        out.join("curve.csv").display(),
+        folder.curve().display(),
         checkpoint.display()
     );
+    if let (Export::To(target), Some(replace)) = (&export_to, replace) {
+        export(&checkpoint, target, replace, args.force)?;
+        println!(
+            "exported the policy (without its training state) to {}",
+            target.display()
+        );
+    }
+    if let Some(note) = export_to.withheld_note() {
+        println!("{note}");
+    }
     Ok(ExitCode::SUCCESS)
-}
-
-/// The last validation value in a curve file.
-fn last_validation(curve: &Path) -> Option<f64> {
-    let text = std::fs::read_to_string(curve).ok()?;
-    text.lines()
-        .rev()
-        .filter_map(|l| l.rsplit(',').next())
-        .find_map(|v| v.parse().ok())
 }

@@ -1,4 +1,4 @@
-//! Strict JSON readers and writers for instance and solution files (SPEC §8), and the
+//! Strict JSON readers and writers for instance and solution files (docs/model.md §8), and the
 //! reader of public weapon-target assignment instances ([`read_wta`]).
 //!
 //! Readers name the file and the field of anything they reject: an unknown `format`,

@@ -1,4 +1,4 @@
-//! The MDP of Sec. 2.3 (SPEC §3) as a simulator.
+//! The MDP of Sec. 2.3 (docs/model.md §3) as a simulator.
 //!
 //! [`Env`] is one episode on one scenario: the state, the feasibility mask, the transition
 //! and the marginal-return reward. A step touches only the acting UAV's row of the mask and

@@ -5,9 +5,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::network::NetworkConfig;
-use crate::rollout::{episodes_per_update, max_record_words, tasks_per_update};
-use crate::train::TrainConfig;
+use crate::task::{episodes_per_update, max_record_words, tasks_per_update};
+use crate::{NetworkConfig, RunFolder, TaskWindow, TrainConfig};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -30,7 +29,7 @@ pub struct FleetPlan {
 
 impl FleetPlan {
     pub fn path_in(out: &Path) -> PathBuf {
-        out.join("fleet.json")
+        RunFolder::new(out).fleet_plan()
     }
 
     pub fn write(&self) -> std::io::Result<PathBuf> {
@@ -57,7 +56,22 @@ impl FleetPlan {
 
     /// Tasks that may be out at once: the current update's and `max_policy_lag` more.
     pub fn window_tasks(&self) -> usize {
-        (self.max_policy_lag + 1) * self.tasks_per_update()
+        TaskWindow::width(self.tasks_per_update() as u64, self.max_policy_lag as u64) as usize
+    }
+
+    /// The window the weights after `updates` updates open, of a run of `total` tasks.
+    pub fn window(&self, updates: u64, total: u64) -> TaskWindow {
+        TaskWindow::opened_by(
+            updates,
+            self.tasks_per_update() as u64,
+            self.max_policy_lag as u64,
+            total,
+        )
+    }
+
+    /// Whether an episode of weight `version` is too old for update `current`.
+    pub fn is_stale(&self, version: u64, current: u64) -> bool {
+        TaskWindow::is_stale(version, current, self.max_policy_lag as u64)
     }
 
     /// Tasks that may be in flight or held at once: the window, plus one replay per worker

@@ -1,65 +1,98 @@
 //! Table 5 in the paper's layout: per scale and method, mean ± std of E(S) over the
 //! instances and the mean solve time, the best non-exact method in bold, the proven optimum
-//! and every method's gap to it, and the paper's own numbers (SPEC §7) beside ours.
+//! and every method's gap to it, and the paper's own numbers (docs/model.md §7) beside ours.
 //! One table per `p_mode` when the experiment varies it.
 
 use std::fmt::Write as _;
 
 use polars::prelude::*;
 
-use crate::Result;
+use super::{Canvas, Frame, Report, Section};
+use crate::figures::distinct;
+use crate::frames::write_csv;
 use crate::paper;
-use crate::summary::{REFERENCE, Summary, format_seconds, summarize, with_labels};
+use crate::summary::{Summary, format_seconds, summarize, with_gap, with_labels};
+use crate::{ReportError, Result};
+
+/// `table5.md` and `table5.csv`.
+pub struct Table5;
+
+impl Report for Table5 {
+    fn name(&self) -> &'static str {
+        "table5"
+    }
+
+    fn reads(&self) -> Frame {
+        Frame::Results
+    }
+
+    fn draw(&self, canvas: &mut Canvas, frame: &DataFrame) -> Result<Section> {
+        let table = Table5Cells::new(&with_gap(frame)?)?;
+        let md = table.markdown(canvas.source);
+        let (md_path, csv_path) = (canvas.dir.join("table5.md"), canvas.dir.join("table5.csv"));
+        std::fs::write(&md_path, &md).map_err(ReportError::io(&md_path))?;
+        write_csv(&mut table.frame()?, &csv_path)?;
+        canvas.files.extend([md_path, csv_path]);
+        let body = md
+            .split_once('\n')
+            .map_or(md.as_str(), |(_, rest)| rest)
+            .replace("\n## ", "\n### ");
+        Ok(Section {
+            title: "Table 5".into(),
+            body: format!("[table5.md](table5.md), [table5.csv](table5.csv)\n{body}"),
+            versus: table
+                .versus_paper()
+                .unwrap_or_else(|| "no scale of the paper's Table 5 in this run".into()),
+        })
+    }
+}
 
 /// Key columns of the table's groups (the label is the method, with its policy where the
 /// run compares several).
 const BY: [&str; 3] = ["p_mode", "scale", "label"];
 
 /// The table's cells, from a frame with the gap column.
-pub struct Table5 {
+pub struct Table5Cells {
     cells: Vec<Summary>,
 }
 
-fn distinct<'a>(xs: impl Iterator<Item = &'a str>) -> Vec<String> {
-    let mut out: Vec<String> = Vec::new();
-    for x in xs {
-        if !out.iter().any(|o| o == x) {
-            out.push(x.to_string());
-        }
-    }
-    out
-}
-
-impl Table5 {
-    pub fn new(frame: &DataFrame) -> Result<Table5> {
-        Ok(Table5 {
+impl Table5Cells {
+    pub fn new(frame: &DataFrame) -> Result<Table5Cells> {
+        Ok(Table5Cells {
             cells: summarize(&with_labels(frame)?, &BY)?,
         })
     }
 
     fn p_modes(&self) -> Vec<String> {
-        distinct(self.cells.iter().map(|c| c.get(0)))
+        distinct(self.cells.iter().map(|c| c.get("p_mode").to_string()))
     }
 
     fn scales(&self) -> Vec<String> {
-        distinct(self.cells.iter().map(|c| c.get(1)))
+        distinct(self.cells.iter().map(|c| c.get("scale").to_string()))
     }
 
     fn methods(&self) -> Vec<String> {
-        distinct(self.cells.iter().map(|c| c.get(2)))
+        distinct(self.cells.iter().map(|c| c.get("label").to_string()))
     }
 
     fn cell(&self, p_mode: &str, scale: &str, method: &str) -> Option<&Summary> {
+        self.cells.iter().find(|c| {
+            c.get("p_mode") == p_mode && c.get("scale") == scale && c.get("label") == method
+        })
+    }
+
+    /// Whether the method labelled `label` proves the optimum (its rows hold bounds).
+    fn is_reference(&self, label: &str) -> bool {
         self.cells
             .iter()
-            .find(|c| c.get(0) == p_mode && c.get(1) == scale && c.get(2) == method)
+            .any(|c| c.reference && c.get("label") == label)
     }
 
     /// The best mean among the methods other than the exact solver.
     fn best(&self, p_mode: &str, scale: &str) -> f64 {
         self.cells
             .iter()
-            .filter(|c| c.get(0) == p_mode && c.get(1) == scale && c.get(2) != REFERENCE)
+            .filter(|c| c.get("p_mode") == p_mode && c.get("scale") == scale && !c.reference)
             .map(|c| c.mean)
             .fold(f64::NEG_INFINITY, f64::max)
     }
@@ -69,14 +102,14 @@ impl Table5 {
         let c = &self.cells;
         let paper: Vec<Option<(f64, f64, f64)>> = c
             .iter()
-            .map(|s| paper::lookup(s.get(1), s.get(2)))
+            .map(|s| paper::lookup(s.get("scale"), s.get("label")))
             .collect();
-        let key = |i: usize| c.iter().map(|s| s.get(i).to_string()).collect::<Vec<_>>();
+        let key = |k: &str| c.iter().map(|s| s.get(k).to_string()).collect::<Vec<_>>();
         let num = |f: fn(&Summary) -> f64| c.iter().map(f).collect::<Vec<f64>>();
         Ok(DataFrame::new_infer_height(vec![
-            Column::new("p_mode".into(), key(0)),
-            Column::new("scale".into(), key(1)),
-            Column::new("method".into(), key(2)),
+            Column::new("p_mode".into(), key("p_mode")),
+            Column::new("scale".into(), key("scale")),
+            Column::new("method".into(), key("label")),
             Column::new(
                 "instances".into(),
                 c.iter().map(|s| s.n as u32).collect::<Vec<_>>(),
@@ -95,7 +128,7 @@ impl Table5 {
             Column::new(
                 "best".into(),
                 c.iter()
-                    .map(|s| s.get(2) != REFERENCE && s.mean == self.best(s.get(0), s.get(1)))
+                    .map(|s| !s.reference && s.mean == self.best(s.get("p_mode"), s.get("scale")))
                     .collect::<Vec<_>>(),
             ),
             Column::new(
@@ -138,7 +171,7 @@ impl Table5 {
                     match self.cell(&p_mode, scale, m) {
                         Some(c) => {
                             let text = format!("{:.2} ± {:.2}", c.mean, c.std);
-                            let text = if m != REFERENCE && c.mean == best {
+                            let text = if !c.reference && c.mean == best {
                                 format!("**{text}**")
                             } else {
                                 text
@@ -155,7 +188,7 @@ impl Table5 {
                 }
                 md.push('\n');
             }
-            if methods.iter().any(|m| m == REFERENCE) {
+            if self.cells.iter().any(|c| c.reference) {
                 self.gap_table(&mut md, &p_mode, &scales, &methods);
             }
             self.paper_table(&mut md, &p_mode, &scales, &methods);
@@ -164,7 +197,7 @@ impl Table5 {
     }
 
     fn gap_table(&self, md: &mut String, p_mode: &str, scales: &[String], methods: &[String]) {
-        let others: Vec<&String> = methods.iter().filter(|m| *m != REFERENCE).collect();
+        let others: Vec<&String> = methods.iter().filter(|m| !self.is_reference(m)).collect();
         write!(
             md,
             "\nGap to the proven optimum (the exact solver's E on the same instance), \
@@ -179,7 +212,9 @@ impl Table5 {
         md.push('\n');
         for scale in scales {
             let opt = self
-                .cell(p_mode, scale, REFERENCE)
+                .cells
+                .iter()
+                .find(|c| c.reference && c.get("p_mode") == p_mode && c.get("scale") == scale)
                 .map_or("-".to_string(), |c| format!("{:.2}", c.mean));
             write!(md, "| {scale} | {opt} |").unwrap();
             for m in &others {
@@ -288,7 +323,7 @@ mod tests {
             row("greedy", 1, 110.0),
             row("exact", 1, 120.0),
         ];
-        let t = Table5::new(&with_gap(&solve_frame(&rows).unwrap()).unwrap()).unwrap();
+        let t = Table5Cells::new(&with_gap(&solve_frame(&rows).unwrap()).unwrap()).unwrap();
         let md = t.markdown("from a test");
         assert!(md.contains("**110.00 ± 0.00**"), "{md}");
         assert!(!md.contains("**120.00"), "{md}");

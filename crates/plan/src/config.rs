@@ -1,0 +1,90 @@
+//! Algorithm 1's configuration (Sec. 3.2) and the network's shape: plain data, what a
+//! training file resolves to and what every process of a run agrees on.
+
+use serde::{Deserialize, Serialize};
+
+/// Everything Algorithm 1 is configured by.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    pub episodes: usize,
+    pub episodes_per_update: usize,
+    pub lr_policy: f64,
+    pub lr_critic: f64,
+    pub gamma: f64,
+    pub baseline: Baseline,
+    /// Rollouts per instance in an update (the group of the shared baseline).
+    pub samples_per_instance: usize,
+    pub entropy: f64,
+    pub seed: u64,
+    /// Training scales (UAVs, targets), taken in turn by the updates.
+    pub scales: Vec<(usize, usize)>,
+    pub validation_instances: usize,
+    pub validate_every: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            episodes: 1000,
+            episodes_per_update: 1,
+            lr_policy: 1e-5,
+            lr_critic: 1e-5,
+            gamma: 0.98,
+            baseline: Baseline::Critic,
+            samples_per_instance: 1,
+            entropy: 0.0,
+            seed: 0,
+            scales: vec![(10, 3)],
+            validation_instances: 20,
+            validate_every: 100,
+        }
+    }
+}
+
+/// What REINFORCE subtracts from the return.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Baseline {
+    /// Plain REINFORCE: delta = G_t.
+    None,
+    /// delta = G_t - v(s_t), the critic trained alongside (Algorithm 1).
+    Critic,
+    /// delta = E(rollout) - mean E of the instance's rollouts, for every step.
+    Shared,
+}
+
+impl std::str::FromStr for Baseline {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "none" => Ok(Baseline::None),
+            "critic" => Ok(Baseline::Critic),
+            "shared" => Ok(Baseline::Shared),
+            other => Err(format!(
+                "unknown baseline `{other}` (expected none, critic or shared)"
+            )),
+        }
+    }
+}
+
+/// The network's sizes (Table 4): hidden width H, communication stacks N, attention heads h
+/// and the feed-forward layer's width.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkConfig {
+    pub hidden: i64,
+    pub stacks: i64,
+    pub heads: i64,
+    pub ff: i64,
+}
+
+impl Default for NetworkConfig {
+    fn default() -> Self {
+        NetworkConfig {
+            hidden: 128,
+            stacks: 2,
+            heads: 4,
+            ff: 512,
+        }
+    }
+}

@@ -1,0 +1,98 @@
+//! The generalization heatmap: each policy's mean gap to the proven optimum, training
+//! scale (rows) by evaluation scale (columns), a panel per RL method.
+
+use polars::prelude::DataFrame;
+
+use super::{Canvas, Frame, Report, Section, figure_body, save_figure};
+use crate::figures::distinct;
+use crate::figures::heatmap::{HeatFigure, HeatPanel};
+use crate::summary::{mean_std, summarize, with_gap};
+use crate::{ReportError, Result};
+
+/// The generalization heatmap: each policy's mean gap to the proven optimum, training
+pub struct Heatmap;
+
+impl Report for Heatmap {
+    fn name(&self) -> &'static str {
+        "heatmap"
+    }
+
+    fn reads(&self) -> Frame {
+        Frame::Results
+    }
+
+    fn draw(&self, canvas: &mut Canvas, frame: &DataFrame) -> Result<Section> {
+        let name = canvas.name;
+        let frame = with_gap(frame)?;
+        let cells = summarize(&frame, &["method", "policy", "scale"])?;
+        let rl: Vec<_> = cells
+            .iter()
+            .filter(|c| !c.get("policy").is_empty() && !c.reference)
+            .collect();
+        if rl.is_empty() || rl.iter().all(|c| c.gap_mean.is_none()) {
+            return Err(ReportError::Unsuitable {
+                report: "heatmap".into(),
+                message:
+                    "needs RL methods with a policy and the exact method on the same instances"
+                        .into(),
+            });
+        }
+        let methods = distinct(rl.iter().map(|c| c.get("method").to_string()));
+        let policies = distinct(rl.iter().map(|c| c.get("policy").to_string()));
+        let scales = distinct(rl.iter().map(|c| c.get("scale").to_string()));
+        let mut diagonal = Vec::new();
+        let mut off = Vec::new();
+        let panels = methods
+            .iter()
+            .map(|m| HeatPanel {
+                title: format!("{m}: mean gap to the optimum (%)"),
+                rows: policies.clone(),
+                columns: scales.clone(),
+                cells: policies
+                    .iter()
+                    .map(|p| {
+                        scales
+                            .iter()
+                            .map(|s| {
+                                let g = rl
+                                    .iter()
+                                    .find(|c| {
+                                        c.get("method") == m
+                                            && c.get("policy") == p
+                                            && c.get("scale") == s
+                                    })?
+                                    .gap_mean?;
+                                if p == s { &mut diagonal } else { &mut off }.push(g);
+                                Some(g)
+                            })
+                            .collect()
+                    })
+                    .collect(),
+            })
+            .collect();
+        let figure = HeatFigure {
+            title: format!(
+                "Generalization ({name}): policy trained on (rows), evaluated on (columns)"
+            ),
+            row_label: "trained on".into(),
+            column_label: "evaluated on".into(),
+            panels,
+            format: |v| format!("{v:.2}"),
+        };
+        save_figure(canvas, &figure, "heatmap")?;
+        let versus = format!(
+            "mean gap {:.2}% where the evaluation scale is the training scale, {:.2}% elsewhere; the paper \
+             evaluates only its 10x3 policy on the other scales",
+            mean_std(&diagonal).0,
+            mean_std(&off).0
+        );
+        Ok(Section {
+            title: "Generalization across scales".into(),
+            body: figure_body(
+                "heatmap",
+                "Mean gap of each policy to the proven optimum, training scale by evaluation scale",
+            ),
+            versus,
+        })
+    }
+}
