@@ -20,7 +20,9 @@ use clap::{Parser, Subcommand};
 #[command(
     name = "orchestrator",
     version,
-    about = "Task assignment for heterogeneous UAV swarms: instances, solvers, experiments"
+    about = "Task assignment for heterogeneous UAV swarms: instances, solvers, experiments",
+    after_help = "The model, the generator, the MDP, the methods and every file format: docs/model.md. \
+                  Adding a solver, a grid parameter or a report: CONTRIBUTING.md."
 )]
 struct Cli {
     #[command(subcommand)]

@@ -8,12 +8,10 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
-use uav_model::sim::RecordBuf;
 use uav_plan::{FleetPlan, NetworkConfig, RunFolder, TrainConfig, episodes_per_update, open_curve};
-use uav_policy::learn::UpdateStats;
+use uav_policy::TrainState;
 use uav_policy::state::episodes_done;
-use uav_policy::train::{PlayHere, Rollouts, train_checkpointed};
-use uav_policy::{Policy, PolicyError, TrainState};
+use uav_policy::train::{PlayHere, train_checkpointed};
 
 use crate::device::Choice;
 use crate::fleet::run_fleet;
@@ -181,40 +179,6 @@ impl Runner {
     }
 }
 
-/// The single-process trainer's rollouts, with each update's episodes shown as progress.
-struct PlayShown<'a> {
-    play: PlayHere<'a>,
-    progress: Progress,
-    per_update: u64,
-    /// The update the run started at (after a resume, not 0).
-    first_update: u64,
-}
-
-impl Rollouts for PlayShown<'_> {
-    type Held = RecordBuf;
-
-    fn gather(
-        &mut self,
-        policy: &Policy,
-        first: u64,
-        count: usize,
-        stop: &AtomicBool,
-    ) -> Result<Option<Vec<RecordBuf>>, PolicyError> {
-        self.play.gather(policy, first, count, stop)
-    }
-
-    fn updated(
-        &mut self,
-        _policy: &Policy,
-        updates: u64,
-        _stats: &UpdateStats,
-    ) -> Result<(), PolicyError> {
-        self.progress
-            .set((updates - self.first_update.min(updates)) * self.per_update);
-        Ok(())
-    }
-}
-
 pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
@@ -249,12 +213,12 @@ pub fn train(
         let device = runner.device.resolve()?;
         let (mut policy, mut state) = TrainState::start(config, network, device, resume_from)?;
         let mut curve = open_curve(&folder.curve(), state.episode)?;
-        let mut play = PlayShown {
-            play: PlayHere(config),
-            progress: Progress::new("train", "episodes", config.episodes as u64),
-            per_update: episodes_per_update(config) as u64,
-            first_update: (state.episode / episodes_per_update(config)) as u64,
-        };
+        let progress = Progress::new("train", "episodes", config.episodes as u64);
+        let per_update = episodes_per_update(config) as u64;
+        // The update the run starts at (after a resume, not 0).
+        let first = state.episode as u64 / per_update;
+        let mut play = PlayHere::new(config)
+            .each_update(|updates| progress.set((updates - first.min(updates)) * per_update));
         train_checkpointed(
             &mut policy,
             config,
@@ -264,7 +228,8 @@ pub fn train(
             &mut play,
             &checkpoint,
         )?;
-        play.progress.finish();
+        drop(play);
+        progress.finish();
         curve.flush()?;
         let episodes = state.episode;
         return Ok(if stop.load(Ordering::Relaxed) {

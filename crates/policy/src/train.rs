@@ -72,7 +72,29 @@ pub trait Rollouts {
 }
 
 /// The single-process trainer's rollouts: every task played here, in order.
-pub struct PlayHere<'a>(pub &'a TrainConfig);
+pub struct PlayHere<'a> {
+    config: &'a TrainConfig,
+    /// Called after every update with the number of updates made so far.
+    each_update: Option<Box<dyn FnMut(u64) + 'a>>,
+}
+
+impl<'a> PlayHere<'a> {
+    pub fn new(config: &'a TrainConfig) -> Self {
+        PlayHere {
+            config,
+            each_update: None,
+        }
+    }
+
+    /// Calls `f` after every update with the number of updates made so far (a progress
+    /// line).
+    pub fn each_update(self, f: impl FnMut(u64) + 'a) -> Self {
+        PlayHere {
+            each_update: Some(Box::new(f)),
+            ..self
+        }
+    }
+}
 
 impl Rollouts for PlayHere<'_> {
     type Held = RecordBuf;
@@ -86,9 +108,21 @@ impl Rollouts for PlayHere<'_> {
     ) -> Result<Option<Vec<RecordBuf>>, PolicyError> {
         Ok(Some(
             (first..first + count as u64)
-                .map(|k| play_task(policy, self.0, k))
+                .map(|k| play_task(policy, self.config, k))
                 .collect(),
         ))
+    }
+
+    fn updated(
+        &mut self,
+        _policy: &Policy,
+        updates: u64,
+        _stats: &UpdateStats,
+    ) -> Result<(), PolicyError> {
+        if let Some(f) = &mut self.each_update {
+            f(updates);
+        }
+        Ok(())
     }
 }
 /// Trains `policy` in place for `config.episodes` more episodes from `state`, playing
@@ -101,7 +135,14 @@ pub fn train(
     curve: &mut dyn Write,
     stop: &AtomicBool,
 ) -> Result<Vec<CurvePoint>, PolicyError> {
-    train_with(policy, config, state, curve, stop, &mut PlayHere(config))
+    train_with(
+        policy,
+        config,
+        state,
+        curve,
+        stop,
+        &mut PlayHere::new(config),
+    )
 }
 
 /// [`train`] with the records from `rollouts` (the fleet's learner passes its workers').

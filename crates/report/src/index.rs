@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 use polars::prelude::DataFrame;
 
 use crate::frames::{read_parquet, write_csv};
-use crate::reports::{Canvas, Frame, ReportKind, Section};
+use crate::report::{Canvas, Frame, Section};
+use crate::reports::ReportKind;
 use crate::{ReportError, Result};
 
 /// The stored frames of a run folder.

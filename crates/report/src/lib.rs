@@ -13,12 +13,14 @@ pub mod figures;
 pub mod frames;
 pub mod index;
 pub mod paper;
+pub mod report;
 pub mod reports;
 pub mod summary;
 
 pub use error::ReportError;
 pub use frames::{CurveRow, SolveRow};
 pub use index::{CURVES, RESULTS, RunInfo, RunReport, write_reports};
-pub use reports::{Report, ReportKind};
+pub use report::Report;
+pub use reports::ReportKind;
 
 pub type Result<T> = std::result::Result<T, ReportError>;

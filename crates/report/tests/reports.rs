@@ -147,9 +147,19 @@ fn every_report_is_drawn_and_redrawn_identically() {
         "fig5.svg",
         "heatmap.png",
         "heatmap.svg",
+        "summary.md",
+        "summary.csv",
     ] {
         assert!(dir.join(f).exists(), "{f} is missing");
     }
+    // The summary groups by every instance parameter, and names the optimum's rows.
+    let summary = std::fs::read_to_string(dir.join("summary.md")).unwrap();
+    assert!(
+        summary.contains("| layout | p_mode | distance_model | scale | label |")
+            && summary.contains("| formation | pair | sequential | 10x3 | exact |")
+            && summary.contains("optimum"),
+        "{summary}"
+    );
     let read = |f: &str| std::fs::read(dir.join(f)).unwrap();
     let first: Vec<Vec<u8>> = [
         "results.csv",
@@ -158,6 +168,8 @@ fn every_report_is_drawn_and_redrawn_identically() {
         "table5.md",
         "README.md",
         "fig5.svg",
+        "summary.md",
+        "summary.csv",
     ]
     .iter()
     .map(|f| read(f))
@@ -170,6 +182,8 @@ fn every_report_is_drawn_and_redrawn_identically() {
         "table5.md",
         "README.md",
         "fig5.svg",
+        "summary.md",
+        "summary.csv",
     ]
     .iter()
     .zip(&first)

@@ -18,6 +18,7 @@ pub mod exact;
 pub mod ga;
 mod greedy;
 pub mod method;
+mod multistart;
 pub mod polish;
 mod rsa;
 
@@ -29,6 +30,7 @@ pub use greedy::{Greedy, greedy_episode};
 pub use method::{
     BuildError, BuildRl, Decoding, Method, NoPolicy, Param, UnknownMethod, classical_names,
 };
+pub use multistart::MultiStartGreedy;
 pub use polish::{Polished, polish};
 pub use rsa::{Rsa, random_episode};
 
@@ -159,4 +161,38 @@ pub fn solve_timed(
         seconds,
         bounds,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use uav_model::generator::{GeneratorConfig, generate};
+
+    /// A broken solver: every attack of every UAV on target 0, and once more.
+    struct OverAttacks;
+
+    impl Solver for OverAttacks {
+        fn name(&self) -> String {
+            "over-attacks".into()
+        }
+
+        fn solve(&self, scenario: &Scenario, _seed: u64) -> Result<Solution, SolveError> {
+            Ok(Solution::new(
+                scenario
+                    .uavs
+                    .iter()
+                    .map(|u| vec![0; u.attacks as usize + 1])
+                    .collect(),
+            ))
+        }
+    }
+
+    #[test]
+    fn an_infeasible_solution_is_kept_and_flagged() {
+        let s = generate(&GeneratorConfig::paper(5, 3), 1);
+        let solved = solve_timed(&OverAttacks, &s, 0).unwrap();
+        assert!(!solved.feasible());
+        assert!(solved.violation.unwrap().to_string().contains("attack"));
+        assert!(solve_timed(&Greedy, &s, 0).unwrap().feasible());
+    }
 }

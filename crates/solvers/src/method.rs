@@ -12,7 +12,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use crate::{Exact, Ga, Greedy, Polished, Rsa, Solver, SolverOptions};
+use crate::{Exact, Ga, Greedy, MultiStartGreedy, Polished, Rsa, Solver, SolverOptions};
 
 /// A parameter of the solve grid that some methods read. A job's identity holds the values
 /// of the parameters its method reads, and only those: a parameter a method ignores never
@@ -69,6 +69,12 @@ pub const REGISTRY: &[Classical] = &[
         reads: &[],
         proves_optimum: false,
         build: |_| Box::new(Greedy),
+    },
+    Classical {
+        name: "greedy-multistart",
+        reads: &[],
+        proves_optimum: false,
+        build: |_| Box::new(MultiStartGreedy),
     },
     Classical {
         name: "ga",

@@ -61,6 +61,16 @@ proptest! {
         prop_assert!(check(&s, &sol).is_ok());
     }
 
+    /// Greedy's own episode is one of the multi-start's starts.
+    #[test]
+    fn multistart_greedy_is_never_below_greedy(s in scenarios()) {
+        let e = |name: &str| {
+            let sol = by_name(name, &SolverOptions::default()).unwrap().solve(&s, 0).unwrap();
+            effectiveness(&s, &sol)
+        };
+        prop_assert!(e("greedy-multistart") >= e("greedy"));
+    }
+
     #[test]
     fn greedy_episode_return_is_its_effectiveness(s in scenarios()) {
         let mut env = Env::new(&s);

@@ -38,14 +38,14 @@ use serde::{Deserialize, Serialize};
 use toml::{Spanned, Value};
 use uav_report::ReportKind;
 
-use crate::training::TrainFile;
-
 mod grid;
+mod policies;
 mod solve;
 mod train;
 
 pub use grid::Override;
-use grid::{GridSpans, Reader, Spans, fields_of, path_value};
+use grid::{GridSpans, Reader, Spans, fields_of};
+pub use policies::PolicySource;
 pub use solve::{SolveJob, SolvePoint, p_mode_name};
 pub use train::TrainJob;
 
@@ -64,19 +64,6 @@ pub struct Experiment {
     pub solve_points: Vec<SolvePoint>,
     /// The solve jobs, in grid order, each once.
     pub solve: Vec<SolveJob>,
-}
-
-/// Where a named policy comes from.
-#[derive(Debug, Clone, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PolicySource {
-    /// A training file: its `checkpoint` when that exists, else trained in the run.
-    Train {
-        file: PathBuf,
-        train: Box<TrainFile>,
-    },
-    /// A checkpoint file.
-    Checkpoint(PathBuf),
 }
 
 /// The top level of an experiment file: read key by key (with their lines); this type
@@ -154,7 +141,7 @@ impl Experiment {
                 reports.push(kind);
             }
         }
-        let policies = Self::policies(&r, top.get("policies"))?;
+        let policies = policies::read(&r, top.get("policies"))?;
         let spans: Spans =
             toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         let grids: GridSpans =
@@ -186,49 +173,6 @@ impl Experiment {
             solve_points,
             solve,
         })
-    }
-
-    fn policies(
-        r: &Reader,
-        value: Option<&Spanned<Value>>,
-    ) -> anyhow::Result<BTreeMap<String, PolicySource>> {
-        let Some(value) = value else {
-            return Ok(BTreeMap::new());
-        };
-        let line = r.line(value.span());
-        let table = value.get_ref().as_table().ok_or_else(|| {
-            r.fail(
-                line,
-                "policies",
-                "must be a table of name = \"file\" entries",
-            )
-        })?;
-        let mut out = BTreeMap::new();
-        for (name, v) in table {
-            let key = format!("policies.{name}");
-            let file = path_value(v).ok_or_else(|| {
-                r.fail(
-                    line,
-                    &key,
-                    "must be the path of a .toml or .safetensors file",
-                )
-            })?;
-            let source = if file.extension().is_some_and(|e| e == "toml") {
-                let train =
-                    TrainFile::read(&file).map_err(|e| r.fail(line, &key, format!("{e:#}")))?;
-                PolicySource::Train {
-                    file,
-                    train: Box::new(train),
-                }
-            } else {
-                if !file.exists() {
-                    return Err(r.fail(line, &key, format!("no checkpoint at {}", file.display())));
-                }
-                PolicySource::Checkpoint(file)
-            };
-            out.insert(name.clone(), source);
-        }
-        Ok(out)
     }
 }
 

@@ -14,8 +14,8 @@ use uav_model::DistanceModel;
 use uav_model::generator::{GeneratorConfig, Layout, PMode};
 use uav_solvers::{GaConfig, Method, Param, SolverOptions};
 
-use super::PolicySource;
 use super::grid::{Reader, Section};
+use super::policies::PolicySource;
 
 /// One point of the `[solve]` grid.
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::{FileError, expect_format, parse, read_text, write_text};
+use super::file::{FileError, expect_format, parse, read_text, write_text};
 use crate::{DistanceModel, Scenario, Target, Uav};
 
 pub const INSTANCE_FORMAT: &str = "uav-task-assignment/instance/v1";

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use super::{FileError, expect_format, parse, read_text, write_text};
+use super::file::{FileError, expect_format, parse, read_text, write_text};
 use crate::{Scenario, Solution};
 
 pub const SOLUTION_FORMAT: &str = "uav-task-assignment/solution/v1";

@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use super::{FileError, read_text};
+use super::file::{FileError, read_text};
 use crate::{DistanceModel, Scenario, Target, Uav};
 
 /// Reads a WTA file as a scenario named after the file's stem.

@@ -2,7 +2,8 @@
 
 use rayon::prelude::*;
 
-use super::{Env, FEATURES, FeatureScale, InfeasibleAction, Pair};
+use super::env::{Env, InfeasibleAction, Pair};
+use super::features::{FEATURES, FeatureScale};
 use crate::Scenario;
 
 /// A batch of environments, each on its own scenario (or the same one many times).

@@ -19,7 +19,7 @@
 //! scenario's extent). Every scale comes from the scenario itself, so the same policy reads
 //! a 30 km paper instance and a weapon-target instance alike, at any N_U x N_V.
 
-use super::Env;
+use super::env::{Env, Pair};
 use crate::Scenario;
 
 /// Number of features per pair.
@@ -81,7 +81,7 @@ impl Env<'_> {
                 (self.time_left_h(i) / scale.time_h) as f32,
             ];
             for (j, t) in s.targets.iter().enumerate() {
-                let pair = super::Pair { uav: i, target: j };
+                let pair = Pair { uav: i, target: j };
                 let f = &mut out[(i * nv + j) * FEATURES..(i * nv + j + 1) * FEATURES];
                 f[..6].copy_from_slice(&uav_part);
                 f[6] = len(t.x, 0);

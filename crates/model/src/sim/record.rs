@@ -18,7 +18,8 @@
 //! `steps_cap` bounds the steps of any rollout: every step spends one attack, so the sum of
 //! the swarm's attacks is enough ([`RecordShape::of`]).
 
-use super::{EnvBatch, FEATURES};
+use super::batch::EnvBatch;
+use super::features::FEATURES;
 use crate::Scenario;
 
 /// The sizes a record is laid out by.

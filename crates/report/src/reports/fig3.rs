@@ -5,11 +5,11 @@ use std::collections::BTreeMap;
 
 use polars::prelude::DataFrame;
 
-use super::{Canvas, Frame, Report, Section, figure_body, save_figure};
 use crate::Result;
 use crate::figures::distinct;
 use crate::figures::lines::{Line, LineFigure, LinePanel};
 use crate::frames::{f64_values, str_values};
+use crate::report::{Canvas, Frame, Report, Section, figure_body, save_figure};
 use crate::summary::{ci95, mean_std};
 
 /// Figure 3: learning curves, the sampled training episodes' E as each update's batch mean,

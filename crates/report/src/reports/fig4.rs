@@ -3,10 +3,10 @@
 
 use polars::prelude::DataFrame;
 
-use super::{Canvas, Frame, Report, Section, figure_body, save_figure};
 use crate::Result;
 use crate::figures::bars::{BarFigure, BarPanel, BarSeries};
 use crate::figures::distinct;
+use crate::report::{Canvas, Frame, Report, Section, figure_body, save_figure};
 use crate::summary::{summarize, with_gap, with_labels};
 
 /// Figure 4: the Table 5 comparison as grouped bars with std error bars, one panel per

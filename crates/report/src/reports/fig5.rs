@@ -3,10 +3,10 @@
 
 use polars::prelude::DataFrame;
 
-use super::{Canvas, Frame, Report, Section, figure_body, save_figure};
 use crate::Result;
 use crate::figures::distinct;
 use crate::figures::lines::{Line, LineFigure, LinePanel};
+use crate::report::{Canvas, Frame, Report, Section, figure_body, save_figure};
 use crate::summary::{ci95, summarize, with_labels};
 
 /// Figure 5: the combat benefit B(S, U) against the number of UAVs, a curve per formation

@@ -3,9 +3,9 @@
 
 use polars::prelude::DataFrame;
 
-use super::{Canvas, Frame, Report, Section, figure_body, save_figure};
 use crate::figures::distinct;
 use crate::figures::heatmap::{HeatFigure, HeatPanel};
+use crate::report::{Canvas, Frame, Report, Section, figure_body, save_figure};
 use crate::summary::{mean_std, summarize, with_gap};
 use crate::{ReportError, Result};
 

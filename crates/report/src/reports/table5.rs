@@ -7,10 +7,10 @@ use std::fmt::Write as _;
 
 use polars::prelude::*;
 
-use super::{Canvas, Frame, Report, Section};
 use crate::figures::distinct;
 use crate::frames::write_csv;
 use crate::paper;
+use crate::report::{Canvas, Frame, Report, Section};
 use crate::summary::{Summary, format_seconds, summarize, with_gap, with_labels};
 use crate::{ReportError, Result};
 
