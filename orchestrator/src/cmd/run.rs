@@ -22,10 +22,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use uav_model::generator::generate;
 use uav_model::swarm_cost;
-use uav_report::frames::{curve_frame, solve_frame, write_parquet};
-use uav_report::{CURVES, CurveRow, RESULTS, RunReport, SolveRow, write_reports};
 use uav_plan::{RunFolder, read_curve};
 use uav_policy::PolicyCheckpoint;
+use uav_report::frames::{curve_frame, solve_frame, write_parquet};
+use uav_report::{CURVES, CurveRow, RESULTS, RunReport, SolveRow, write_reports};
 use uav_solvers::{Solver, solve_timed};
 
 use crate::experiment::{Experiment, Override, PolicySource, SolveJob, TrainJob, p_mode_name};
