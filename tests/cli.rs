@@ -451,3 +451,74 @@ fn a_quick_training_try_never_replaces_the_files_checkpoint() {
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert_ne!(std::fs::read(&checkpoint).unwrap(), original);
 }
+
+#[test]
+fn batched_rl_solves_give_the_plans_of_single_solves() {
+    let dir = tempfile::tempdir().unwrap();
+    let inst = dir.path().join("inst");
+    for (uavs, targets, count) in [("10", "3", "3"), ("20", "6", "2")] {
+        let o = orchestrator(&[
+            "generate",
+            "--uavs",
+            uavs,
+            "--targets",
+            targets,
+            "--count",
+            count,
+            "--seed",
+            "40",
+            "--out",
+            p(&inst),
+        ]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&inst)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    let checkpoint =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../checkpoints/policy-10x3.safetensors");
+    let solve = |out: &Path, batch: &str| {
+        let mut args = vec![
+            "solve",
+            "--method",
+            "rl-greedy,rl-sample-3",
+            "--checkpoint",
+            p(&checkpoint),
+            "--device",
+            "cpu",
+            "--precision",
+            "f32",
+            "--batch",
+            batch,
+            "--out",
+            p(out),
+        ];
+        args.extend(files.iter().map(|f| p(f)));
+        let o = orchestrator(&args);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        text(&o.stdout)
+    };
+    let (single, batched) = (dir.path().join("single"), dir.path().join("batched"));
+    solve(&single, "1");
+    let stdout = solve(&batched, "0");
+    assert!(
+        stdout.contains("(batch of 3)") && stdout.contains("(batch of 2)"),
+        "{stdout}"
+    );
+    for f in &files {
+        let stem = f.file_stem().unwrap().to_str().unwrap();
+        for method in ["rl-greedy", "rl-sample-3"] {
+            let read = |d: &Path| -> serde_json::Value {
+                let path = d.join(format!("{stem}.{method}.json"));
+                serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+            };
+            let (a, b) = (read(&single), read(&batched));
+            assert_eq!(a["plans"], b["plans"], "{stem} {method}");
+            assert_eq!(a["batch"], 1);
+            let expected = if stem.starts_with("10x3") { 3 } else { 2 };
+            assert_eq!(b["batch"], expected, "{stem} {method}");
+        }
+    }
+}

@@ -15,7 +15,7 @@ use uav_solvers::{BuildError, BuildRl, Method, SolveError, Solver};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::policy::{BatchInput, Policy, Precision, pairs_of, sample_pairs};
+use crate::policy::{BatchInput, Policy, Precision, pairs_of, sample_index};
 
 /// A trained policy used as a solver. The policy sits behind a mutex because libtorch
 /// tensors may not be shared between threads.
@@ -35,6 +35,22 @@ impl Solver for RlSolver {
             message: "the policy's lock is poisoned".into(),
         })?;
         Ok(decode(&policy, scenario, self.decoding, seed))
+    }
+
+    fn batches(&self) -> bool {
+        true
+    }
+
+    fn solve_batch(
+        &self,
+        scenarios: &[&Scenario],
+        seeds: &[u64],
+    ) -> Result<Vec<Solution>, SolveError> {
+        let policy = self.policy.lock().map_err(|_| SolveError {
+            method: self.name(),
+            message: "the policy's lock is poisoned".into(),
+        })?;
+        Ok(decode_batch(&policy, scenarios, self.decoding, seeds))
     }
 }
 
@@ -80,50 +96,150 @@ impl BuildRl for PolicyCheckpoint {
     }
 }
 
-/// Plays the decoder's rollouts and returns the best solution.
-///
-/// Each step runs the network only on the rollouts with a choice to make: a finished
-/// rollout is left out of the batch and one with a single feasible pair takes it (both
-/// decoders would pick it with probability 1), so neither costs a forward pass.
+/// Plays the decoder's rollouts on one scenario and returns the best solution: a batch of
+/// one ([`decode_batch`]).
 pub fn decode(policy: &Policy, scenario: &Scenario, decoding: Decoding, seed: u64) -> Solution {
+    decode_batch(policy, &[scenario], decoding, &[seed])
+        .pop()
+        .expect("one solution")
+}
+
+/// Decodes many scenarios at once, returning each one's best solution in order.
+///
+/// Scenarios of one size step together: one forward pass per step for the rollouts of every
+/// instance that have a choice to make. A finished rollout is left out of the batch, and one
+/// with a single feasible pair takes it (both decoders would pick it with probability 1), so
+/// neither costs a forward pass. Scenarios of different sizes are decoded size by size.
+///
+/// Each instance decodes as it would alone:
+/// - it draws from its own stream (its seed);
+/// - in the automatic precision it runs in the number format its own rollouts' rows would
+///   choose (a second forward pass where the instances of a step differ).
+///
+/// So the plans are those of [`decode`] one by one, up to the last bits of libtorch's
+/// arithmetic over a larger batch.
+pub fn decode_batch(
+    policy: &Policy,
+    scenarios: &[&Scenario],
+    decoding: Decoding,
+    seeds: &[u64],
+) -> Vec<Solution> {
+    assert_eq!(scenarios.len(), seeds.len(), "one seed per scenario");
+    let mut sizes: Vec<(usize, usize)> = Vec::new();
+    for s in scenarios {
+        let size = (s.n_uavs(), s.n_targets());
+        if !sizes.contains(&size) {
+            sizes.push(size);
+        }
+    }
+    let mut out: Vec<Option<Solution>> = vec![None; scenarios.len()];
+    for size in sizes {
+        let members: Vec<usize> = (0..scenarios.len())
+            .filter(|&i| (scenarios[i].n_uavs(), scenarios[i].n_targets()) == size)
+            .collect();
+        let group: Vec<&Scenario> = members.iter().map(|&i| scenarios[i]).collect();
+        let group_seeds: Vec<u64> = members.iter().map(|&i| seeds[i]).collect();
+        for (i, solution) in
+            members
+                .into_iter()
+                .zip(decode_one_size(policy, &group, decoding, &group_seeds))
+        {
+            out[i] = Some(solution);
+        }
+    }
+    out.into_iter()
+        .map(|s| s.expect("every scenario decoded"))
+        .collect()
+}
+
+/// [`decode_batch`] of scenarios that all have the same size.
+fn decode_one_size(
+    policy: &Policy,
+    scenarios: &[&Scenario],
+    decoding: Decoding,
+    seeds: &[u64],
+) -> Vec<Solution> {
     let k = match decoding {
         Decoding::Greedy => 1,
         Decoding::Sample(k) => k.max(1),
     };
-    let n_targets = scenario.n_targets();
+    let (n, pairs) = (
+        scenarios.len(),
+        scenarios[0].n_uavs() * scenarios[0].n_targets(),
+    );
+    let n_targets = scenarios[0].n_targets();
     let pair_at = |flat: usize| Pair {
         uav: flat / n_targets,
         target: flat % n_targets,
     };
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut batch = EnvBatch::repeat(scenario, k);
+    let mut rngs: Vec<ChaCha8Rng> = seeds
+        .iter()
+        .map(|&s| ChaCha8Rng::seed_from_u64(s))
+        .collect();
+    // Rollout r belongs to instance r / k.
+    let mut batch = EnvBatch::new(scenarios.iter().flat_map(|s| std::iter::repeat_n(*s, k)));
     let mut input = BatchInput::default();
-    let mut rewards = vec![0.0; k];
-    let mut actions = vec![pair_at(0); k];
+    let mut rewards = vec![0.0; n * k];
+    let mut actions = vec![pair_at(0); n * k];
+    let mut open: Vec<Vec<usize>> = vec![Vec::with_capacity(k); n];
     while !batch.all_done() {
-        let mut open = Vec::with_capacity(k);
+        open.iter_mut().for_each(Vec::clear);
         for (r, env) in batch.envs().iter().enumerate() {
             match env.n_feasible() {
                 0 => {}
                 1 => actions[r] = pair_at(env.mask().iter().position(|&f| f).expect("one")),
-                _ => open.push(r),
+                _ => open[r / k].push(r),
             }
         }
-        if !open.is_empty() {
-            let (mut x, mut m) = input.tensors(&batch, policy.device);
-            if open.len() < k {
-                let rows: Vec<i64> = open.iter().map(|&r| r as i64).collect();
-                let rows = Tensor::from_slice(&rows).to_device(policy.device);
-                x = x.index_select(0, &rows);
-                m = m.index_select(0, &rows);
-            }
-            let log_p = policy.infer_log_probs(&x, &m);
-            let picked = match decoding {
-                Decoding::Greedy => pairs_of(&log_p.argmax(-1, false), n_targets),
-                Decoding::Sample(_) => sample_pairs(&log_p.exp(), n_targets, &mut rng),
-            };
-            for (&r, a) in open.iter().zip(picked) {
-                actions[r] = a;
+        if open.iter().any(|o| !o.is_empty()) {
+            let (x, m) = input.tensors(&batch, policy.device);
+            for bf16 in [false, true] {
+                let members: Vec<usize> = (0..n)
+                    .filter(|&i| {
+                        !open[i].is_empty()
+                            && policy.uses_bf16((open[i].len() * pairs) as i64) == bf16
+                    })
+                    .collect();
+                if members.is_empty() {
+                    continue;
+                }
+                let rows: Vec<usize> = members.iter().flat_map(|&i| open[i].clone()).collect();
+                let log_p = if rows.len() == n * k {
+                    policy.infer_log_probs_in(&x, &m, bf16)
+                } else {
+                    let index: Vec<i64> = rows.iter().map(|&r| r as i64).collect();
+                    let index = Tensor::from_slice(&index).to_device(policy.device);
+                    policy.infer_log_probs_in(
+                        &x.index_select(0, &index),
+                        &m.index_select(0, &index),
+                        bf16,
+                    )
+                };
+                match decoding {
+                    Decoding::Greedy => {
+                        let picked = pairs_of(&log_p.argmax(-1, false), n_targets);
+                        for (&r, a) in rows.iter().zip(picked) {
+                            actions[r] = a;
+                        }
+                    }
+                    Decoding::Sample(_) => {
+                        let probs = Vec::<f32>::try_from(
+                            log_p
+                                .exp()
+                                .to_kind(tch::Kind::Float)
+                                .reshape([-1])
+                                .to_device(Device::Cpu),
+                        )
+                        .expect("float probabilities");
+                        let mut row = probs.chunks_exact(pairs);
+                        for &i in &members {
+                            for &r in &open[i] {
+                                let p = row.next().expect("a row per open rollout");
+                                actions[r] = pair_at(sample_index(p, &mut rngs[i]));
+                            }
+                        }
+                    }
+                }
             }
         }
         batch
@@ -132,8 +248,14 @@ pub fn decode(policy: &Policy, scenario: &Scenario, decoding: Decoding, seed: u6
     }
     batch
         .envs()
-        .iter()
-        .map(|e| e.solution())
-        .max_by(|a, b| effectiveness(scenario, a).total_cmp(&effectiveness(scenario, b)))
-        .expect("at least one rollout")
+        .chunks_exact(k)
+        .zip(scenarios)
+        .map(|(rollouts, s)| {
+            rollouts
+                .iter()
+                .map(|e| e.solution())
+                .max_by(|a, b| effectiveness(s, a).total_cmp(&effectiveness(s, b)))
+                .expect("at least one rollout")
+        })
+        .collect()
 }

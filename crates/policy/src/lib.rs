@@ -12,7 +12,7 @@ pub mod state;
 pub mod tensor;
 pub mod train;
 
-pub use decode::{Decoding, PolicyCheckpoint, RlSolver, decode};
+pub use decode::{Decoding, PolicyCheckpoint, RlSolver, decode, decode_batch};
 pub use network::{CriticNet, PolicyNet};
 pub use policy::{Policy, PolicyError, Precision};
 pub use state::TrainState;

@@ -141,13 +141,20 @@ impl Policy {
     /// Log-probabilities `[B, U * V]` in f32 for decoding: evaluation mode, no gradient, in
     /// the chosen precision.
     pub fn infer_log_probs(&self, x: &Tensor, mask: &Tensor) -> Tensor {
+        let half = self.uses_bf16(x.size()[..3].iter().product::<i64>());
+        self.infer_log_probs_in(x, mask, half)
+    }
+
+    /// Whether a forward pass over `rows` (state, pair) rows runs in bfloat16.
+    pub fn uses_bf16(&self, rows: i64) -> bool {
+        self.half.is_some() && (self.precision == Precision::Bf16 || rows >= BF16_MIN_PAIRS)
+    }
+
+    /// [`Policy::infer_log_probs`] in the number format given: bfloat16 when `bf16` (and
+    /// a bfloat16 copy exists), else f32.
+    pub fn infer_log_probs_in(&self, x: &Tensor, mask: &Tensor, bf16: bool) -> Tensor {
         tch::no_grad(|| match &self.half {
-            Some((_, half))
-                if self.precision == Precision::Bf16
-                    || x.size()[..3].iter().product::<i64>() >= BF16_MIN_PAIRS =>
-            {
-                half.log_probs(&x.to_kind(Kind::BFloat16), mask, false)
-            }
+            Some((_, half)) if bf16 => half.log_probs(&x.to_kind(Kind::BFloat16), mask, false),
             _ => self.net.log_probs(x, mask, false),
         })
     }
@@ -351,23 +358,29 @@ pub fn sample_pairs(probs: &Tensor, n_targets: usize, rng: &mut impl rand::Rng) 
     .expect("float probabilities");
     flat.chunks_exact(a)
         .map(|row| {
-            let total: f64 = row.iter().map(|&p| p as f64).sum();
-            let mut left = rng.random::<f64>() * total;
-            // The last pair with positive probability catches rounding at the top end.
-            let mut pick = row.iter().rposition(|&p| p > 0.0).unwrap_or(0);
-            for (k, &p) in row.iter().enumerate() {
-                if p > 0.0 && left < p as f64 {
-                    pick = k;
-                    break;
-                }
-                left -= p as f64;
-            }
+            let pick = sample_index(row, rng);
             Pair {
                 uav: pick / n_targets,
                 target: pick % n_targets,
             }
         })
         .collect()
+}
+
+/// An index drawn from the probabilities `row` (not necessarily normalized).
+pub fn sample_index(row: &[f32], rng: &mut impl rand::Rng) -> usize {
+    let total: f64 = row.iter().map(|&p| p as f64).sum();
+    let mut left = rng.random::<f64>() * total;
+    // The last pair with positive probability catches rounding at the top end.
+    let mut pick = row.iter().rposition(|&p| p > 0.0).unwrap_or(0);
+    for (k, &p) in row.iter().enumerate() {
+        if p > 0.0 && left < p as f64 {
+            pick = k;
+            break;
+        }
+        left -= p as f64;
+    }
+    pick
 }
 
 /// Probabilities of every pair in the inference precision, for inspection and tests.

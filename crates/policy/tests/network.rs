@@ -7,7 +7,7 @@ use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::sim::{Env, FEATURES, FeatureScale};
 use uav_model::{Scenario, check};
 use uav_policy::policy::{probabilities, state_tensors};
-use uav_policy::{Decoding, NetworkConfig, Policy, Precision, decode};
+use uav_policy::{Decoding, NetworkConfig, Policy, Precision, decode, decode_batch};
 
 fn small() -> NetworkConfig {
     NetworkConfig {
@@ -188,5 +188,47 @@ fn decoders_never_pick_an_infeasible_pair() {
             decode(&p, &s, Decoding::Sample(3), 9),
             decode(&p, &s, Decoding::Sample(3), 9)
         );
+    }
+}
+
+/// Eight instances of three sizes, mixed in order.
+fn mixed() -> Vec<Scenario> {
+    [
+        (10, 3),
+        (20, 6),
+        (10, 3),
+        (5, 10),
+        (20, 6),
+        (10, 3),
+        (5, 10),
+        (10, 3),
+    ]
+    .iter()
+    .enumerate()
+    .map(|(k, &(m, n))| generate(&GeneratorConfig::paper(m, n), 100 + k as u64))
+    .collect()
+}
+
+#[test]
+fn batched_decoding_gives_the_plans_of_single_decoding() {
+    let mut p = Policy::seeded(small(), Device::Cpu, 3);
+    let scenarios = mixed();
+    let refs: Vec<&Scenario> = scenarios.iter().collect();
+    let seeds: Vec<u64> = (0..scenarios.len() as u64).map(|k| 7 * k + 1).collect();
+    for precision in [Precision::F32, Precision::Auto] {
+        p.set_precision(precision).unwrap();
+        for decoding in [Decoding::Greedy, Decoding::Sample(4)] {
+            let batched = decode_batch(&p, &refs, decoding, &seeds);
+            for ((s, &seed), plan) in scenarios.iter().zip(&seeds).zip(&batched) {
+                assert!(check(s, plan).is_ok(), "{precision:?} {decoding:?}");
+                assert_eq!(
+                    plan,
+                    &decode(&p, s, decoding, seed),
+                    "{precision:?} {decoding:?} on {}x{}",
+                    s.n_uavs(),
+                    s.n_targets()
+                );
+            }
+        }
     }
 }

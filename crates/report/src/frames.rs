@@ -42,7 +42,12 @@ pub struct SolveRow {
     pub benefit: f64,
     /// C(U): the unit costs of the swarm.
     pub cost: f64,
+    /// The solver's wall time; for an instance solved in a batch, the batch's divided by
+    /// its instances.
     pub seconds: f64,
+    /// How many instances were solved together (1: alone).
+    #[serde(default = "one")]
+    pub batch: u32,
     pub tasks: u32,
     /// Whether the solution passed the independent feasibility check.
     pub feasible: bool,
@@ -75,6 +80,10 @@ pub struct CurveRow {
     pub entropy: f64,
     /// The greedy decoder's mean E on the validation instances, where measured.
     pub validation_greedy: Option<f64>,
+}
+
+fn one() -> u32 {
+    1
 }
 
 fn formation() -> String {
@@ -120,6 +129,7 @@ pub fn solve_frame(rows: &[SolveRow]) -> Result<DataFrame> {
         col("benefit", rows, |r| r.benefit),
         col("cost", rows, |r| r.cost),
         col("seconds", rows, |r| r.seconds),
+        col("batch", rows, |r| r.batch),
         col("tasks", rows, |r| r.tasks),
         col("feasible", rows, |r| r.feasible),
         col("upper_bound", rows, |r| r.upper_bound),
@@ -228,6 +238,7 @@ pub(crate) mod tests {
             benefit: e - 10.0,
             cost: 10.0,
             seconds: 0.01,
+            batch: 1,
             tasks: 12,
             feasible: method != "bad",
             upper_bound: (method == "exact").then_some(e),

@@ -46,6 +46,7 @@ fn solve_row(
         benefit: e - cost,
         cost,
         seconds: 0.001 * uavs as f64,
+        batch: 1,
         tasks: uavs,
         feasible: true,
         upper_bound: (method == "exact").then_some(e),

@@ -28,7 +28,7 @@ pub use exact::{Exact, ExactConfig};
 pub use ga::{Ga, GaConfig};
 pub use greedy::{Greedy, greedy_episode};
 pub use method::{
-    BuildError, BuildRl, Decoding, Method, NoPolicy, Param, UnknownMethod, classical_names,
+    Base, BuildError, BuildRl, Decoding, Method, NoPolicy, Param, UnknownMethod, classical_names,
 };
 pub use multistart::MultiStartGreedy;
 pub use polish::{Polished, polish};
@@ -50,6 +50,26 @@ pub trait Solver: Send + Sync {
         seed: u64,
     ) -> Result<(Solution, Option<Bounds>), SolveError> {
         Ok((self.solve(scenario, seed)?, None))
+    }
+
+    /// Whether [`Solver::solve_batch`] solves several scenarios faster than one by one (an
+    /// RL decoder runs them as one batch of forward passes). Callers batch only such
+    /// methods, so every other method's time stays its single-instance time.
+    fn batches(&self) -> bool {
+        false
+    }
+
+    /// Solves `scenarios[i]` with `seeds[i]`, each giving what [`Solver::solve`] would.
+    fn solve_batch(
+        &self,
+        scenarios: &[&Scenario],
+        seeds: &[u64],
+    ) -> Result<Vec<Solution>, SolveError> {
+        scenarios
+            .iter()
+            .zip(seeds)
+            .map(|(s, &seed)| self.solve(s, seed))
+            .collect()
     }
 }
 
@@ -136,6 +156,9 @@ pub struct Solved {
     /// The first constraint the solution breaks, `None` when it is feasible. An infeasible
     /// solution is a solver's bug; it is kept, flagged, so that tables count it.
     pub violation: Option<uav_model::Violation>,
+    /// How many instances were solved together; `seconds` is then the batch's wall time
+    /// divided by them (1: solved alone, `seconds` its own time).
+    pub batch: usize,
 }
 
 impl Solved {
@@ -160,7 +183,36 @@ pub fn solve_timed(
         solution,
         seconds,
         bounds,
+        batch: 1,
     })
+}
+
+/// Solves `scenarios` with `seeds` as one batch ([`Solver::solve_batch`]) and checks each
+/// solution; each one's `seconds` is the batch's wall time divided by the instances, and
+/// its `batch` says how many there were. A batch of one is [`solve_timed`].
+pub fn solve_timed_batch(
+    solver: &dyn Solver,
+    scenarios: &[&Scenario],
+    seeds: &[u64],
+) -> Result<Vec<Solved>, SolveError> {
+    if let ([scenario], [seed]) = (scenarios, seeds) {
+        return Ok(vec![solve_timed(solver, scenario, *seed)?]);
+    }
+    let start = std::time::Instant::now();
+    let solutions = solver.solve_batch(scenarios, seeds)?;
+    let seconds = start.elapsed().as_secs_f64() / scenarios.len().max(1) as f64;
+    Ok(solutions
+        .into_iter()
+        .zip(scenarios)
+        .map(|(solution, scenario)| Solved {
+            effectiveness: uav_model::effectiveness(scenario, &solution),
+            violation: uav_model::check(scenario, &solution).err(),
+            solution,
+            seconds,
+            bounds: None,
+            batch: scenarios.len(),
+        })
+        .collect())
 }
 
 #[cfg(test)]

@@ -40,6 +40,24 @@ impl Solver for Polished {
         let start = self.inner.solve(scenario, seed)?;
         Ok(polish(scenario, &start, self.budget))
     }
+
+    fn batches(&self) -> bool {
+        self.inner.batches()
+    }
+
+    /// The inner method's batch, then the local search on each solution.
+    fn solve_batch(
+        &self,
+        scenarios: &[&Scenario],
+        seeds: &[u64],
+    ) -> Result<Vec<Solution>, SolveError> {
+        let starts = self.inner.solve_batch(scenarios, seeds)?;
+        Ok(scenarios
+            .iter()
+            .zip(&starts)
+            .map(|(s, start)| polish(s, start, self.budget))
+            .collect())
+    }
 }
 
 /// Improves a feasible solution by local search; returns it unchanged if it is not feasible.

@@ -20,13 +20,14 @@ use std::sync::{Arc, Mutex};
 use anyhow::Context;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use uav_model::Scenario;
 use uav_model::generator::generate;
 use uav_model::swarm_cost;
 use uav_plan::{RunFolder, read_curve};
 use uav_policy::PolicyCheckpoint;
 use uav_report::frames::{curve_frame, solve_frame, write_parquet};
 use uav_report::{CURVES, CurveRow, RESULTS, RunReport, SolveRow, write_reports};
-use uav_solvers::{Solver, solve_timed};
+use uav_solvers::{Solved, Solver, solve_timed_batch};
 
 use crate::experiment::{Experiment, Override, PolicySource, SolveJob, TrainJob, p_mode_name};
 use crate::export::{Replace, export};
@@ -48,6 +49,11 @@ pub struct Args {
     /// Repeatable; the manifest records it.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<Override>,
+    /// RL methods: decode up to N instances of one grid point (its repeats) as one batch;
+    /// 0 (the default): all of them; 1: one by one. A row's `seconds` is then the batch's
+    /// wall time divided by its instances, and its `batch` says how many.
+    #[arg(long, default_value_t = 0)]
+    batch: usize,
 }
 
 /// One line of `jobs.jsonl`: a finished job.
@@ -199,7 +205,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             Ok(c) => c,
             Err(i) => return Ok(Err(i)),
         };
-        let rows = match solve_jobs(&exp.solve, &checkpoints, &done, &log, &stop)? {
+        let rows = match solve_jobs(&exp.solve, args.batch, &checkpoints, &done, &log, &stop)? {
             Ok(r) => r,
             Err(i) => return Ok(Err(i)),
         };
@@ -371,6 +377,7 @@ fn curve_rows(folder: &RunFolder, job: &TrainJob) -> anyhow::Result<Vec<CurveRow
 /// Stage 3: the solve jobs across the cores; every row in job order.
 fn solve_jobs(
     jobs: &[SolveJob],
+    batch: usize,
     checkpoints: &HashMap<String, PathBuf>,
     done: &Done,
     log: &JobLog,
@@ -396,19 +403,21 @@ fn solve_jobs(
             rayon::current_num_threads()
         );
     }
-    let fresh = todo
+    let fresh = work_items(&todo, batch)
         .par_iter()
-        .map_init(HashMap::<String, Box<dyn Solver>>::new, |solvers, job| {
+        .map_init(HashMap::<String, Box<dyn Solver>>::new, |solvers, item| {
             if stop.load(Ordering::Relaxed) {
-                return Ok(None);
+                return Ok(Vec::new());
             }
-            let row =
-                solve_one(job, checkpoints, solvers).with_context(|| format!("job {}", job.id))?;
-            log.append(&Record::Solve(Box::new(row.clone())))?;
-            bar.inc(1);
-            Ok(Some(row))
+            let rows = solve_item(item, checkpoints, solvers)
+                .with_context(|| format!("job {}", item[0].id))?;
+            for row in &rows {
+                log.append(&Record::Solve(Box::new(row.clone())))?;
+            }
+            bar.inc(rows.len() as u64);
+            Ok(rows)
         })
-        .collect::<anyhow::Result<Vec<Option<SolveRow>>>>()?;
+        .collect::<anyhow::Result<Vec<Vec<SolveRow>>>>()?;
     bar.finish();
     if stop.load(Ordering::Relaxed) {
         return Ok(Err(Interrupted));
@@ -429,27 +438,67 @@ fn solve_jobs(
         .collect()))
 }
 
-/// Solves one job, with a solver built once per thread and method.
-fn solve_one(
-    job: &SolveJob,
+/// What one thread solves at once: one job, or the jobs an RL decoder solves as one batch
+/// (one method, one grid point's repeats, at most `batch` of them; 0: all), in the order
+/// of their first job.
+fn work_items<'a>(todo: &[&'a SolveJob], batch: usize) -> Vec<Vec<&'a SolveJob>> {
+    let mut items: Vec<Vec<&SolveJob>> = Vec::new();
+    let mut open: HashMap<(&str, &str), usize> = HashMap::new();
+    for &job in todo {
+        if !job.method().needs_policy() {
+            items.push(vec![job]);
+            continue;
+        }
+        let key = (job.solver.as_str(), job.group.as_str());
+        match open.get(&key) {
+            Some(&i) if batch == 0 || items[i].len() < batch => items[i].push(job),
+            _ => {
+                open.insert(key, items.len());
+                items.push(vec![job]);
+            }
+        }
+    }
+    items
+}
+
+/// Solves one work item, with a solver built once per thread and method.
+fn solve_item(
+    item: &[&SolveJob],
     checkpoints: &HashMap<String, PathBuf>,
     solvers: &mut HashMap<String, Box<dyn Solver>>,
-) -> anyhow::Result<SolveRow> {
-    if !solvers.contains_key(&job.solver) {
+) -> anyhow::Result<Vec<SolveRow>> {
+    let first = item[0];
+    if !solvers.contains_key(&first.solver) {
         let rl = PolicyCheckpoint::cpu(
-            job.policy()
+            first
+                .policy()
                 .map(|p| checkpoints[p].clone())
                 .unwrap_or_default(),
         );
-        let solver = job.method().build(&job.solver_options(), &rl)?;
-        solvers.insert(job.solver.clone(), solver);
+        let solver = first.method().build(&first.solver_options(), &rl)?;
+        solvers.insert(first.solver.clone(), solver);
     }
-    let solver = solvers[&job.solver].as_ref();
+    let solver = solvers[&first.solver].as_ref();
+    let scenarios: Vec<Scenario> = item
+        .iter()
+        .map(|j| generate(&j.generator(), j.point.seed))
+        .collect();
+    let refs: Vec<&Scenario> = scenarios.iter().collect();
+    let seeds: Vec<u64> = item.iter().map(|j| j.point.seed).collect();
+    let solved = solve_timed_batch(solver, &refs, &seeds)?;
+    Ok(item
+        .iter()
+        .zip(&scenarios)
+        .zip(solved)
+        .map(|((job, scenario), solved)| row(job, scenario, solved))
+        .collect())
+}
+
+/// A solve's row of the results.
+fn row(job: &SolveJob, scenario: &Scenario, solved: Solved) -> SolveRow {
     let p = &job.point;
-    let scenario = generate(&job.generator(), p.seed);
-    let solved = solve_timed(solver, &scenario, p.seed)?;
-    let cost = swarm_cost(&scenario);
-    Ok(SolveRow {
+    let cost = swarm_cost(scenario);
+    SolveRow {
         job: job.id.clone(),
         uavs: job.uavs() as u32,
         targets: job.targets() as u32,
@@ -467,6 +516,7 @@ fn solve_one(
         benefit: solved.effectiveness - cost,
         cost,
         seconds: solved.seconds,
+        batch: solved.batch as u32,
         tasks: solved.solution.n_tasks() as u32,
         feasible: solved.feasible(),
         upper_bound: solved.bounds.as_ref().map(|b| b.upper),
@@ -474,5 +524,5 @@ fn solve_one(
             .bounds
             .as_ref()
             .map(|b| b.status.as_str().to_string()),
-    })
+    }
 }

@@ -7,10 +7,10 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use uav_model::io::{SolutionFile, read_instance, write_solution};
-use uav_model::swarm_cost;
+use uav_model::{Scenario, swarm_cost};
 use uav_policy::PolicyCheckpoint;
 use uav_solvers::{
-    Bounds, ExactConfig, GaConfig, Method, ProofStatus, Solved, SolverOptions, solve_timed,
+    Bounds, ExactConfig, GaConfig, Method, ProofStatus, Solved, SolverOptions, solve_timed_batch,
 };
 
 use uav_report::summary::{format_seconds, mean_std};
@@ -57,6 +57,11 @@ pub struct Args {
     /// covers at least 500 pairs, where it is faster on CPU).
     #[arg(long, default_value = "auto")]
     precision: uav_policy::Precision,
+    /// RL methods: decode up to N instances of one size as one batch (0: all the instances
+    /// of a size; 1: one by one, for single-instance latency). A solution file records its
+    /// `batch`, and its `seconds` is the batch's wall time divided by its instances.
+    #[arg(long, default_value_t = 0)]
+    batch: usize,
     /// Local search: time budget per solve, s.
     #[arg(long, default_value_t = 10.0)]
     polish_seconds: f64,
@@ -128,21 +133,50 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("creating {}", args.out.display()))?;
 
     let mut failures = 0;
-    let mut records = Vec::new();
+    let mut instances = Vec::new();
     for path in &args.instances {
-        let scenario = match read_instance(path) {
-            Ok(s) => s,
+        match read_instance(path) {
+            Ok(s) => instances.push((path, s)),
             Err(e) => {
                 eprintln!("error: {e}");
                 failures += 1;
-                continue;
             }
+        }
+    }
+    // Every (instance, method) solved: methods that batch (the RL decoders) solve the
+    // instances of one size together, the others one by one.
+    let mut solved: Vec<Vec<Option<Result<Solved, String>>>> =
+        vec![vec![None; methods.len()]; instances.len()];
+    for (m, solver) in solvers.iter().enumerate() {
+        let chunks = if solver.batches() {
+            batches(&instances, args.batch)
+        } else {
+            (0..instances.len()).map(|i| vec![i]).collect()
         };
+        for chunk in chunks {
+            let scenarios: Vec<&Scenario> = chunk.iter().map(|&i| &instances[i].1).collect();
+            let seeds = vec![args.seed; chunk.len()];
+            match solve_timed_batch(solver.as_ref(), &scenarios, &seeds) {
+                Ok(results) => {
+                    for (&i, r) in chunk.iter().zip(results) {
+                        solved[i][m] = Some(Ok(r));
+                    }
+                }
+                Err(e) => {
+                    for &i in &chunk {
+                        solved[i][m] = Some(Err(e.to_string()));
+                    }
+                }
+            }
+        }
+    }
+    let mut records = Vec::new();
+    for ((path, scenario), row) in instances.iter().zip(solved) {
         let stem = stem(path);
         let total_value: f64 = scenario.targets.iter().map(|t| t.value).sum();
-        for (method, solver) in methods.iter().zip(&solvers) {
+        for ((method, solver), result) in methods.iter().zip(&solvers).zip(row) {
             let name = method.name();
-            let solved = match solve_timed(solver.as_ref(), &scenario, args.seed) {
+            let solved = match result.expect("every pair solved") {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("error: {}: {e}", path.display());
@@ -159,13 +193,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 continue;
             }
             let out = args.out.join(format!("{stem}.{name}.json"));
-            write_solution(&out, &solution_file(&scenario.name, &name, &solved))?;
+            let file = solution_file(&scenario.name, &name, &solved, solver.batches());
+            write_solution(&out, &file)?;
             let proof = solved.bounds.as_ref().map(describe).unwrap_or_default();
+            let batch = if solved.batch > 1 {
+                format!(" (batch of {})", solved.batch)
+            } else {
+                String::new()
+            };
             println!(
-                "{stem:<24} {name:<14} E = {:>10.4}  surviving = {:>10.4}  B = {:>10.4}  {:>12}{proof}  -> {}",
+                "{stem:<24} {name:<14} E = {:>10.4}  surviving = {:>10.4}  B = {:>10.4}  {:>12}{batch}{proof}  -> {}",
                 solved.effectiveness,
                 total_value - solved.effectiveness,
-                solved.effectiveness - swarm_cost(&scenario),
+                solved.effectiveness - swarm_cost(scenario),
                 format_seconds(solved.seconds),
                 out.display()
             );
@@ -187,7 +227,32 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     })
 }
 
-fn solution_file(instance: &str, method: &str, solved: &Solved) -> SolutionFile {
+/// Indices of `instances` in batches of at most `size` (0: no limit) of one size each,
+/// in order of first appearance.
+fn batches(instances: &[(&PathBuf, Scenario)], size: usize) -> Vec<Vec<usize>> {
+    let mut by_size: Vec<((usize, usize), Vec<usize>)> = Vec::new();
+    for (i, (_, s)) in instances.iter().enumerate() {
+        let key = (s.n_uavs(), s.n_targets());
+        match by_size.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, members)) => members.push(i),
+            None => by_size.push((key, vec![i])),
+        }
+    }
+    let size = if size == 0 { usize::MAX } else { size };
+    by_size
+        .into_iter()
+        .flat_map(|(_, members)| {
+            members
+                .chunks(size.min(members.len()).max(1))
+                .map(<[usize]>::to_vec)
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// The solution file; `batch` (the instances solved together, whose wall time `seconds`
+/// is shared out) is recorded for the methods that batch.
+fn solution_file(instance: &str, method: &str, solved: &Solved, batches: bool) -> SolutionFile {
     let mut file = SolutionFile::new(
         instance,
         method,
@@ -195,6 +260,9 @@ fn solution_file(instance: &str, method: &str, solved: &Solved) -> SolutionFile 
         solved.effectiveness,
         solved.seconds,
     );
+    if batches {
+        file.extra.insert("batch".into(), solved.batch.into());
+    }
     if let Some(b) = &solved.bounds {
         let extra = &mut file.extra;
         extra.insert("lower_bound".into(), b.lower.into());

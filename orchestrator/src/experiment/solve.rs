@@ -79,6 +79,9 @@ pub struct SolveJob {
     pub instance: String,
     /// The method and the parameters it reads: jobs with the same one share a solver.
     pub solver: String,
+    /// The instance's parameters but its seed: the repeats of one grid point, which the RL
+    /// decoders solve as one batch.
+    pub group: String,
     /// The point, resolved: `uavs` and `targets` set, `seed` this instance's.
     pub point: SolvePoint,
 }
@@ -86,10 +89,16 @@ pub struct SolveJob {
 impl SolveJob {
     fn new(point: SolvePoint) -> SolveJob {
         let (instance, solver) = identity(&point);
+        let group = identity(&SolvePoint {
+            seed: 0,
+            ..point.clone()
+        })
+        .0;
         SolveJob {
             id: format!("{instance}/{solver}"),
             instance,
             solver,
+            group,
             point,
         }
     }

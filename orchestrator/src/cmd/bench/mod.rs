@@ -11,7 +11,12 @@
 //! - `bench train`: training throughput of `orchestrator train` with 0 (single process), 1,
 //!   2, ... workers, and the scaling efficiency.
 //!
-//! Both print a Markdown table and write it as CSV with `--csv`.
+//! - `bench decode`: the RL decoders, one instance at a time against a scale's instances as
+//!   one batch ([`decode`]).
+//!
+//! All print a Markdown table and write it as CSV with `--csv`.
+
+mod decode;
 
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
@@ -38,6 +43,8 @@ enum Which {
     Transport(TransportArgs),
     /// Training episodes/s with 0, 1, 2, ... workers.
     Train(TrainArgs),
+    /// RL decoding latency, single and batched, and whether both give the same plans.
+    Decode(decode::DecodeArgs),
 }
 
 #[derive(clap::Args)]
@@ -77,6 +84,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     match args.which {
         Which::Transport(a) => transport(a),
         Which::Train(a) => train(a),
+        Which::Decode(a) => decode::decode_bench(a),
     }
     .map(|_| ExitCode::SUCCESS)
 }
