@@ -118,6 +118,10 @@ pub fn decode(policy: &Policy, scenario: &Scenario, decoding: Decoding, seed: u6
 ///
 /// So the plans are those of [`decode`] one by one, up to the last bits of libtorch's
 /// arithmetic over a larger batch.
+///
+/// The instances of a size step together in chunks of at most [`MAX_BATCH_ROWS`] (state,
+/// pair) rows per forward pass, at least one instance each: past that size a pass no longer
+/// gets cheaper per row on CPU.
 pub fn decode_batch(
     policy: &Policy,
     scenarios: &[&Scenario],
@@ -137,19 +141,34 @@ pub fn decode_batch(
         let members: Vec<usize> = (0..scenarios.len())
             .filter(|&i| (scenarios[i].n_uavs(), scenarios[i].n_targets()) == size)
             .collect();
-        let group: Vec<&Scenario> = members.iter().map(|&i| scenarios[i]).collect();
-        let group_seeds: Vec<u64> = members.iter().map(|&i| seeds[i]).collect();
-        for (i, solution) in
-            members
-                .into_iter()
-                .zip(decode_one_size(policy, &group, decoding, &group_seeds))
-        {
-            out[i] = Some(solution);
+        let rows = rollouts(decoding) * size.0 * size.1;
+        for chunk in members.chunks((MAX_BATCH_ROWS / rows).max(1)) {
+            let group: Vec<&Scenario> = chunk.iter().map(|&i| scenarios[i]).collect();
+            let group_seeds: Vec<u64> = chunk.iter().map(|&i| seeds[i]).collect();
+            let solutions = decode_one_size(policy, &group, decoding, &group_seeds);
+            for (&i, solution) in chunk.iter().zip(solutions) {
+                out[i] = Some(solution);
+            }
         }
     }
     out.into_iter()
         .map(|s| s.expect("every scenario decoded"))
         .collect()
+}
+
+/// The most (state, pair) rows a batched forward pass starts with. On this project's
+/// 2-core CPU, batches of a few thousand rows decode fastest per instance: rl-greedy at
+/// 50x10 is 1.4x faster than one by one at 1000 rows, 1.7x at 2000, 1.4x at 4000 and 1.1x at
+/// 10000; rl-sample-10 at 10x3 is 1.1x at 1500 to 3000 rows and 0.7x at 6000
+/// (`orchestrator bench decode --batch ...`).
+pub const MAX_BATCH_ROWS: usize = 2048;
+
+/// Rollouts per instance.
+fn rollouts(decoding: Decoding) -> usize {
+    match decoding {
+        Decoding::Greedy => 1,
+        Decoding::Sample(k) => k.max(1),
+    }
 }
 
 /// [`decode_batch`] of scenarios that all have the same size.
@@ -159,10 +178,7 @@ fn decode_one_size(
     decoding: Decoding,
     seeds: &[u64],
 ) -> Vec<Solution> {
-    let k = match decoding {
-        Decoding::Greedy => 1,
-        Decoding::Sample(k) => k.max(1),
-    };
+    let k = rollouts(decoding);
     let (n, pairs) = (
         scenarios.len(),
         scenarios[0].n_uavs() * scenarios[0].n_targets(),

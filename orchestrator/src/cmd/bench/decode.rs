@@ -10,6 +10,7 @@ use anyhow::Context;
 use tch::Device;
 use uav_model::generator::{GeneratorConfig, generate, parse_scale};
 use uav_model::{Scenario, effectiveness};
+use uav_policy::decode::MAX_BATCH_ROWS;
 use uav_policy::{Decoding, Policy, Precision, decode, decode_batch};
 use uav_solvers::{Base, Method};
 
@@ -25,6 +26,9 @@ pub struct DecodeArgs {
     /// Instances per scale (generator seeds 1000, 1001, ...).
     #[arg(long, default_value_t = 20)]
     instances: usize,
+    /// Batch sizes to measure (instances decoded together; the rest in further batches).
+    #[arg(long, value_delimiter = ',', default_value = "20")]
+    batch: Vec<usize>,
     #[arg(long, default_value = "auto")]
     precision: Precision,
     /// libtorch threads (default: the available cores).
@@ -40,10 +44,10 @@ pub fn decode_bench(args: DecodeArgs) -> anyhow::Result<()> {
     let mut policy = Policy::load(&args.checkpoint, Device::Cpu)
         .with_context(|| format!("loading {}", args.checkpoint.display()))?;
     policy.set_precision(args.precision)?;
-    let header = "scale,method,instances,single_ms_per_instance,batched_ms_per_instance,speedup,batched_instances_per_s,same_plans,mean_e";
+    let header = "scale,method,instances,batch,rows_per_pass,single_ms_per_instance,batched_ms_per_instance,speedup,batched_instances_per_s,same_plans,mean_e";
     let mut rows = vec![header.to_string()];
     println!(
-        "| scale | method | instances | single, ms / instance | batched, ms / instance | speedup | batched instances/s | same plans | mean E |\n|---|---|---|---|---|---|---|---|---|"
+        "| scale | method | instances | batch | rows / first pass | single, ms / instance | batched, ms / instance | speedup | batched instances/s | same plans | mean E |\n|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for scale in &args.scales {
         let (u, v) = parse_scale(scale).with_context(|| format!("--scales: `{scale}`"))?;
@@ -66,30 +70,44 @@ pub fn decode_bench(args: DecodeArgs) -> anyhow::Result<()> {
                 .map(|(s, &seed)| decode(&policy, s, decoding, seed))
                 .collect();
             let single_s = start.elapsed().as_secs_f64();
-            let start = Instant::now();
-            let batched = decode_batch(&policy, &refs, decoding, &seeds);
-            let batched_s = start.elapsed().as_secs_f64();
             let n = args.instances as f64;
-            let mean_e = scenarios
-                .iter()
-                .zip(&batched)
-                .map(|(s, p)| effectiveness(s, p))
-                .sum::<f64>()
-                / n;
-            let same = single == batched;
-            let row = [
-                scale.clone(),
-                method.name(),
-                args.instances.to_string(),
-                format!("{:.2}", 1e3 * single_s / n),
-                format!("{:.2}", 1e3 * batched_s / n),
-                format!("{:.2}", single_s / batched_s),
-                format!("{:.1}", n / batched_s),
-                same.to_string(),
-                format!("{mean_e:.3}"),
-            ];
-            println!("| {} |", row.join(" | "));
-            rows.push(row.join(","));
+            for &size in &args.batch {
+                let size = size.clamp(1, args.instances.max(1));
+                let start = Instant::now();
+                let batched: Vec<_> = refs
+                    .chunks(size)
+                    .zip(seeds.chunks(size))
+                    .flat_map(|(s, k)| decode_batch(&policy, s, decoding, k))
+                    .collect();
+                let batched_s = start.elapsed().as_secs_f64();
+                let k = match decoding {
+                    Decoding::Greedy => 1,
+                    Decoding::Sample(k) => k,
+                };
+                let mean_e = scenarios
+                    .iter()
+                    .zip(&batched)
+                    .map(|(s, p)| effectiveness(s, p))
+                    .sum::<f64>()
+                    / n;
+                let same = single == batched;
+                let row = [
+                    scale.clone(),
+                    method.name(),
+                    args.instances.to_string(),
+                    size.to_string(),
+                    // decode_batch splits a batch into passes of at most MAX_BATCH_ROWS rows.
+                    (size.min((MAX_BATCH_ROWS / (k * u * v)).max(1)) * k * u * v).to_string(),
+                    format!("{:.2}", 1e3 * single_s / n),
+                    format!("{:.2}", 1e3 * batched_s / n),
+                    format!("{:.2}", single_s / batched_s),
+                    format!("{:.1}", n / batched_s),
+                    same.to_string(),
+                    format!("{mean_e:.3}"),
+                ];
+                println!("| {} |", row.join(" | "));
+                rows.push(row.join(","));
+            }
         }
     }
     println!(
