@@ -8,7 +8,9 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
-use uav_plan::{FleetPlan, NetworkConfig, RunFolder, TrainConfig, episodes_per_update, open_curve};
+use uav_plan::{
+    Baseline, FleetPlan, NetworkConfig, RunFolder, TrainConfig, episodes_per_update, open_curve,
+};
 use uav_policy::TrainState;
 use uav_policy::state::episodes_done;
 use uav_policy::train::{PlayHere, train_checkpointed};
@@ -36,7 +38,7 @@ pub struct TrainFile {
     pub lr_policy: f64,
     pub lr_critic: f64,
     /// none, critic or shared.
-    pub baseline: String,
+    pub baseline: Baseline,
     #[serde(default = "one")]
     pub samples_per_instance: usize,
     #[serde(default)]
@@ -127,10 +129,7 @@ impl TrainFile {
             lr_policy: self.lr_policy,
             lr_critic: self.lr_critic,
             gamma: self.gamma,
-            baseline: self
-                .baseline
-                .parse()
-                .map_err(|e| format!("key `baseline`: {e}"))?,
+            baseline: self.baseline,
             samples_per_instance: self.samples_per_instance,
             entropy: self.entropy,
             seed: self.seed,

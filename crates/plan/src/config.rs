@@ -53,17 +53,26 @@ pub enum Baseline {
     Shared,
 }
 
+impl Baseline {
+    pub const ALL: [Baseline; 3] = [Baseline::None, Baseline::Critic, Baseline::Shared];
+
+    /// Its name in training files and curves.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Baseline::None => "none",
+            Baseline::Critic => "critic",
+            Baseline::Shared => "shared",
+        }
+    }
+}
+
 impl std::str::FromStr for Baseline {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "none" => Ok(Baseline::None),
-            "critic" => Ok(Baseline::Critic),
-            "shared" => Ok(Baseline::Shared),
-            other => Err(format!(
-                "unknown baseline `{other}` (expected none, critic or shared)"
-            )),
-        }
+        Baseline::ALL
+            .into_iter()
+            .find(|b| b.as_str() == s)
+            .ok_or_else(|| format!("unknown baseline `{s}` (expected none, critic or shared)"))
     }
 }
 
@@ -86,5 +95,22 @@ impl Default for NetworkConfig {
             heads: 4,
             ff: 512,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_baseline_has_one_name_in_files_curves_and_flags() {
+        for b in Baseline::ALL {
+            assert_eq!(
+                serde_json::to_string(&b).unwrap(),
+                format!("\"{}\"", b.as_str())
+            );
+            assert_eq!(b.as_str().parse::<Baseline>(), Ok(b));
+        }
+        assert!("oracle".parse::<Baseline>().unwrap_err().contains("oracle"));
     }
 }

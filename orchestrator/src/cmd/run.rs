@@ -355,7 +355,7 @@ fn curve_rows(folder: &RunFolder, job: &TrainJob) -> anyhow::Result<Vec<CurveRow
         .map(|p| CurveRow {
             job: job.id.clone(),
             train_scales: t.scales.join("+"),
-            baseline: t.baseline.clone(),
+            baseline: t.baseline.as_str().into(),
             seed: t.seed,
             episodes: t.episodes as u32,
             episodes_per_update: t.episodes_per_update as u32,
