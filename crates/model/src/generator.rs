@@ -59,6 +59,13 @@ impl Layout {
         }
     }
 
+    /// `MxN` (UAVs x targets) with at least one UAV and a target count this layout has.
+    pub fn parse_scale(self, s: &str) -> Option<(usize, usize)> {
+        let (m, n) = s.split_once('x')?;
+        let (m, n) = (m.trim().parse().ok()?, n.trim().parse().ok()?);
+        (m > 0 && self.formation(n).is_some()).then_some((m, n))
+    }
+
     pub fn as_str(self) -> &'static str {
         match self {
             Layout::Formation => "formation",
@@ -233,9 +240,7 @@ impl Default for GeneratorConfig {
 /// Parses a scale `MxN` (UAVs x targets) with M >= 1 and N one of the paper's formations
 /// (3, 6 or 10 targets).
 pub fn parse_scale(s: &str) -> Option<(usize, usize)> {
-    let (m, n) = s.split_once('x')?;
-    let (m, n) = (m.trim().parse().ok()?, n.trim().parse().ok()?);
-    (m > 0 && Formation::paper(n).is_some()).then_some((m, n))
+    Layout::Formation.parse_scale(s)
 }
 
 /// Numbers of type I, II and III UAVs in a swarm of `m` (docs/model.md §2):

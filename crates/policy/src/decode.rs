@@ -141,7 +141,7 @@ pub fn decode_batch(
         let members: Vec<usize> = (0..scenarios.len())
             .filter(|&i| (scenarios[i].n_uavs(), scenarios[i].n_targets()) == size)
             .collect();
-        let rows = rollouts(decoding) * size.0 * size.1;
+        let rows = decoding.rollouts() * size.0 * size.1;
         for chunk in members.chunks((MAX_BATCH_ROWS / rows).max(1)) {
             let group: Vec<&Scenario> = chunk.iter().map(|&i| scenarios[i]).collect();
             let group_seeds: Vec<u64> = chunk.iter().map(|&i| seeds[i]).collect();
@@ -163,14 +163,6 @@ pub fn decode_batch(
 /// (`orchestrator bench decode --batch ...`).
 pub const MAX_BATCH_ROWS: usize = 2048;
 
-/// Rollouts per instance.
-fn rollouts(decoding: Decoding) -> usize {
-    match decoding {
-        Decoding::Greedy => 1,
-        Decoding::Sample(k) => k.max(1),
-    }
-}
-
 /// [`decode_batch`] of scenarios that all have the same size.
 fn decode_one_size(
     policy: &Policy,
@@ -178,7 +170,7 @@ fn decode_one_size(
     decoding: Decoding,
     seeds: &[u64],
 ) -> Vec<Solution> {
-    let k = rollouts(decoding);
+    let k = decoding.rollouts();
     let (n, pairs) = (
         scenarios.len(),
         scenarios[0].n_uavs() * scenarios[0].n_targets(),

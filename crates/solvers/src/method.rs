@@ -108,6 +108,16 @@ pub enum Decoding {
     Sample(usize),
 }
 
+impl Decoding {
+    /// Rollouts played per instance.
+    pub fn rollouts(self) -> usize {
+        match self {
+            Decoding::Greedy => 1,
+            Decoding::Sample(k) => k.max(1),
+        }
+    }
+}
+
 /// K of a bare `rl-sample` where nothing else says (the paper's larger K).
 pub const DEFAULT_SAMPLES: usize = 10;
 

@@ -197,7 +197,7 @@ pub fn solve_jobs(
         let at = |key: &str| section.line_of(key).unwrap_or(0);
         let (uavs, targets) =
             match (&p.scale, p.uavs, p.targets) {
-                (Some(s), None, None) => parse_scale(s, p.layout).ok_or_else(|| {
+                (Some(s), None, None) => p.layout.parse_scale(s).ok_or_else(|| {
                     r.fail(
                     at("scale"),
                     "solve.scale",
@@ -280,13 +280,6 @@ pub fn solve_jobs(
         points.push(p);
     }
     Ok((points, jobs))
-}
-
-/// `MxN` in a layout.
-fn parse_scale(s: &str, layout: Layout) -> Option<(usize, usize)> {
-    let (m, n) = s.split_once('x')?;
-    let (m, n) = (m.trim().parse().ok()?, n.trim().parse().ok()?);
-    (m > 0 && layout.formation(n).is_some()).then_some((m, n))
 }
 
 pub fn p_mode_name(p: PMode) -> &'static str {

@@ -80,10 +80,7 @@ pub fn decode_bench(args: DecodeArgs) -> anyhow::Result<()> {
                     .flat_map(|(s, k)| decode_batch(&policy, s, decoding, k))
                     .collect();
                 let batched_s = start.elapsed().as_secs_f64();
-                let k = match decoding {
-                    Decoding::Greedy => 1,
-                    Decoding::Sample(k) => k,
-                };
+                let k = decoding.rollouts();
                 let mean_e = scenarios
                     .iter()
                     .zip(&batched)
