@@ -43,13 +43,14 @@ fn orchestrator() -> Command {
     Command::new(env!("CARGO_BIN_EXE_orchestrator"))
 }
 
-/// A tiny network on two scales, so runs take a second or two.
+/// A tiny network on two scales, so runs take a second or two; each update's 8 tasks are
+/// played in chunks of 3, 3 and 2 (split between workers).
 fn config(dir: &Path, episodes: usize) -> PathBuf {
     let path = dir.join("tiny.toml");
     std::fs::write(
         &path,
         format!(
-            "episodes = {episodes}\nepisodes_per_update = 8\nseed = 3\ngamma = 0.98\nlr_policy = 1e-3\n\
+            "episodes = {episodes}\nepisodes_per_update = 8\nplay_chunk = 3\nseed = 3\ngamma = 0.98\nlr_policy = 1e-3\n\
              lr_critic = 1e-3\nbaseline = \"critic\"\nscales = [\"10x3\", \"5x6\"]\n\
              validation_instances = 2\nvalidate_every = 16\nout = \"unused\"\n\
              [network]\nhidden = 16\nstacks = 1\nheads = 2\nff = 32\n"
@@ -150,22 +151,32 @@ fn two_workers_deliver_every_episode_once() {
 }
 
 #[test]
-fn lag_zero_with_one_worker_is_the_single_process_run() {
+fn lag_zero_with_one_or_two_workers_is_the_single_process_run() {
     let dir = tempfile::tempdir().unwrap();
     let config = config(dir.path(), 48);
-    let (fleet, single) = (dir.path().join("fleet"), dir.path().join("single"));
-    let o = train(
-        &config,
-        &fleet,
-        &["--workers", "1", "--max-policy-lag", "0", "--threads", "1"],
-    );
-    assert!(o.status.success(), "{}", text(&o.stderr));
+    let single = dir.path().join("single");
     let o = train(&config, &single, &["--workers", "0", "--threads", "1"]);
     assert!(o.status.success(), "{}", text(&o.stderr));
-    let a = std::fs::read_to_string(fleet.join("curve.csv")).unwrap();
     let b = std::fs::read_to_string(single.join("curve.csv")).unwrap();
-    assert_eq!(a.lines().count(), 49);
-    assert_eq!(a, b);
+    assert_eq!(b.lines().count(), 49);
+    for workers in ["1", "2"] {
+        let fleet = dir.path().join(format!("fleet-{workers}"));
+        let o = train(
+            &config,
+            &fleet,
+            &[
+                "--workers",
+                workers,
+                "--max-policy-lag",
+                "0",
+                "--threads",
+                "1",
+            ],
+        );
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        let a = std::fs::read_to_string(fleet.join("curve.csv")).unwrap();
+        assert_eq!(a, b, "{workers} workers");
+    }
 }
 
 #[test]

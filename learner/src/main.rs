@@ -31,6 +31,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
+    uav_policy::allocator::keep_freed_memory();
     match run() {
         Ok(code) => code,
         Err(e) => {

@@ -9,7 +9,8 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 use uav_plan::{
-    Baseline, FleetPlan, NetworkConfig, RunFolder, TrainConfig, episodes_per_update, open_curve,
+    Baseline, FleetPlan, NetworkConfig, RunFolder, TrainConfig, TrainPrecision,
+    episodes_per_update, open_curve,
 };
 use uav_policy::TrainState;
 use uav_policy::state::episodes_done;
@@ -46,6 +47,12 @@ pub struct TrainFile {
     pub scales: Vec<String>,
     pub validation_instances: usize,
     pub validate_every: usize,
+    /// Tasks played together as one batch (and what a fleet worker plays at a time).
+    #[serde(default = "eight")]
+    pub play_chunk: usize,
+    /// The learning pass's number format: "f32" or "bf16".
+    #[serde(default)]
+    pub precision: TrainPrecision,
     /// Output folder for the curve and the checkpoint (`train --out` or the experiment's
     /// run folder otherwise).
     #[serde(default)]
@@ -61,6 +68,10 @@ pub struct TrainFile {
 
 fn one() -> usize {
     1
+}
+
+fn eight() -> usize {
+    8
 }
 
 /// A training file's text as a table, for experiments that override some of its keys.
@@ -114,6 +125,7 @@ impl TrainFile {
                 "samples_per_instance",
                 "must be at least 1",
             ),
+            (self.play_chunk == 0, "play_chunk", "must be at least 1"),
             (
                 n.heads <= 0 || n.hidden <= 0 || n.hidden % n.heads != 0,
                 "network.hidden",
@@ -136,6 +148,8 @@ impl TrainFile {
             scales,
             validation_instances: self.validation_instances,
             validate_every: self.validate_every,
+            play_chunk: self.play_chunk,
+            precision: self.precision,
         };
         Ok((config, self.network))
     }

@@ -1,11 +1,11 @@
 //! `worker`: a rollout process of the fleet.
 //!
-//! Plays the tasks of its slot (task k belongs to slot k % workers, see
+//! Plays the chunks of tasks of its slot (chunk k belongs to slot k % workers, see
 //! `uav_plan::task`) with the newest weights the learner published: the simulator and
-//! the policy (CPU, one libtorch thread, no gradient) write each step straight into a loaned
-//! shared-memory sample, which is sent when the task is done. A task is started only inside
-//! the window the newest weights open, which bounds the policy lag; outside it the worker
-//! waits for newer weights. Heartbeats go out every 200 ms, also during a long task. Ends
+//! the policy (CPU, one libtorch thread, no gradient) play a chunk's tasks together and
+//! write each step straight into the tasks' loaned shared-memory samples, which are sent
+//! when the chunk is done. A chunk is started only inside the window the newest weights
+//! open, which bounds the policy lag; outside it the worker waits for newer weights. Heartbeats go out every 200 ms, also during a long task. Ends
 //! when the learner says training is over, or on SIGINT / SIGTERM.
 //!
 //! Started by `orchestrator train CONFIG --workers N`.
@@ -22,9 +22,9 @@ use uav_fleet::{
     WeightsHeader, WeightsReceiver,
 };
 use uav_model::sim::RecordShape;
-use uav_plan::{FleetPlan, Task, TaskWindow};
+use uav_plan::{FleetPlan, TaskWindow, chunk_tasks};
 use uav_policy::Policy;
-use uav_policy::rollout::play_observed;
+use uav_policy::rollout::{Game, chunk_of, play_games};
 
 #[derive(Parser)]
 #[command(name = "worker", version, about = "A rollout process of the fleet")]
@@ -41,6 +41,7 @@ struct Args {
 }
 
 fn main() -> ExitCode {
+    uav_policy::allocator::keep_freed_memory();
     match run() {
         Ok(code) => code,
         Err(e) => {
@@ -80,7 +81,11 @@ fn run() -> anyhow::Result<ExitCode> {
     tch::set_num_threads(1);
     let names = ServiceNames::of(&plan.run_id);
     let node = FleetNode::new(&format!("worker-{}-{}", args.slot, args.incarnation))?;
-    let queue = EpisodeQueue::bounded(plan.max_record_words(), plan.outstanding_tasks());
+    let queue = EpisodeQueue::bounded(
+        plan.max_record_words(),
+        plan.outstanding_tasks(),
+        plan.train.play_chunk.max(1),
+    );
     let mut sender = EpisodeSender::new(&node, &names, queue, args.slot, args.incarnation)
         .context("opening the episode service")?;
     let weights = WeightsReceiver::new(&node, &names).context("opening the weights service")?;
@@ -95,6 +100,7 @@ fn run() -> anyhow::Result<ExitCode> {
         },
     };
     let mut policy = Policy::new(plan.network, Device::Cpu);
+    policy.set_precision(Policy::play_precision(plan.train.precision))?;
     let mut current: Option<WeightsHeader> = None;
     let slots = plan.workers.max(1) as u64;
     let slot = args.slot as u64;
@@ -127,20 +133,32 @@ fn run() -> anyhow::Result<ExitCode> {
             first_needed: h.first_needed_task,
             end: h.window_end_task,
         };
-        let Some(index) = window.next_for_slot(next, slot, slots) else {
+        let Some(chunk) = plan.chunk_window(window).next_for_slot(next, slot, slots) else {
             node.tick(Duration::from_millis(1));
             continue;
         };
-        next = index;
-        let task = Task::new(&plan.train, next);
-        let scenario = task.scenario();
-        let shape = RecordShape::of(&scenario, task.rollouts);
-        let mut rng = task.rng(plan.train.seed);
+        next = chunk;
+        let tasks = chunk_tasks(&plan.train, chunk);
+        let games = chunk_of(&plan.train, tasks.start..tasks.end.min(h.total_tasks));
+        let shapes: Vec<(RecordShape, u64)> = games
+            .iter()
+            .map(|(task, s)| (RecordShape::of(s, task.rollouts), task.index))
+            .collect();
         let sent = sender.sent();
-        sender.send(shape, next, h.version, |rec| {
-            play_observed(&policy, &scenario, &mut rng, rec, &mut || {
-                beats.maybe(sent, version)
-            })
+        sender.send_chunk(&shapes, h.version, |records| {
+            let games = games
+                .iter()
+                .zip(records)
+                .map(|((task, scenario), out)| Game {
+                    scenario,
+                    rng: task.rng(plan.train.seed),
+                    out,
+                })
+                .collect();
+            play_games(&policy, games, &mut || beats.maybe(sent, version))
+                .iter()
+                .map(|r| r.steps)
+                .collect()
         })?;
         next += slots;
     }

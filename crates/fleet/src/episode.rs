@@ -71,16 +71,19 @@ pub struct EpisodeQueue {
     pub depth: usize,
     /// Samples the learner may hold at once while it gathers an update.
     pub held: usize,
+    /// Samples a worker fills at once (the tasks of one chunk).
+    pub loans: usize,
 }
 
 impl EpisodeQueue {
     /// A queue for records of up to `max_words` that holds, and lets the learner hold,
-    /// `outstanding` samples.
-    pub fn bounded(max_words: usize, outstanding: usize) -> Self {
+    /// `outstanding` samples, filled `loans` at a time.
+    pub fn bounded(max_words: usize, outstanding: usize, loans: usize) -> Self {
         EpisodeQueue {
             max_words,
             depth: outstanding,
             held: outstanding,
+            loans,
         }
     }
 }
@@ -129,7 +132,7 @@ impl EpisodeSender {
             .initial_max_slice_len(queue.max_words)
             .allocation_strategy(AllocationStrategy::Static)
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-            .max_loaned_samples(1)
+            .max_loaned_samples(queue.loans.max(1))
             .create()
             .map_err(|e| FleetError::new("creating the episode publisher", e))?;
         Ok(EpisodeSender {
@@ -159,6 +162,72 @@ impl EpisodeSender {
     }
 
     /// [`Self::send`], with the checksum (one pass over the payload) only when `checked`.
+    /// Sends the records of several tasks filled together (a chunk): `fill` gets one
+    /// loaned sample per `(shape, task)` and returns each record's steps; the samples go
+    /// out in order, each with its sequence number and checksum.
+    pub fn send_chunk(
+        &mut self,
+        tasks: &[(RecordShape, u64)],
+        weight_version: u64,
+        fill: impl for<'a> FnOnce(Vec<RecordMut<'a>>) -> Vec<usize>,
+    ) -> Result<Vec<EpisodeHeader>> {
+        let mut samples = Vec::with_capacity(tasks.len());
+        for (shape, _) in tasks {
+            samples.push(
+                self.publisher
+                    .loan_slice(shape.words())
+                    .map_err(|e| FleetError::new("loaning an episode sample", e))?,
+            );
+        }
+        let records = samples
+            .iter_mut()
+            .zip(tasks)
+            .map(|(sample, (shape, _))| RecordMut::new(*shape, sample.payload_mut()))
+            .collect();
+        let steps = fill(records);
+        let mut headers = Vec::with_capacity(tasks.len());
+        for ((mut sample, &(shape, task)), steps) in samples.into_iter().zip(tasks).zip(steps) {
+            let header = self.header(
+                shape,
+                task,
+                weight_version,
+                steps,
+                checksum(sample.payload()),
+            );
+            *sample.user_header_mut() = header;
+            sample
+                .send()
+                .map_err(|e| FleetError::new("sending an episode", e))?;
+            self.seq += 1;
+            headers.push(header);
+        }
+        Ok(headers)
+    }
+
+    fn header(
+        &self,
+        shape: RecordShape,
+        task: u64,
+        weight_version: u64,
+        steps: usize,
+        checksum: u64,
+    ) -> EpisodeHeader {
+        EpisodeHeader {
+            worker: self.worker,
+            incarnation: self.incarnation,
+            seq: self.seq,
+            task,
+            weight_version,
+            steps: steps as u32,
+            steps_cap: shape.steps_cap as u32,
+            rollouts: shape.rollouts as u32,
+            n_uavs: shape.n_uavs as u32,
+            n_targets: shape.n_targets as u32,
+            checked: 1,
+            checksum,
+        }
+    }
+
     pub fn send_with(
         &mut self,
         shape: RecordShape,

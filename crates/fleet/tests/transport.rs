@@ -1,5 +1,5 @@
-//! The services in one process: episodes of several shapes arrive whole and in order, the
-//! newest weights win, heartbeats arrive.
+//! The services in one process: episodes of several shapes arrive whole and in order (one
+//! at a time or a chunk filled together), the newest weights win, heartbeats arrive.
 
 use uav_fleet::{
     EpisodeQueue, EpisodeReceiver, EpisodeSender, FleetNode, Heartbeat, HeartbeatReceiver,
@@ -25,21 +25,36 @@ fn episodes_of_several_shapes_arrive_whole_and_in_order() {
         max_words: shapes.iter().map(RecordShape::words).max().unwrap(),
         depth: 4,
         held: 4,
+        loans: 2,
     };
     let receiver = EpisodeReceiver::new(&node, &names, queue).unwrap();
     let mut sender = EpisodeSender::new(&node, &names, queue, 3, 1).unwrap();
-    for (k, shape) in shapes.iter().enumerate() {
-        sender
-            .send(*shape, 100 + k as u64, 7, |mut rec| {
-                for t in 0..shape.steps_cap {
-                    rec.features_mut(t).fill(k as f32 + t as f32);
-                    rec.step_mut(t).0.fill(t as i32);
-                }
-                rec.effectiveness_mut().fill(k as f64);
-                rec.finish(shape.steps_cap - 1)
-            })
-            .unwrap();
-    }
+    let fill = |k: usize, shape: &RecordShape, rec: &mut uav_model::sim::RecordMut| {
+        for t in 0..shape.steps_cap {
+            rec.features_mut(t).fill(k as f32 + t as f32);
+            rec.step_mut(t).0.fill(t as i32);
+        }
+        rec.effectiveness_mut().fill(k as f64);
+        shape.steps_cap - 1
+    };
+    // The first alone, the other two as one chunk filled together.
+    sender
+        .send(shapes[0], 100, 7, |mut rec| {
+            let steps = fill(0, &shapes[0], &mut rec);
+            rec.finish(steps)
+        })
+        .unwrap();
+    let chunk = [(shapes[1], 101), (shapes[2], 102)];
+    let headers = sender
+        .send_chunk(&chunk, 7, |records| {
+            records
+                .into_iter()
+                .enumerate()
+                .map(|(i, mut rec)| fill(i + 1, &shapes[i + 1], &mut rec))
+                .collect()
+        })
+        .unwrap();
+    assert_eq!(headers.iter().map(|h| h.seq).collect::<Vec<_>>(), [1, 2]);
     assert_eq!(sender.sent(), 3);
     for (k, shape) in shapes.iter().enumerate() {
         let ep = receiver.receive().unwrap().expect("an episode");

@@ -20,6 +20,34 @@ pub struct TrainConfig {
     pub scales: Vec<(usize, usize)>,
     pub validation_instances: usize,
     pub validate_every: usize,
+    /// Tasks played together as one batch: one forward pass per step for all their live
+    /// rollouts. Chunks never span two updates, and the fleet's workers play whole chunks,
+    /// so the curve depends on this number, never on how many workers there are.
+    pub play_chunk: usize,
+    /// The number format of the learning pass.
+    pub precision: TrainPrecision,
+}
+
+/// The number format a learning pass computes in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrainPrecision {
+    /// Everything in f32.
+    #[default]
+    F32,
+    /// The forward and backward passes in bfloat16 (AMX on CPUs that have it) from a
+    /// bfloat16 copy of the weights, batch norm in f32; gradients, master weights and Adam's
+    /// moments in f32.
+    Bf16,
+}
+
+impl TrainPrecision {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TrainPrecision::F32 => "f32",
+            TrainPrecision::Bf16 => "bf16",
+        }
+    }
 }
 
 impl Default for TrainConfig {
@@ -37,6 +65,8 @@ impl Default for TrainConfig {
             scales: vec![(10, 3)],
             validation_instances: 20,
             validate_every: 100,
+            play_chunk: 8,
+            precision: TrainPrecision::F32,
         }
     }
 }

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::task::{episodes_per_update, max_record_words, tasks_per_update};
+use crate::task::{chunks_before, episodes_per_update, max_record_words, tasks_per_update};
 use crate::{NetworkConfig, RunFolder, TaskWindow, TrainConfig};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -74,10 +74,19 @@ impl FleetPlan {
         TaskWindow::is_stale(version, current, self.max_policy_lag as u64)
     }
 
-    /// Tasks that may be in flight or held at once: the window, plus one replay per worker
-    /// (what the episode queue must hold so that no send ever waits on a full queue).
+    /// A task window in chunk numbers: the chunks whose first task lies in it (a window
+    /// starts on an update, so no chunk straddles its start).
+    pub fn chunk_window(&self, window: TaskWindow) -> TaskWindow {
+        TaskWindow {
+            first_needed: chunks_before(&self.train, window.first_needed),
+            end: chunks_before(&self.train, window.end),
+        }
+    }
+
+    /// Tasks that may be in flight or held at once: the window, plus one chunk's replay per
+    /// worker (what the episode queue must hold so that no send ever waits on a full queue).
     pub fn outstanding_tasks(&self) -> usize {
-        self.window_tasks() + self.workers
+        self.window_tasks() + self.workers * self.train.play_chunk.max(1)
     }
 
     /// The largest episode sample, in words.

@@ -13,9 +13,12 @@ pub mod run_folder;
 pub mod task;
 pub mod window;
 
-pub use config::{Baseline, NetworkConfig, TrainConfig};
+pub use config::{Baseline, NetworkConfig, TrainConfig, TrainPrecision};
 pub use curve::{CURVE_HEADER, CurveError, CurvePoint, open_curve, read_curve};
 pub use fleet_plan::FleetPlan;
 pub use run_folder::RunFolder;
-pub use task::{Task, episodes_per_update, max_record_words, tasks_per_update};
+pub use task::{
+    Task, chunk_tasks, chunks_before, chunks_per_update, episodes_per_update, max_record_words,
+    tasks_per_update,
+};
 pub use window::TaskWindow;

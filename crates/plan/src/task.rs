@@ -3,8 +3,12 @@
 //! Training is a sequence of tasks 0, 1, 2, ...; update u learns from tasks
 //! u*G .. u*G + G - 1, G = episodes_per_update / samples_per_instance. A task is R =
 //! samples_per_instance rollouts of one scenario: the scenario, its scale and the random
-//! stream its actions are drawn from all follow from (seed, task index) alone, so any
-//! process that plays a task records the same episodes from the same weights.
+//! stream its actions are drawn from all follow from (seed, task index) alone.
+//!
+//! Tasks are played in chunks: each update's tasks cut into runs of `play_chunk` (the last
+//! may be shorter), numbered across updates. The tasks of a chunk are played together as one
+//! batch, so what a task records depends on its chunk, and any process that plays a chunk
+//! records the same episodes from the same weights.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -62,6 +66,34 @@ pub fn episodes_per_update(config: &TrainConfig) -> usize {
     tasks_per_update(config) * config.samples_per_instance.max(1)
 }
 
+/// Chunks per update.
+pub fn chunks_per_update(config: &TrainConfig) -> usize {
+    tasks_per_update(config).div_ceil(config.play_chunk.max(1))
+}
+
+/// The tasks of chunk `number`.
+pub fn chunk_tasks(config: &TrainConfig, number: u64) -> std::ops::Range<u64> {
+    let (g, c) = (
+        tasks_per_update(config) as u64,
+        config.play_chunk.max(1) as u64,
+    );
+    let per = chunks_per_update(config) as u64;
+    let (update, k) = (number / per, number % per);
+    let first = update * g + k * c;
+    first..(first + c).min((update + 1) * g)
+}
+
+/// How many chunks start before task `task`: the chunks of tasks `0 .. task`, counting
+/// one that `task` cuts.
+pub fn chunks_before(config: &TrainConfig, task: u64) -> u64 {
+    let (g, c) = (
+        tasks_per_update(config) as u64,
+        config.play_chunk.max(1) as u64,
+    );
+    let per = chunks_per_update(config) as u64;
+    (task / g) * per + (task % g).div_ceil(c)
+}
+
 /// The largest record any task of `config` can produce, in words (every UAV with the most
 /// attacks of any type): what the fleet sizes its shared-memory samples by.
 pub fn max_record_words(config: &TrainConfig) -> usize {
@@ -86,4 +118,33 @@ pub fn max_record_words(config: &TrainConfig) -> usize {
         })
         .max()
         .unwrap_or(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chunks_cut_each_update_and_cover_every_task_once() {
+        // 64 episodes of 8 rollouts: 8 tasks per update, in chunks of 3, 3 and 2.
+        let config = TrainConfig {
+            episodes_per_update: 64,
+            samples_per_instance: 8,
+            play_chunk: 3,
+            ..TrainConfig::default()
+        };
+        assert_eq!(chunks_per_update(&config), 3);
+        assert_eq!(chunk_tasks(&config, 0), 0..3);
+        assert_eq!(chunk_tasks(&config, 2), 6..8);
+        assert_eq!(chunk_tasks(&config, 3), 8..11);
+        let mut next = 0;
+        for number in 0..30 {
+            let tasks = chunk_tasks(&config, number);
+            assert_eq!(tasks.start, next, "chunk {number}");
+            assert!(!tasks.is_empty());
+            assert_eq!(chunks_before(&config, tasks.start), number);
+            assert_eq!(chunks_before(&config, tasks.end), number + 1);
+            next = tasks.end;
+        }
+    }
 }

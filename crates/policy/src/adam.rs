@@ -60,14 +60,33 @@ impl Adam {
 
     /// One step along the gradients accumulated since [`Adam::zero_grad`].
     pub fn step(&mut self) {
+        let grads: Vec<Tensor> = self.params.iter().map(|(_, p, _, _)| p.grad()).collect();
+        self.step_along(grads);
+    }
+
+    /// One step along `grads`, the gradients of the variables by name (those of a
+    /// bfloat16 copy, in f32): a variable without one keeps its value.
+    pub fn step_from(&mut self, grads: &std::collections::HashMap<String, Tensor>) {
+        let grads: Vec<Tensor> = self
+            .params
+            .iter()
+            .map(|(name, _, _, _)| {
+                grads
+                    .get(name)
+                    .map_or_else(Tensor::new, |g| g.shallow_clone())
+            })
+            .collect();
+        self.step_along(grads);
+    }
+
+    fn step_along(&mut self, grads: Vec<Tensor>) {
         self.step += 1;
         let t = self.step as f64;
         let (b1, b2) = (self.beta1, self.beta2);
         let step_size = self.lr / (1.0 - b1.powf(t));
         let bias2 = (1.0 - b2.powf(t)).sqrt();
         tch::no_grad(|| {
-            for (_, p, m, v) in &mut self.params {
-                let g = p.grad();
+            for ((_, p, m, v), g) in self.params.iter_mut().zip(grads) {
                 if !g.defined() {
                     continue;
                 }

@@ -7,19 +7,18 @@
 //! the policy over the steps; the critic descends sum (G_t - v(s_t))^2 / episodes.
 //!
 //! The log-probabilities are recomputed here with gradient, batch norm in training mode,
-//! over all the update's states of one scale at once (in chunks of at most
+//! over all the update's live states of one scale at once (in chunks of at most
 //! [`CHUNK_PAIRS`] state-pairs, whose gradients add up). The records are read where they
-//! lie: each becomes a tensor over its own memory without a copy (shared memory, in the
-//! fleet); the one copy is libtorch's `cat` that joins the records of a scale into one batch.
+//! lie (shared memory, in the fleet) and copied once, live rows only, into the batch
+//! ([`stack_states`]).
 
-use tch::{Kind, Tensor};
+use tch::{Device, Kind, Tensor};
 use uav_model::sim::{FEATURES, Record};
 
 use uav_plan::{Baseline, TrainConfig};
 
 use crate::policy::Policy;
 use crate::state::TrainState;
-use crate::tensor::borrow_tensor;
 
 /// At most this many (state, pair) rows go through the network at once, which bounds the
 /// memory of the activations kept for the backward pass (about 1 GB at the Table 4 sizes).
@@ -39,20 +38,20 @@ pub struct UpdateStats {
     pub behaviour_gap: f64,
 }
 
-/// Per (step, rollout) row of a scale's batch: what the loss needs besides the network.
+/// Per live (step, rollout) row of a scale's batch: what the loss needs besides the network.
 struct Rows {
     actions: Vec<i64>,
-    alive: Vec<f32>,
     returns: Vec<f32>,
     discount: Vec<f32>,
     advantage: Vec<f32>,
     behaviour: Vec<f32>,
 }
 
+/// The rows of `records` where the rollout still had a choice to make (action >= 0), in
+/// record, step, rollout order: the same order as [`stack_states`].
 fn rows_of(records: &[&Record], config: &TrainConfig) -> Rows {
     let mut out = Rows {
         actions: Vec::new(),
-        alive: Vec::new(),
         returns: Vec::new(),
         discount: Vec::new(),
         advantage: Vec::new(),
@@ -74,8 +73,10 @@ fn rows_of(records: &[&Record], config: &TrainConfig) -> Rows {
         for t in 0..rec.steps {
             for k in 0..r {
                 let a = actions[t * r + k];
-                out.actions.push(a.max(0) as i64);
-                out.alive.push(if a >= 0 { 1.0 } else { 0.0 });
+                if a < 0 {
+                    continue;
+                }
+                out.actions.push(a as i64);
                 out.returns.push(g[t * r + k]);
                 out.discount.push(config.gamma.powi(t as i32) as f32);
                 out.advantage.push((e[k] - mean) as f32);
@@ -84,6 +85,55 @@ fn rows_of(records: &[&Record], config: &TrainConfig) -> Rows {
         }
     }
     out
+}
+
+/// The live states of `records` (all of one N_U x N_V) as one batch: features
+/// `[L, N_U, N_V, 12]` and masks `[L, N_U * N_V]`, copied once from where the records lie
+/// (shared memory, in the fleet) into the batch. A finished rollout's rows are left out:
+/// they carry no action, so they add nothing to the loss, and leaving them out keeps them
+/// from the batch-norm statistics and the compute.
+pub fn stack_states(records: &[&Record], device: Device) -> (Tensor, Tensor) {
+    let shape = records[0].shape;
+    let (u, v) = (shape.n_uavs as i64, shape.n_targets as i64);
+    let live: usize = records
+        .iter()
+        .map(|r| r.actions().iter().filter(|&&a| a >= 0).count())
+        .sum();
+    let mut x = Tensor::empty(
+        [live as i64, u, v, FEATURES as i64],
+        (Kind::Float, Device::Cpu),
+    );
+    let mut mask = Tensor::empty([live as i64, u * v], (Kind::Bool, Device::Cpu));
+    let (f, p) = (shape.features_per_row(), shape.pairs());
+    // SAFETY: both tensors are fresh, contiguous and of exactly these sizes; bool is one
+    // byte, and the records' masks hold only 0 and 1.
+    let (xs, ms) = unsafe {
+        (
+            std::slice::from_raw_parts_mut(x.data_ptr().cast::<f32>(), live * f),
+            std::slice::from_raw_parts_mut(mask.data_ptr().cast::<u8>(), live * p),
+        )
+    };
+    let mut row = 0;
+    for rec in records {
+        assert_eq!(
+            (rec.shape.n_uavs, rec.shape.n_targets),
+            (shape.n_uavs, shape.n_targets)
+        );
+        let (features, masks) = (rec.features(), rec.mask());
+        for (k, &a) in rec.actions().iter().enumerate() {
+            if a < 0 {
+                continue;
+            }
+            xs[row * f..(row + 1) * f].copy_from_slice(&features[k * f..(k + 1) * f]);
+            ms[row * p..(row + 1) * p].copy_from_slice(&masks[k * p..(k + 1) * p]);
+            row += 1;
+        }
+    }
+    if device != Device::Cpu {
+        x = x.to_device(device);
+        mask = mask.to_device(device);
+    }
+    (x, mask)
 }
 
 /// Computes the update's losses from `records`, back-propagates them and steps both
@@ -112,6 +162,16 @@ pub fn update(
         .max(1) as f64;
     state.opt_policy.zero_grad();
     state.opt_critic.zero_grad();
+    // In bfloat16 the passes run on the state's copy, loaded with the current weights.
+    let copy = state.bf16.as_ref();
+    if let Some(c) = copy {
+        c.load_from(policy);
+        c.zero_grad();
+    }
+    let (net, critic) = match copy {
+        Some(c) => (&c.net, &c.critic),
+        None => (&policy.net, &policy.critic),
+    };
     let (mut loss_sum, mut critic_sum, mut entropy_sum, mut gap_sum, mut steps) =
         (0.0, 0.0, 0.0, 0.0, 0.0);
     for &(u, v) in &scales {
@@ -121,36 +181,14 @@ pub fn update(
             .collect();
         let rows = rows_of(&group, config);
         let total = rows.actions.len();
-        // SAFETY: the borrowed tensors are consumed by `cat` (a copy) within this scope,
-        // while `records` is borrowed.
-        let (x, mask) = unsafe {
-            let xs: Vec<Tensor> = group
-                .iter()
-                .map(|r| {
-                    let b = (r.steps * r.shape.rollouts) as i64;
-                    borrow_tensor(
-                        r.features(),
-                        &[b, u as i64, v as i64, FEATURES as i64],
-                        Kind::Float,
-                    )
-                })
-                .collect();
-            let ms: Vec<Tensor> = group
-                .iter()
-                .map(|r| {
-                    let b = (r.steps * r.shape.rollouts) as i64;
-                    borrow_tensor(r.mask(), &[b, (u * v) as i64], Kind::Bool)
-                })
-                .collect();
-            (
-                Tensor::cat(&xs, 0).to_device(policy.device),
-                Tensor::cat(&ms, 0).to_device(policy.device),
-            )
+        let (x, mask) = stack_states(&group, policy.device);
+        let x = match copy {
+            Some(_) => x.to_kind(Kind::BFloat16),
+            None => x,
         };
         let device = policy.device;
         let t = |v: &[f32]| Tensor::from_slice(v).to_device(device);
-        let (alive, g, discount, adv, behaviour) = (
-            t(&rows.alive),
+        let (g, discount, adv, behaviour) = (
             t(&rows.returns),
             t(&rows.discount),
             t(&rows.advantage),
@@ -163,41 +201,52 @@ pub fn update(
             let len = chunk.min(total - start) as i64;
             let s = start as i64;
             let part = |t: &Tensor| t.narrow(0, s, len);
-            let lp = policy.net.log_probs(&part(&x), &part(&mask), true);
+            let lp = net.log_probs(&part(&x), &part(&mask), true);
             let log_pi = lp
                 .gather(1, &part(&actions).view([-1, 1]), false)
                 .squeeze_dim(1);
-            let alive = part(&alive);
             let p = lp.exp();
             let entropy =
                 -(&p * lp.masked_fill(&lp.isinf(), 0.0)).sum_dim_intlist(1, false, Kind::Float);
             let coef = match config.baseline {
                 Baseline::None => part(&discount) * part(&g),
                 Baseline::Critic => {
-                    let value = policy.critic.value(&part(&x), true);
-                    let critic_loss = ((part(&g) - &value).square() * &alive).sum(Kind::Float) / n;
+                    let value = critic.value(&part(&x), true).to_kind(Kind::Float);
+                    let critic_loss = (part(&g) - &value).square().sum(Kind::Float) / n;
                     critic_loss.backward();
                     critic_sum += critic_loss.double_value(&[]);
                     part(&discount) * (part(&g) - value.detach())
                 }
                 Baseline::Shared => part(&adv),
             };
-            let actor = -(coef * &log_pi * &alive).sum(Kind::Float) / n;
-            let ent = (&entropy * &alive).sum(Kind::Float) / live_steps;
+            let actor = -(coef * &log_pi).sum(Kind::Float) / n;
+            let ent = entropy.sum(Kind::Float) / live_steps;
             let loss = &actor - &ent * config.entropy;
             loss.backward();
             loss_sum += loss.double_value(&[]);
             entropy_sum += ent.double_value(&[]);
-            gap_sum += ((part(&behaviour) - log_pi.detach()) * &alive)
+            gap_sum += (part(&behaviour) - log_pi.detach())
                 .sum(Kind::Float)
                 .double_value(&[]);
-            steps += alive.sum(Kind::Float).double_value(&[]);
+            steps += len as f64;
             start += len as usize;
         }
     }
-    state.opt_policy.step();
-    if config.baseline == Baseline::Critic {
-        state.opt_critic.step();
+    match &state.bf16 {
+        Some(c) => {
+            c.store_statistics(policy);
+            let [policy_grads, critic_grads] = c.gradients();
+            state.opt_policy.step_from(&policy_grads);
+            if config.baseline == Baseline::Critic {
+                state.opt_critic.step_from(&critic_grads);
+            }
+        }
+        None => {
+            state.opt_policy.step();
+            if config.baseline == Baseline::Critic {
+                state.opt_critic.step();
+            }
+        }
     }
     UpdateStats {
         returns: records

@@ -3,6 +3,8 @@
 //! ([`train`]).
 
 pub mod adam;
+pub mod allocator;
+pub mod bf16;
 pub mod decode;
 pub mod learn;
 pub mod network;
@@ -10,6 +12,7 @@ pub mod policy;
 pub mod rollout;
 pub mod state;
 pub mod tensor;
+pub mod throughput;
 pub mod train;
 
 pub use decode::{Decoding, PolicyCheckpoint, RlSolver, decode, decode_batch};
@@ -17,4 +20,4 @@ pub use network::{CriticNet, PolicyNet};
 pub use policy::{Policy, PolicyError, Precision};
 pub use state::TrainState;
 pub use train::train;
-pub use uav_plan::{Baseline, CurvePoint, NetworkConfig, TrainConfig};
+pub use uav_plan::{Baseline, CurvePoint, NetworkConfig, TrainConfig, TrainPrecision};

@@ -53,26 +53,34 @@ impl SelfAttention {
     fn forward(&self, x: &Tensor) -> Tensor {
         let (g, s, h) = x.size3().expect("[groups, set, hidden]");
         let dk = h / self.heads;
-        let split = |t: Tensor| t.view([g, s, self.heads, dk]).transpose(1, 2);
-        let (q, k, v) = (
-            split(self.q.forward(x)),
-            split(self.k.forward(x)),
-            split(self.v.forward(x)),
-        );
-        // softmax(q k^T / sqrt(d_k)) v, in libtorch's fused kernel.
-        let mixed = Tensor::scaled_dot_product_attention(
-            &q,
-            &k,
-            &v,
-            None::<Tensor>,
-            0.0,
-            false,
-            None,
-            false,
-        )
-        .transpose(1, 2)
-        .contiguous()
-        .view([g, s, h]);
+        // One projection for q, k and v: their weights side by side (the checkpoint keeps
+        // the paper's three matrices apart).
+        let w = Tensor::cat(&[&self.q.ws, &self.k.ws, &self.v.ws], 0);
+        let bias = [&self.q.bs, &self.k.bs, &self.v.bs].map(|b| b.as_ref().expect("a bias"));
+        let qkv = x
+            .linear(&w, Some(Tensor::cat(&bias, 0)))
+            .view([g, s, 3, self.heads, dk])
+            .permute([2, 0, 3, 1, 4]);
+        let (q, k, v) = (qkv.get(0), qkv.get(1), qkv.get(2));
+        // softmax(q k^T / sqrt(d_k)) v. Over sets of 3 to 50, libtorch's fused kernel is
+        // the faster in f32 and two batched products the faster in bfloat16 (measured by
+        // `cargo run --release -p uav-policy --example attention`).
+        let mixed = if x.kind() == Kind::BFloat16 {
+            let scores = q.matmul(&k.transpose(-2, -1)) * (1.0 / (dk as f64).sqrt());
+            scores.softmax(-1, Kind::BFloat16).matmul(&v)
+        } else {
+            Tensor::scaled_dot_product_attention(
+                &q,
+                &k,
+                &v,
+                None::<Tensor>,
+                0.0,
+                false,
+                None,
+                false,
+            )
+        };
+        let mixed = mixed.transpose(1, 2).contiguous().view([g, s, h]);
         self.out.forward(&mixed)
     }
 }
@@ -219,10 +227,8 @@ impl CriticNet {
 
     /// Values `[B]`.
     pub fn value(&self, x: &Tensor, train: bool) -> Tensor {
-        let pooled =
-            self.trunk
-                .forward_t(x, train)
-                .mean_dim([1i64, 2].as_slice(), false, Kind::Float);
+        let e = self.trunk.forward_t(x, train);
+        let pooled = e.mean_dim([1i64, 2].as_slice(), false, e.kind());
         self.head.forward(&pooled).squeeze_dim(-1)
     }
 }

@@ -13,6 +13,7 @@ use tch::{Device, Kind, Tensor, nn};
 use uav_model::sim::{Env, EnvBatch, FEATURES, FeatureScale, Pair};
 
 use crate::network::{CriticNet, NetworkConfig, PolicyNet};
+use uav_plan::TrainPrecision;
 
 /// Errors of the policy crate.
 #[derive(Debug, thiserror::Error)]
@@ -99,6 +100,19 @@ impl Policy {
             self.half = Some((vs, net));
         }
         Ok(())
+    }
+
+    /// The inference precision.
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    /// The precision training plays in: bfloat16 for a bfloat16 learning pass, else f32.
+    pub fn play_precision(train: TrainPrecision) -> Precision {
+        match train {
+            TrainPrecision::F32 => Precision::F32,
+            TrainPrecision::Bf16 => Precision::Bf16,
+        }
     }
 
     /// The policy network's tensors (weights and batch-norm statistics) as one flat vector,

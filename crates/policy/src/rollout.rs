@@ -1,105 +1,235 @@
 //! Playing training tasks ([`uav_plan::task`]) with the policy into records.
 //!
-//! Whoever plays a task (the single-process trainer, or any worker of the fleet) records the
-//! same episodes from the same weights, so a fleet run with policy lag 0 is the
-//! single-process run.
+//! The tasks of a chunk are played together: every step, one forward pass for the live
+//! rollouts of all of them (of each size: tasks of different sizes step apart). A finished
+//! rollout leaves the batch, and one with a single feasible pair takes it without the
+//! network (its probability is 1). Each task draws from its own random stream, in rollout
+//! order, so whoever plays a chunk (the single-process trainer, or any worker of the fleet)
+//! records the same episodes from the same weights, and a fleet run with policy lag 0 is
+//! the single-process run.
 //!
-//! The behaviour policy runs with batch norm in evaluation mode and no gradient; the
-//! learner recomputes the log-probabilities with gradient in training mode (see
+//! The behaviour policy runs with batch norm in evaluation mode and no gradient, in the
+//! policy's inference precision (bfloat16 when the training file says `precision =
+//! "bf16"`, see [`crate::train`]); the learner recomputes the log-probabilities with gradient in training mode (see
 //! [`crate::learn`]).
 
+use std::ops::Range;
+
 use rand_chacha::ChaCha8Rng;
-use tch::{Device, Kind, Tensor};
+use tch::{Device, Tensor};
 use uav_model::Scenario;
-use uav_model::sim::{EnvBatch, FEATURES, Record, RecordBuf, RecordMut, RecordShape};
+use uav_model::sim::{EnvBatch, FEATURES, Pair, Record, RecordBuf, RecordMut, RecordShape};
 use uav_plan::{Task, TrainConfig};
 
-use crate::policy::{Policy, sample_pairs};
-use crate::tensor::borrow_tensor;
+use crate::policy::{Policy, sample_index};
 
-/// Plays `rollouts` rollouts of `scenario` in lockstep from `policy` (sampling, evaluation
-/// mode, no gradient), writing every step into `out` as it goes; returns the finished record.
-pub fn play<'a>(
-    policy: &Policy,
-    scenario: &Scenario,
-    rng: &mut ChaCha8Rng,
-    out: RecordMut<'a>,
-) -> Record<'a> {
-    play_observed(policy, scenario, rng, out, &mut || {})
+/// One task being played: its scenario, its random stream and where its record goes.
+pub struct Game<'a> {
+    pub scenario: &'a Scenario,
+    pub rng: ChaCha8Rng,
+    pub out: RecordMut<'a>,
 }
 
-/// [`play`], calling `each_step` after every step (a worker's heartbeat).
-pub fn play_observed<'a>(
+/// Plays every game's rollouts from `policy` (sampling, evaluation mode, no gradient),
+/// the games of one size in lockstep, writing every step into the games' records as it
+/// goes; calls `each_step` after every step (a worker's heartbeat). Returns the finished
+/// records in the order of `games`.
+pub fn play_games<'a>(
     policy: &Policy,
-    scenario: &Scenario,
-    rng: &mut ChaCha8Rng,
-    mut out: RecordMut<'a>,
+    games: Vec<Game<'a>>,
     each_step: &mut dyn FnMut(),
-) -> Record<'a> {
-    let shape = out.shape;
-    let (r, u, v) = (shape.rollouts, shape.n_uavs, shape.n_targets);
-    let mut batch = EnvBatch::repeat(scenario, r);
-    let mut rewards = vec![0.0; r];
+) -> Vec<Record<'a>> {
+    let mut sizes: Vec<(usize, usize)> = Vec::new();
+    for g in &games {
+        let size = (g.out.shape.n_uavs, g.out.shape.n_targets);
+        if !sizes.contains(&size) {
+            sizes.push(size);
+        }
+    }
+    let mut done: Vec<Option<Record<'a>>> = (0..games.len()).map(|_| None).collect();
+    let mut waiting: Vec<Option<Game<'a>>> = games.into_iter().map(Some).collect();
+    for size in sizes {
+        let of_size: Vec<usize> = (0..waiting.len())
+            .filter(|&i| {
+                waiting[i]
+                    .as_ref()
+                    .is_some_and(|g| (g.out.shape.n_uavs, g.out.shape.n_targets) == size)
+            })
+            .collect();
+        let group = of_size
+            .iter()
+            .map(|&i| waiting[i].take().expect("not played yet"))
+            .collect();
+        for (i, record) in of_size
+            .into_iter()
+            .zip(play_lockstep(policy, group, each_step))
+        {
+            done[i] = Some(record);
+        }
+    }
+    done.into_iter().map(|r| r.expect("played")).collect()
+}
+
+/// Games of one size, stepped together.
+fn play_lockstep<'a>(
+    policy: &Policy,
+    mut games: Vec<Game<'a>>,
+    each_step: &mut dyn FnMut(),
+) -> Vec<Record<'a>> {
+    let shape = games[0].out.shape;
+    let (u, v) = (shape.n_uavs, shape.n_targets);
+    let (pairs, per_row) = (shape.pairs(), shape.features_per_row());
+    let mut batch = EnvBatch::new(
+        games
+            .iter()
+            .flat_map(|g| std::iter::repeat_n(g.scenario, g.out.shape.rollouts)),
+    );
+    // The games' first environments in the batch, and one past the last.
+    let mut bounds = vec![0];
+    for g in &games {
+        bounds.push(bounds.last().unwrap() + g.out.shape.rollouts);
+    }
+    let n = batch.len();
+    let mut rewards = vec![0.0; n];
+    let mut actions = vec![Pair { uav: 0, target: 0 }; n];
+    let mut chosen = vec![0f32; n];
+    let mut acted = vec![false; n];
+    let mut steps = vec![0usize; games.len()];
+    let (mut xs, mut ms, mut asked, mut probs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut t = 0;
     tch::no_grad(|| {
         while !batch.all_done() {
-            out.write_state(t, &batch);
-            // SAFETY: the record outlives `x`, which is dropped at the end of this step.
-            let x = unsafe {
-                borrow_tensor(
-                    out.features_mut(t),
-                    &[r as i64, u as i64, v as i64, FEATURES as i64],
-                    Kind::Float,
-                )
-            };
-            let x = x.to_device(policy.device);
-            // SAFETY: as above; bytes of 0 and 1 are valid booleans.
-            let m =
-                unsafe { borrow_tensor(out.mask_mut(t), &[r as i64, (u * v) as i64], Kind::Bool) };
-            let m = m.to_device(policy.device);
-            let log_p = policy.net.log_probs(&x, &m, false);
-            let actions = sample_pairs(&log_p.exp(), v, rng);
-            let flat: Vec<i64> = actions
-                .iter()
-                .map(|a| (a.uav * v + a.target) as i64)
-                .collect();
-            let chosen = log_p
-                .gather(
-                    1,
-                    &Tensor::from_slice(&flat)
-                        .view([-1, 1])
-                        .to_device(policy.device),
-                    false,
-                )
-                .to_device(Device::Cpu);
-            let chosen = Vec::<f32>::try_from(chosen.view([-1])).expect("f32 log-probabilities");
-            let live: Vec<bool> = batch.envs().iter().map(|e| !e.is_done()).collect();
+            xs.clear();
+            ms.clear();
+            asked.clear();
+            for (g, game) in games.iter_mut().enumerate() {
+                let envs = bounds[g]..bounds[g + 1];
+                if batch.envs()[envs.clone()].iter().all(|e| e.is_done()) {
+                    continue;
+                }
+                game.out.write_state_from(t, &batch, envs.start);
+                steps[g] = t + 1;
+                let features = game.out.features_mut(t);
+                for (k, e) in envs.enumerate() {
+                    let env = &batch.envs()[e];
+                    acted[e] = !env.is_done();
+                    match env.n_feasible() {
+                        0 => {}
+                        1 => {
+                            let only = env.mask().iter().position(|&f| f).expect("one");
+                            actions[e] = Pair {
+                                uav: only / v,
+                                target: only % v,
+                            };
+                            chosen[e] = 0.0;
+                        }
+                        _ => {
+                            asked.push((g, e));
+                            xs.extend_from_slice(&features[k * per_row..(k + 1) * per_row]);
+                            ms.extend_from_slice(env.mask());
+                        }
+                    }
+                }
+            }
+            if !asked.is_empty() {
+                let rows = asked.len() as i64;
+                let x = Tensor::from_slice(&xs)
+                    .view([rows, u as i64, v as i64, FEATURES as i64])
+                    .to_device(policy.device);
+                let m = Tensor::from_slice(&ms)
+                    .view([rows, pairs as i64])
+                    .to_device(policy.device);
+                let lp = policy.infer_log_probs(&x, &m).to_device(Device::Cpu);
+                let lp = Vec::<f32>::try_from(lp.view([-1])).expect("f32 log-probabilities");
+                for (row, &(g, e)) in asked.iter().enumerate() {
+                    let lp = &lp[row * pairs..(row + 1) * pairs];
+                    probs.clear();
+                    probs.extend(lp.iter().map(|l| l.exp()));
+                    let pick = sample_index(&probs, &mut games[g].rng);
+                    actions[e] = Pair {
+                        uav: pick / v,
+                        target: pick % v,
+                    };
+                    chosen[e] = lp[pick];
+                }
+            }
             batch
                 .step(&actions, &mut rewards)
                 .expect("sampled pairs are feasible");
-            let (a, rw, lp) = out.step_mut(t);
-            for k in 0..r {
-                a[k] = if live[k] { flat[k] as i32 } else { -1 };
-                rw[k] = rewards[k] as f32;
-                lp[k] = if live[k] { chosen[k] } else { 0.0 };
+            for (g, game) in games.iter_mut().enumerate() {
+                if steps[g] != t + 1 {
+                    continue;
+                }
+                let (a, rw, lp) = game.out.step_mut(t);
+                for (k, e) in (bounds[g]..bounds[g + 1]).enumerate() {
+                    let flat = actions[e].uav * v + actions[e].target;
+                    a[k] = if acted[e] { flat as i32 } else { -1 };
+                    rw[k] = rewards[e] as f32;
+                    lp[k] = if acted[e] { chosen[e] } else { 0.0 };
+                }
             }
             t += 1;
             each_step();
         }
     });
-    for (e, env) in out.effectiveness_mut().iter_mut().zip(batch.envs()) {
-        *e = env.effectiveness();
-    }
-    out.finish(t)
+    games
+        .into_iter()
+        .enumerate()
+        .map(|(g, mut game)| {
+            let envs = &batch.envs()[bounds[g]..bounds[g + 1]];
+            for (e, env) in game.out.effectiveness_mut().iter_mut().zip(envs) {
+                *e = env.effectiveness();
+            }
+            game.out.finish(steps[g])
+        })
+        .collect()
 }
 
-/// Plays task `index` of `config` into a buffer of its own.
-pub fn play_task(policy: &Policy, config: &TrainConfig, index: u64) -> RecordBuf {
-    let task = Task::new(config, index);
-    let scenario = task.scenario();
-    let mut buf = RecordBuf::new(RecordShape::of(&scenario, task.rollouts));
-    let mut rng = task.rng(config.seed);
-    let steps = play(policy, &scenario, &mut rng, buf.writer()).steps;
-    buf.steps = steps;
-    buf
+/// Plays `rollouts` rollouts of one scenario into `out`: a game on its own.
+pub fn play<'a>(
+    policy: &Policy,
+    scenario: &'a Scenario,
+    rng: ChaCha8Rng,
+    out: RecordMut<'a>,
+) -> Record<'a> {
+    let game = Game { scenario, rng, out };
+    play_games(policy, vec![game], &mut || {})
+        .pop()
+        .expect("one record")
+}
+
+/// The tasks `tasks` of `config` (one chunk) with their scenarios.
+pub fn chunk_of(config: &TrainConfig, tasks: Range<u64>) -> Vec<(Task, Scenario)> {
+    tasks
+        .map(|k| {
+            let task = Task::new(config, k);
+            (task, task.scenario())
+        })
+        .collect()
+}
+
+/// Plays the tasks `tasks` of `config` together (one chunk), each into a buffer of its own.
+pub fn play_chunk(policy: &Policy, config: &TrainConfig, tasks: Range<u64>) -> Vec<RecordBuf> {
+    let chunk = chunk_of(config, tasks);
+    let mut bufs: Vec<RecordBuf> = chunk
+        .iter()
+        .map(|(task, s)| RecordBuf::new(RecordShape::of(s, task.rollouts)))
+        .collect();
+    let games = chunk
+        .iter()
+        .zip(bufs.iter_mut())
+        .map(|((task, scenario), buf)| Game {
+            scenario,
+            rng: task.rng(config.seed),
+            out: buf.writer(),
+        })
+        .collect();
+    let steps: Vec<usize> = play_games(policy, games, &mut || {})
+        .iter()
+        .map(|r| r.steps)
+        .collect();
+    for (buf, steps) in bufs.iter_mut().zip(steps) {
+        buf.steps = steps;
+    }
+    bufs
 }

@@ -4,9 +4,10 @@
 use std::path::Path;
 
 use tch::Tensor;
-use uav_plan::{NetworkConfig, TrainConfig};
+use uav_plan::{NetworkConfig, TrainConfig, TrainPrecision};
 
 use crate::adam::Adam;
+use crate::bf16::Bf16Copy;
 use crate::policy::{Policy, PolicyError};
 
 /// The checkpoint's tensor that holds the episodes done.
@@ -19,6 +20,8 @@ pub struct TrainState {
     pub episode: usize,
     pub opt_policy: Adam,
     pub opt_critic: Adam,
+    /// The bfloat16 copy the learning passes run on, with `precision = "bf16"`.
+    pub bf16: Option<Bf16Copy>,
 }
 
 impl TrainState {
@@ -27,6 +30,7 @@ impl TrainState {
             episode: 0,
             opt_policy: Adam::new(&policy.policy_vs, config.lr_policy),
             opt_critic: Adam::new(&policy.critic_vs, config.lr_critic),
+            bf16: (config.precision == TrainPrecision::Bf16).then(|| Bf16Copy::new(policy)),
         }
     }
 

@@ -1,7 +1,8 @@
 //! REINFORCE and REINFORCE with a critic baseline (Sec. 3.2, Algorithm 1), in one process.
 //!
 //! Each update plays its tasks ([`crate::rollout`]: `episodes_per_update` episodes on fresh
-//! instances of the training scales, sampled from the current policy) and learns from their
+//! instances of the training scales, sampled from the current policy, `play_chunk` tasks at
+//! a time as one batch) and learns from their
 //! records ([`crate::learn`]): for every step t, G_t = sum_{k>=t} gamma^(k-t) r_k and
 //! delta = G_t - v(s_t) (delta = G_t without the critic); the critic descends
 //! (G_t - v(s_t))^2 and the actor ascends gamma^t * delta * grad log pi(a_t | s_t), plus
@@ -24,12 +25,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::sim::{Record, RecordBuf};
 use uav_model::{Scenario, effectiveness};
-use uav_plan::{CurvePoint, TrainConfig, episodes_per_update, tasks_per_update};
+use uav_plan::{
+    CurvePoint, TrainConfig, chunk_tasks, chunks_before, episodes_per_update, tasks_per_update,
+};
 
 use crate::decode::{Decoding, decode};
 use crate::learn::{self, UpdateStats};
-use crate::policy::{Policy, PolicyError};
-use crate::rollout::play_task;
+use crate::policy::{Policy, PolicyError, Precision};
+use crate::rollout::play_chunk;
 use crate::state::TrainState;
 
 /// Seeds of validation instances are far from the training stream's.
@@ -71,7 +74,7 @@ pub trait Rollouts {
     }
 }
 
-/// The single-process trainer's rollouts: every task played here, in order.
+/// The single-process trainer's rollouts: every chunk of tasks played here, in order.
 pub struct PlayHere<'a> {
     config: &'a TrainConfig,
     /// Called after every update with the number of updates made so far.
@@ -106,11 +109,22 @@ impl Rollouts for PlayHere<'_> {
         count: usize,
         _stop: &AtomicBool,
     ) -> Result<Option<Vec<RecordBuf>>, PolicyError> {
-        Ok(Some(
-            (first..first + count as u64)
-                .map(|k| play_task(policy, self.config, k))
-                .collect(),
-        ))
+        let end = first + count as u64;
+        let mut held = Vec::with_capacity(count);
+        let mut chunk = chunks_before(self.config, first);
+        loop {
+            let tasks = chunk_tasks(self.config, chunk);
+            if tasks.start >= end {
+                break;
+            }
+            held.extend(play_chunk(
+                policy,
+                self.config,
+                tasks.start..tasks.end.min(end),
+            ));
+            chunk += 1;
+        }
+        Ok(Some(held))
     }
 
     fn updated(
@@ -161,6 +175,9 @@ pub fn train_with<R: Rollouts>(
         .collect();
     let tasks = tasks_per_update(config);
     let per_update = episodes_per_update(config);
+    // The tasks are played in the training precision, from a copy made after each update.
+    let play = Policy::play_precision(config.precision);
+    policy.set_precision(play)?;
     let mut rows = Vec::new();
     let mut update = first_episode / per_update;
     while state.episode < first_episode + config.episodes && !stop.load(Ordering::Relaxed) {
@@ -171,12 +188,23 @@ pub fn train_with<R: Rollouts>(
         let stats = learn::update(policy, config, state, &views);
         drop(views);
         drop(held);
+        policy.set_precision(play)?;
         let scales = stats.scales.iter().copied();
         for (e, scale) in stats.returns.iter().zip(scales) {
             state.episode += 1;
             let episode = state.episode;
             let validate =
                 config.validate_every > 0 && episode.is_multiple_of(config.validate_every);
+            // Validation decodes in f32 whatever the training precision, so that curves of
+            // both precisions are scored alike.
+            let validation_greedy = if validate {
+                policy.set_precision(Precision::F32)?;
+                let v = mean_greedy(policy, &validation);
+                policy.set_precision(play)?;
+                Some(v)
+            } else {
+                None
+            };
             let row = CurvePoint {
                 episode,
                 scale,
@@ -184,7 +212,7 @@ pub fn train_with<R: Rollouts>(
                 loss: stats.loss,
                 critic_loss: stats.critic_loss,
                 entropy: stats.entropy,
-                validation_greedy: validate.then(|| mean_greedy(policy, &validation)),
+                validation_greedy,
             };
             writeln!(curve, "{}", row.csv()).map_err(|e| PolicyError::Checkpoint {
                 path: "training curve".into(),

@@ -71,6 +71,33 @@ fn masked_pairs_get_probability_zero_in(precision: Precision) {
 }
 
 #[test]
+fn masked_pairs_keep_probability_zero_in_bf16_training() {
+    // The learning pass's bfloat16 copy, batch norm in training mode, with gradient.
+    let p = Policy::seeded(small(), Device::Cpu, 2);
+    let copy = uav_policy::bf16::Bf16Copy::new(&p);
+    let (x, _) = random_state(6, 10, 6);
+    let mask = Tensor::rand([6, 60], (Kind::Float, Device::Cpu)).gt(0.6);
+    let lp = copy.net.log_probs(&x.to_kind(Kind::BFloat16), &mask, true);
+    assert_eq!(lp.kind(), Kind::Float, "log-probabilities come out in f32");
+    let probs = Vec::<f32>::try_from(lp.exp().view([-1])).unwrap();
+    let feasible = Vec::<bool>::try_from(mask.view([-1])).unwrap();
+    for (pr, &f) in probs.iter().zip(&feasible) {
+        if !f {
+            assert_eq!(*pr, 0.0, "a masked pair has probability exactly 0");
+        }
+    }
+    // Gradients flow to the copy's bfloat16 weights and come back finite, in f32.
+    let picked = lp.masked_fill(&mask.logical_not(), 0.0).sum(Kind::Float);
+    picked.backward();
+    let [grads, _] = copy.gradients();
+    assert!(!grads.is_empty());
+    for (name, g) in &grads {
+        assert_eq!(g.kind(), Kind::Float, "{name}");
+        assert!(g.isfinite().all().int64_value(&[]) == 1, "{name}");
+    }
+}
+
+#[test]
 fn bf16_inference_stays_close_to_f32() {
     let mut p = Policy::seeded(NetworkConfig::default(), Device::Cpu, 3);
     let (x, mask) = random_state(2, 50, 10);
@@ -85,7 +112,7 @@ fn bf16_inference_stays_close_to_f32() {
     let (small_x, small_mask) = random_state(1, 10, 3);
     assert!(
         probabilities(&p, &small_x, &small_mask)
-            .equal(&p.net.log_probs(&small_x, &small_mask, false).exp())
+            .equal(&tch::no_grad(|| p.net.log_probs(&small_x, &small_mask, false)).exp())
     );
     assert!(probabilities(&p, &x, &mask).equal(&half));
 }

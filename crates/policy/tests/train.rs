@@ -5,7 +5,7 @@ use std::sync::atomic::AtomicBool;
 use tch::Device;
 use uav_plan::CURVE_HEADER;
 use uav_policy::Baseline;
-use uav_policy::{NetworkConfig, Policy, TrainConfig, TrainState, train};
+use uav_policy::{NetworkConfig, Policy, TrainConfig, TrainPrecision, TrainState, train};
 
 static GO_ON: AtomicBool = AtomicBool::new(false);
 
@@ -69,6 +69,76 @@ fn same_seed_same_curve_on_one_thread() {
 }
 
 #[test]
+fn bf16_learning_is_reproducible_and_keeps_f32_master_weights() {
+    let config = TrainConfig {
+        episodes: 8,
+        episodes_per_update: 4,
+        samples_per_instance: 2,
+        lr_policy: 1e-3,
+        lr_critic: 1e-3,
+        baseline: Baseline::Critic,
+        validation_instances: 2,
+        validate_every: 4,
+        seed: 3,
+        precision: TrainPrecision::Bf16,
+        play_chunk: 1,
+        ..TrainConfig::default()
+    };
+    let (a, rows) = run(&config);
+    let (b, _) = run(&config);
+    assert_eq!(a, b, "same configuration, same curve");
+    assert!(
+        rows.iter()
+            .all(|r| r.loss.is_finite() && r.critic_loss > 0.0)
+    );
+    let (f32_curve, _) = run(&TrainConfig {
+        precision: TrainPrecision::F32,
+        ..config.clone()
+    });
+    assert_ne!(a, f32_curve, "bf16 computes differently");
+    // The master weights stay f32 and move.
+    tch::set_num_threads(1);
+    let mut policy = Policy::seeded(tiny(), Device::Cpu, 3);
+    let before = policy.flat_weights();
+    let mut state = TrainState::new(&policy, &config);
+    train(&mut policy, &config, &mut state, &mut Vec::new(), &GO_ON).unwrap();
+    for (name, t) in policy.policy_vs.variables() {
+        assert_eq!(t.kind(), tch::Kind::Float, "{name}");
+    }
+    assert_ne!(policy.flat_weights(), before);
+}
+
+#[test]
+fn the_chunk_size_changes_the_batches_not_the_draws() {
+    // Chunks of 1 and of 4 tasks: the same instances and random streams, played in
+    // batches of different sizes. The probabilities may differ in their last bits, which
+    // moves a draw only when it falls within about 1e-7 of a boundary: the episodes agree.
+    let config = TrainConfig {
+        episodes: 8,
+        episodes_per_update: 8,
+        samples_per_instance: 2,
+        baseline: Baseline::Shared,
+        validate_every: 0,
+        play_chunk: 1,
+        ..TrainConfig::default()
+    };
+    let (one, _) = run(&config);
+    let (four, _) = run(&TrainConfig {
+        play_chunk: 4,
+        ..config.clone()
+    });
+    let effectiveness = |curve: &str| -> Vec<f64> {
+        curve
+            .lines()
+            .map(|l| l.split(',').nth(2).unwrap().parse().unwrap())
+            .collect()
+    };
+    let (a, b) = (effectiveness(&one), effectiveness(&four));
+    assert_eq!(a.len(), 8);
+    assert_eq!(a, b);
+}
+
+#[test]
 fn a_resumed_run_continues_exactly() {
     let config = TrainConfig {
         episodes: 8,
@@ -128,7 +198,7 @@ fn run_saving(config: &TrainConfig, path: &std::path::Path) -> (String, ()) {
 
 #[test]
 fn one_update_learns_from_records_of_two_scales() {
-    use uav_policy::rollout::play_task;
+    use uav_policy::rollout::play_chunk;
     let config = TrainConfig {
         episodes_per_update: 4,
         samples_per_instance: 2,
@@ -138,7 +208,8 @@ fn one_update_learns_from_records_of_two_scales() {
         ..TrainConfig::default()
     };
     let policy = Policy::seeded(tiny(), Device::Cpu, 1);
-    let records: Vec<_> = (0..2).map(|k| play_task(&policy, &config, k)).collect();
+    // One chunk of two tasks of different sizes, played together.
+    let records = play_chunk(&policy, &config, 0..2);
     let scales: Vec<_> = records
         .iter()
         .map(|r| (r.shape.n_uavs, r.shape.n_targets))

@@ -63,6 +63,8 @@ pub struct CurveRow {
     /// The training scales, `+`-joined (e.g. `10x10`).
     pub train_scales: String,
     pub baseline: String,
+    /// The learning pass's number format (f32 or bf16).
+    pub precision: String,
     pub seed: u64,
     pub episodes: u32,
     pub episodes_per_update: u32,
@@ -146,6 +148,7 @@ pub fn curve_frame(rows: &[CurveRow]) -> Result<DataFrame> {
         Column::new("job".into(), strs(rows, |r| &r.job)),
         Column::new("train_scales".into(), strs(rows, |r| &r.train_scales)),
         Column::new("baseline".into(), strs(rows, |r| &r.baseline)),
+        Column::new("precision".into(), strs(rows, |r| &r.precision)),
         col("seed", rows, |r| r.seed),
         col("episodes", rows, |r| r.episodes),
         col("episodes_per_update", rows, |r| r.episodes_per_update),

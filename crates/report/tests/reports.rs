@@ -92,6 +92,7 @@ fn write_frames(dir: &Path) {
                 for episode in 1..=300u32 {
                     let wobble = ((episode as u64 * 31 + seed * 17) % 11) as f64 - 5.0;
                     curves.push(CurveRow {
+                        precision: "f32".into(),
                         job: format!("{scale}-{baseline}-{seed}"),
                         train_scales: scale.into(),
                         baseline: baseline.into(),

@@ -72,13 +72,23 @@ impl<'a> EnvBatch<'a> {
     /// Writes every environment's features, back to back, into `out`. All environments
     /// must have the same N_U x N_V (the layout of one tensor).
     pub fn write_features(&self, out: &mut [f32]) {
-        let Some(first) = self.envs.first() else {
+        self.write_features_of(0..self.envs.len(), out);
+    }
+
+    /// Writes the features of environments `range`, back to back, into `out` (all of one
+    /// N_U x N_V).
+    pub fn write_features_of(&self, range: std::ops::Range<usize>, out: &mut [f32]) {
+        let Some(first) = self.envs.get(range.start) else {
             return;
         };
         let size = first.scenario().n_uavs() * first.scenario().n_targets() * FEATURES;
-        assert_eq!(out.len(), size * self.envs.len(), "feature buffer size");
+        assert_eq!(out.len(), size * range.len(), "feature buffer size");
         out.par_chunks_mut(size.max(1))
-            .zip(self.envs.par_iter().zip(self.scales.par_iter()))
+            .zip(
+                self.envs[range.clone()]
+                    .par_iter()
+                    .zip(self.scales[range].par_iter()),
+            )
             .for_each(|(chunk, (env, scale))| env.write_features(scale, chunk));
     }
 }

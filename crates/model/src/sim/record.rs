@@ -151,9 +151,17 @@ impl<'a> RecordMut<'a> {
             self.shape.rollouts,
             "one environment per rollout"
         );
-        batch.write_features(self.features_mut(t));
+        self.write_state_from(t, batch, 0);
+    }
+
+    /// [`RecordMut::write_state`] from the R environments of `batch` that start at `first`
+    /// (one task among several played together).
+    pub fn write_state_from(&mut self, t: usize, batch: &EnvBatch, first: usize) {
+        let r = self.shape.rollouts;
+        batch.write_features_of(first..first + r, self.features_mut(t));
         let pairs = self.shape.pairs();
-        for (m, env) in self.mask_mut(t).chunks_exact_mut(pairs).zip(batch.envs()) {
+        let envs = &batch.envs()[first..first + r];
+        for (m, env) in self.mask_mut(t).chunks_exact_mut(pairs).zip(envs) {
             for (dst, &f) in m.iter_mut().zip(env.mask()) {
                 *dst = f as u8;
             }

@@ -29,6 +29,9 @@ impl Report for Fig3 {
         let jobs = str_values(frame, "job")?;
         let scales = str_values(frame, "train_scales")?;
         let baselines = str_values(frame, "baseline")?;
+        // Runs made before the precision column trained in f32.
+        let precisions = str_values(frame, "precision")
+            .unwrap_or_else(|_| vec!["f32".to_string(); frame.height()]);
         let episode = f64_values(frame, "episode")?;
         let window = f64_values(frame, "episodes_per_update")?;
         let e = f64_values(frame, "sampled_effectiveness")?;
@@ -37,7 +40,9 @@ impl Report for Fig3 {
         for (i, j) in jobs.iter().enumerate() {
             by_job.entry(j).or_default().push(i);
         }
-        // (scales, baseline) -> episode -> smoothed values of the seeds.
+        // (scales, baseline and precision) -> episode -> smoothed values of the seeds. The
+        // precision is named only where the run trained in both.
+        let both = distinct(precisions.iter().cloned()).len() > 1;
         let mut groups: BTreeMap<(String, String), BTreeMap<u64, Vec<f64>>> = BTreeMap::new();
         for rows in by_job.values() {
             let mut rows = rows.clone();
@@ -48,7 +53,11 @@ impl Report for Fig3 {
             });
             let w = window[rows[0]].unwrap_or(1.0).max(1.0) as usize;
             let values: Vec<f64> = rows.iter().map(|&i| e[i].unwrap_or(f64::NAN)).collect();
-            let key = (scales[rows[0]].clone(), baselines[rows[0]].clone());
+            let mut series = baseline_label(&baselines[rows[0]]);
+            if both {
+                series = format!("{series}, {}", precisions[rows[0]]);
+            }
+            let key = (scales[rows[0]].clone(), series);
             let curve = groups.entry(key).or_default();
             for (k, &i) in rows.iter().enumerate() {
                 let from = (k + 1).saturating_sub(w);
@@ -81,14 +90,12 @@ impl Report for Fig3 {
                         let seeds = curve.values().next().map_or(0, |v| v.len());
                         if let Some(last) = points.last() {
                             finals.push(format!(
-                                "{} at {scale}: {:.1} after {} episodes ({seeds} seeds)",
-                                baseline_label(b),
-                                last.1,
-                                last.0
+                                "{b} at {scale}: {:.1} after {} episodes ({seeds} seeds)",
+                                last.1, last.0
                             ));
                         }
                         Line {
-                            label: format!("{} ({seeds} seeds)", baseline_label(b)),
+                            label: format!("{b} ({seeds} seeds)"),
                             points,
                         }
                     })

@@ -11,12 +11,16 @@
 //! - `bench train`: training throughput of `orchestrator train` with 0 (single process), 1,
 //!   2, ... workers, and the scaling efficiency.
 //!
+//! - `bench update`: one training update in this process, play and learn timed apart, in
+//!   f32 and bf16, the learning pass's GFLOP/s beside the matrix-product rate.
+//!
 //! - `bench decode`: the RL decoders, one instance at a time against a scale's instances as
 //!   one batch ([`decode`]).
 //!
 //! All print a Markdown table and write it as CSV with `--csv`.
 
 mod decode;
+mod update;
 
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
@@ -45,6 +49,9 @@ enum Which {
     Train(TrainArgs),
     /// RL decoding latency, single and batched, and whether both give the same plans.
     Decode(decode::DecodeArgs),
+    /// One training update in this process: play and learn timed apart, f32 and bf16,
+    /// GFLOP/s against the matrix-product rate.
+    Update(update::UpdateArgs),
 }
 
 #[derive(clap::Args)]
@@ -85,6 +92,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Which::Transport(a) => transport(a),
         Which::Train(a) => train(a),
         Which::Decode(a) => decode::decode_bench(a),
+        Which::Update(a) => update::update_bench(a),
     }
     .map(|_| ExitCode::SUCCESS)
 }
@@ -138,6 +146,7 @@ fn over_iceoryx2(
         max_words: rec.shape.words(),
         depth: 16,
         held: 2,
+        loans: 1,
     };
     let ready = std::sync::Barrier::new(2);
     let bytes = (rec.shape.words() * 8) as u64 * n as u64;
