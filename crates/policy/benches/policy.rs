@@ -13,20 +13,10 @@ use tch::{Device, Kind, Tensor};
 use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::sim::FEATURES;
 use uav_policy::Baseline;
+use uav_policy::throughput::forward_flops;
 use uav_policy::{
     Decoding, NetworkConfig, Policy, Precision, TrainConfig, TrainState, decode, train,
 };
-
-/// Multiply-adds of one policy forward pass over a batch, times two.
-fn forward_flops(c: &NetworkConfig, b: i64, u: i64, v: i64) -> u64 {
-    let (h, ff, p) = (c.hidden, c.ff, u * v);
-    let projections = 4 * p * h * h; // q, k, v, out
-    let feed_forward = 2 * p * h * ff;
-    let agent_wise = projections + 2 * v * u * u * h + feed_forward;
-    let task_wise = projections + 2 * u * v * v * h + feed_forward;
-    let per_state = p * FEATURES as i64 * h + c.stacks * (agent_wise + task_wise) + p * h;
-    (2 * b * per_state) as u64
-}
 
 fn forward(cr: &mut Criterion) {
     let c = NetworkConfig::default();
@@ -35,7 +25,7 @@ fn forward(cr: &mut Criterion) {
     for (b, u, v) in [(1, 10, 3), (1, 50, 10), (10, 50, 10)] {
         let x = Tensor::rand([b, u, v, FEATURES as i64], (Kind::Float, Device::Cpu));
         let mask = Tensor::ones([b, u * v], (Kind::Bool, Device::Cpu));
-        g.throughput(Throughput::Elements(forward_flops(&c, b, u, v)));
+        g.throughput(Throughput::Elements(forward_flops(&c, b, u, v) as u64));
         for precision in [Precision::F32, Precision::Bf16] {
             policy.set_precision(precision).unwrap();
             g.bench_function(

@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 use std::sync::Mutex;
 
-use tch::{Device, Tensor};
+use tch::Device;
 use uav_model::sim::{EnvBatch, Pair};
 use uav_model::{Scenario, Solution, effectiveness};
 pub use uav_solvers::Decoding;
@@ -200,7 +200,6 @@ fn decode_one_size(
             }
         }
         if open.iter().any(|o| !o.is_empty()) {
-            let (x, m) = input.tensors(&batch, policy.device);
             for bf16 in [false, true] {
                 let members: Vec<usize> = (0..n)
                     .filter(|&i| {
@@ -211,18 +210,10 @@ fn decode_one_size(
                 if members.is_empty() {
                     continue;
                 }
+                // Only the rollouts with a choice to make are written and passed.
                 let rows: Vec<usize> = members.iter().flat_map(|&i| open[i].clone()).collect();
-                let log_p = if rows.len() == n * k {
-                    policy.infer_log_probs_in(&x, &m, bf16)
-                } else {
-                    let index: Vec<i64> = rows.iter().map(|&r| r as i64).collect();
-                    let index = Tensor::from_slice(&index).to_device(policy.device);
-                    policy.infer_log_probs_in(
-                        &x.index_select(0, &index),
-                        &m.index_select(0, &index),
-                        bf16,
-                    )
-                };
+                let (x, m) = input.tensors_of(&batch, &rows, policy.device);
+                let log_p = policy.infer_log_probs_in(&x, &m, bf16);
                 match decoding {
                     Decoding::Greedy => {
                         let picked = pairs_of(&log_p.argmax(-1, false), n_targets);

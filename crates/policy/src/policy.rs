@@ -316,8 +316,8 @@ pub fn state_tensors(
     (x, mask)
 }
 
-/// Reusable buffers that turn a batch of environments of one N_U x N_V into the network's
-/// input `[B, U, V, 12]` and mask `[B, U * V]`.
+/// Reusable buffers that turn environments of one N_U x N_V (some rows of a batch) into the
+/// network's input `[B, U, V, 12]` and mask `[B, U * V]`.
 #[derive(Debug, Default)]
 pub struct BatchInput {
     features: Vec<f32>,
@@ -325,17 +325,22 @@ pub struct BatchInput {
 }
 
 impl BatchInput {
-    pub fn tensors(&mut self, batch: &EnvBatch, device: Device) -> (Tensor, Tensor) {
-        let b = batch.len();
-        let s = batch.envs()[0].scenario();
+    /// The input of the environments at `rows` of `batch`, in that order.
+    pub fn tensors_of(
+        &mut self,
+        batch: &EnvBatch,
+        rows: &[usize],
+        device: Device,
+    ) -> (Tensor, Tensor) {
+        let s = batch.envs()[rows[0]].scenario();
         let (u, v) = (s.n_uavs(), s.n_targets());
-        self.features.resize(b * u * v * FEATURES, 0.0);
-        self.mask.resize(b * u * v, false);
-        batch.write_features(&mut self.features);
-        for (m, env) in self.mask.chunks_exact_mut(u * v).zip(batch.envs()) {
-            m.copy_from_slice(env.mask());
+        self.features.resize(rows.len() * u * v * FEATURES, 0.0);
+        self.mask.clear();
+        batch.write_features_at(rows, &mut self.features);
+        for &r in rows {
+            self.mask.extend_from_slice(batch.envs()[r].mask());
         }
-        let (b, u, v) = (b as i64, u as i64, v as i64);
+        let (b, u, v) = (rows.len() as i64, u as i64, v as i64);
         let x = Tensor::from_slice(&self.features)
             .view([b, u, v, FEATURES as i64])
             .to_device(device);

@@ -75,6 +75,20 @@ impl<'a> EnvBatch<'a> {
         self.write_features_of(0..self.envs.len(), out);
     }
 
+    /// Writes the features of the environments at `indices`, back to back, into `out` (all
+    /// of one N_U x N_V): the rollouts still deciding, without the finished ones.
+    pub fn write_features_at(&self, indices: &[usize], out: &mut [f32]) {
+        let Some(&first) = indices.first() else {
+            return;
+        };
+        let s = self.envs[first].scenario();
+        let size = s.n_uavs() * s.n_targets() * FEATURES;
+        assert_eq!(out.len(), size * indices.len(), "feature buffer size");
+        out.par_chunks_mut(size.max(1))
+            .zip(indices.par_iter())
+            .for_each(|(chunk, &k)| self.envs[k].write_features(&self.scales[k], chunk));
+    }
+
     /// Writes the features of environments `range`, back to back, into `out` (all of one
     /// N_U x N_V).
     pub fn write_features_of(&self, range: std::ops::Range<usize>, out: &mut [f32]) {
