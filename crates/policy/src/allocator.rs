@@ -10,8 +10,12 @@
 //! peak memory until it ends.
 
 /// Makes glibc's malloc serve every request from its heap and never return freed memory
-/// to the system. Does nothing on other C libraries.
+/// to the system. Does nothing on other C libraries, or where `UAV_SYSTEM_MALLOC` is set
+/// (to compare).
 pub fn keep_freed_memory() {
+    if std::env::var_os("UAV_SYSTEM_MALLOC").is_some() {
+        return;
+    }
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only changes the allocator's tuning; it is called before the
     // allocations it affects and takes plain integers.

@@ -53,19 +53,16 @@ impl SelfAttention {
     fn forward(&self, x: &Tensor) -> Tensor {
         let (g, s, h) = x.size3().expect("[groups, set, hidden]");
         let dk = h / self.heads;
-        // One projection for q, k and v: their weights side by side (the checkpoint keeps
-        // the paper's three matrices apart).
-        let w = Tensor::cat(&[&self.q.ws, &self.k.ws, &self.v.ws], 0);
-        let bias = [&self.q.bs, &self.k.bs, &self.v.bs].map(|b| b.as_ref().expect("a bias"));
-        let qkv = x
-            .linear(&w, Some(Tensor::cat(&bias, 0)))
-            .view([g, s, 3, self.heads, dk])
-            .permute([2, 0, 3, 1, 4]);
-        let (q, k, v) = (qkv.get(0), qkv.get(1), qkv.get(2));
+        let split = |t: Tensor| t.view([g, s, self.heads, dk]).transpose(1, 2);
+        let (q, k, v) = (
+            split(self.q.forward(x)),
+            split(self.k.forward(x)),
+            split(self.v.forward(x)),
+        );
         // softmax(q k^T / sqrt(d_k)) v. Over sets of 3 to 50, libtorch's fused kernel is
-        // the faster in f32 and two batched products the faster in bfloat16 (measured by
-        // `cargo run --release -p uav-policy --example attention`).
-        let mixed = if x.kind() == Kind::BFloat16 {
+        // the faster except for the bfloat16 training pass, where two batched products are
+        // (forward and backward; `cargo run --release -p uav-policy --example attention`).
+        let mixed = if x.kind() == Kind::BFloat16 && x.requires_grad() {
             let scores = q.matmul(&k.transpose(-2, -1)) * (1.0 / (dk as f64).sqrt());
             scores.softmax(-1, Kind::BFloat16).matmul(&v)
         } else {
