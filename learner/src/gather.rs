@@ -77,11 +77,7 @@ impl FleetRollouts {
     pub fn new(plan: FleetPlan, n_floats: usize, total_tasks: u64) -> anyhow::Result<Self> {
         let names = ServiceNames::of(&plan.run_id);
         let node = FleetNode::new("learner")?;
-        let queue = EpisodeQueue::bounded(
-            plan.max_record_words(),
-            plan.outstanding_tasks(),
-            plan.train.play_chunk.max(1),
-        );
+        let queue = EpisodeQueue::of(&plan);
         Ok(FleetRollouts {
             episodes: EpisodeReceiver::new(&node, &names, queue)?,
             weights: WeightsSender::new(&node, &names, n_floats)?,

@@ -48,7 +48,7 @@ pub struct TrainFile {
     pub validation_instances: usize,
     pub validate_every: usize,
     /// Tasks played together as one batch (and what a fleet worker plays at a time).
-    #[serde(default = "eight")]
+    #[serde(default = "default_play_chunk")]
     pub play_chunk: usize,
     /// The learning pass's number format: "f32" or "bf16".
     #[serde(default)]
@@ -70,8 +70,8 @@ fn one() -> usize {
     1
 }
 
-fn eight() -> usize {
-    8
+fn default_play_chunk() -> usize {
+    TrainConfig::default().play_chunk
 }
 
 /// A training file's text as a table, for experiments that override some of its keys.

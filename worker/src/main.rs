@@ -5,8 +5,9 @@
 //! the policy (CPU, one libtorch thread, no gradient) play a chunk's tasks together and
 //! write each step straight into the tasks' loaned shared-memory samples, which are sent
 //! when the chunk is done. A chunk is started only inside the window the newest weights
-//! open, which bounds the policy lag; outside it the worker waits for newer weights. Heartbeats go out every 200 ms, also during a long task. Ends
-//! when the learner says training is over, or on SIGINT / SIGTERM.
+//! open, which bounds the policy lag; outside it the worker waits for newer weights.
+//! Heartbeats go out every 200 ms, also during a long chunk. Ends when the learner says
+//! training is over, or on SIGINT / SIGTERM.
 //!
 //! Started by `orchestrator train CONFIG --workers N`.
 
@@ -24,7 +25,7 @@ use uav_fleet::{
 use uav_model::sim::RecordShape;
 use uav_plan::{FleetPlan, TaskWindow, chunk_tasks};
 use uav_policy::Policy;
-use uav_policy::rollout::{Game, chunk_of, play_games};
+use uav_policy::rollout::{chunk_of, play_chunk_into};
 
 #[derive(Parser)]
 #[command(name = "worker", version, about = "A rollout process of the fleet")]
@@ -81,11 +82,7 @@ fn run() -> anyhow::Result<ExitCode> {
     tch::set_num_threads(1);
     let names = ServiceNames::of(&plan.run_id);
     let node = FleetNode::new(&format!("worker-{}-{}", args.slot, args.incarnation))?;
-    let queue = EpisodeQueue::bounded(
-        plan.max_record_words(),
-        plan.outstanding_tasks(),
-        plan.train.play_chunk.max(1),
-    );
+    let queue = EpisodeQueue::of(&plan);
     let mut sender = EpisodeSender::new(&node, &names, queue, args.slot, args.incarnation)
         .context("opening the episode service")?;
     let weights = WeightsReceiver::new(&node, &names).context("opening the weights service")?;
@@ -138,27 +135,17 @@ fn run() -> anyhow::Result<ExitCode> {
             continue;
         };
         next = chunk;
-        let tasks = chunk_tasks(&plan.train, chunk);
-        let games = chunk_of(&plan.train, tasks.start..tasks.end.min(h.total_tasks));
-        let shapes: Vec<(RecordShape, u64)> = games
+        let range = chunk_tasks(&plan.train, chunk);
+        let tasks = chunk_of(&plan.train, range.start..range.end.min(h.total_tasks));
+        let shapes: Vec<(RecordShape, u64)> = tasks
             .iter()
             .map(|(task, s)| (RecordShape::of(s, task.rollouts), task.index))
             .collect();
         let sent = sender.sent();
         sender.send_chunk(&shapes, h.version, |records| {
-            let games = games
-                .iter()
-                .zip(records)
-                .map(|((task, scenario), out)| Game {
-                    scenario,
-                    rng: task.rng(plan.train.seed),
-                    out,
-                })
-                .collect();
-            play_games(&policy, games, &mut || beats.maybe(sent, version))
-                .iter()
-                .map(|r| r.steps)
-                .collect()
+            play_chunk_into(&policy, &plan.train, &tasks, records, &mut || {
+                beats.maybe(sent, version)
+            })
         })?;
         next += slots;
     }

@@ -5,6 +5,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use uav_model::sim::{Record, RecordMut, RecordShape};
+use uav_plan::FleetPlan;
 
 use crate::{FleetError, FleetNode, Result, ServiceNames};
 
@@ -76,14 +77,15 @@ pub struct EpisodeQueue {
 }
 
 impl EpisodeQueue {
-    /// A queue for records of up to `max_words` that holds, and lets the learner hold,
-    /// `outstanding` samples, filled `loans` at a time.
-    pub fn bounded(max_words: usize, outstanding: usize, loans: usize) -> Self {
+    /// The queue of a run, as its learner and every worker size it: records of up to the
+    /// plan's largest, as many held as may be outstanding, a chunk's filled at a time.
+    pub fn of(plan: &FleetPlan) -> Self {
+        let outstanding = plan.outstanding_tasks();
         EpisodeQueue {
-            max_words,
+            max_words: plan.max_record_words(),
             depth: outstanding,
             held: outstanding,
-            loans,
+            loans: plan.train.play_chunk.max(1),
         }
     }
 }
@@ -161,7 +163,6 @@ impl EpisodeSender {
         self.send_with(shape, task, weight_version, true, fill)
     }
 
-    /// [`Self::send`], with the checksum (one pass over the payload) only when `checked`.
     /// Sends the records of several tasks filled together (a chunk): `fill` gets one
     /// loaned sample per `(shape, task)` and returns each record's steps; the samples go
     /// out in order, each with its sequence number and checksum.
@@ -173,11 +174,7 @@ impl EpisodeSender {
     ) -> Result<Vec<EpisodeHeader>> {
         let mut samples = Vec::with_capacity(tasks.len());
         for (shape, _) in tasks {
-            samples.push(
-                self.publisher
-                    .loan_slice(shape.words())
-                    .map_err(|e| FleetError::new("loaning an episode sample", e))?,
-            );
+            samples.push(self.loan(*shape)?);
         }
         let records = samples
             .iter_mut()
@@ -185,49 +182,17 @@ impl EpisodeSender {
             .map(|(sample, (shape, _))| RecordMut::new(*shape, sample.payload_mut()))
             .collect();
         let steps = fill(records);
-        let mut headers = Vec::with_capacity(tasks.len());
-        for ((mut sample, &(shape, task)), steps) in samples.into_iter().zip(tasks).zip(steps) {
-            let header = self.header(
-                shape,
-                task,
-                weight_version,
-                steps,
-                checksum(sample.payload()),
-            );
-            *sample.user_header_mut() = header;
-            sample
-                .send()
-                .map_err(|e| FleetError::new("sending an episode", e))?;
-            self.seq += 1;
-            headers.push(header);
-        }
-        Ok(headers)
+        samples
+            .into_iter()
+            .zip(tasks)
+            .zip(steps)
+            .map(|((sample, &(shape, task)), steps)| {
+                self.publish(sample, shape, task, weight_version, steps, true)
+            })
+            .collect()
     }
 
-    fn header(
-        &self,
-        shape: RecordShape,
-        task: u64,
-        weight_version: u64,
-        steps: usize,
-        checksum: u64,
-    ) -> EpisodeHeader {
-        EpisodeHeader {
-            worker: self.worker,
-            incarnation: self.incarnation,
-            seq: self.seq,
-            task,
-            weight_version,
-            steps: steps as u32,
-            steps_cap: shape.steps_cap as u32,
-            rollouts: shape.rollouts as u32,
-            n_uavs: shape.n_uavs as u32,
-            n_targets: shape.n_targets as u32,
-            checked: 1,
-            checksum,
-        }
-    }
-
+    /// [`Self::send`], with the checksum (one pass over the payload) only when `checked`.
     pub fn send_with(
         &mut self,
         shape: RecordShape,
@@ -236,11 +201,28 @@ impl EpisodeSender {
         checked: bool,
         fill: impl for<'a> FnOnce(RecordMut<'a>) -> Record<'a>,
     ) -> Result<EpisodeHeader> {
-        let mut sample = self
-            .publisher
-            .loan_slice(shape.words())
-            .map_err(|e| FleetError::new("loaning an episode sample", e))?;
+        let mut sample = self.loan(shape)?;
         let steps = fill(RecordMut::new(shape, sample.payload_mut())).steps;
+        self.publish(sample, shape, task, weight_version, steps, checked)
+    }
+
+    fn loan(&self, shape: RecordShape) -> Result<EpisodeSample> {
+        self.publisher
+            .loan_slice(shape.words())
+            .map_err(|e| FleetError::new("loaning an episode sample", e))
+    }
+
+    /// Heads a filled sample with the next sequence number (and its checksum when
+    /// `checked`) and sends it.
+    fn publish(
+        &mut self,
+        mut sample: EpisodeSample,
+        shape: RecordShape,
+        task: u64,
+        weight_version: u64,
+        steps: usize,
+        checked: bool,
+    ) -> Result<EpisodeHeader> {
         let header = EpisodeHeader {
             worker: self.worker,
             incarnation: self.incarnation,
@@ -267,6 +249,9 @@ impl EpisodeSender {
         Ok(header)
     }
 }
+
+/// A loaned episode sample.
+type EpisodeSample = iceoryx2::sample_mut::SampleMut<ipc::Service, [u64], EpisodeHeader>;
 
 /// The learner's end.
 pub struct EpisodeReceiver {

@@ -42,11 +42,24 @@ pub enum TrainPrecision {
 }
 
 impl TrainPrecision {
+    pub const ALL: [TrainPrecision; 2] = [TrainPrecision::F32, TrainPrecision::Bf16];
+
+    /// Its name in training files, curves and flags.
     pub fn as_str(self) -> &'static str {
         match self {
             TrainPrecision::F32 => "f32",
             TrainPrecision::Bf16 => "bf16",
         }
+    }
+}
+
+impl std::str::FromStr for TrainPrecision {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        TrainPrecision::ALL
+            .into_iter()
+            .find(|p| p.as_str() == s)
+            .ok_or_else(|| format!("unknown precision `{s}` (expected f32 or bf16)"))
     }
 }
 
@@ -142,5 +155,17 @@ mod tests {
             assert_eq!(b.as_str().parse::<Baseline>(), Ok(b));
         }
         assert!("oracle".parse::<Baseline>().unwrap_err().contains("oracle"));
+    }
+
+    #[test]
+    fn a_precision_has_one_name_in_files_curves_and_flags() {
+        for p in TrainPrecision::ALL {
+            assert_eq!(
+                serde_json::to_string(&p).unwrap(),
+                format!("\"{}\"", p.as_str())
+            );
+            assert_eq!(p.as_str().parse::<TrainPrecision>(), Ok(p));
+        }
+        assert!("f16".parse::<TrainPrecision>().unwrap_err().contains("f16"));
     }
 }

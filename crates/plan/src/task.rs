@@ -71,13 +71,18 @@ pub fn chunks_per_update(config: &TrainConfig) -> usize {
     tasks_per_update(config).div_ceil(config.play_chunk.max(1))
 }
 
-/// The tasks of chunk `number`.
-pub fn chunk_tasks(config: &TrainConfig, number: u64) -> std::ops::Range<u64> {
-    let (g, c) = (
+/// (tasks per update, tasks per chunk, chunks per update).
+fn chunking(config: &TrainConfig) -> (u64, u64, u64) {
+    (
         tasks_per_update(config) as u64,
         config.play_chunk.max(1) as u64,
-    );
-    let per = chunks_per_update(config) as u64;
+        chunks_per_update(config) as u64,
+    )
+}
+
+/// The tasks of chunk `number`.
+pub fn chunk_tasks(config: &TrainConfig, number: u64) -> std::ops::Range<u64> {
+    let (g, c, per) = chunking(config);
     let (update, k) = (number / per, number % per);
     let first = update * g + k * c;
     first..(first + c).min((update + 1) * g)
@@ -86,11 +91,7 @@ pub fn chunk_tasks(config: &TrainConfig, number: u64) -> std::ops::Range<u64> {
 /// How many chunks start before task `task`: the chunks of tasks `0 .. task`, counting
 /// one that `task` cuts.
 pub fn chunks_before(config: &TrainConfig, task: u64) -> u64 {
-    let (g, c) = (
-        tasks_per_update(config) as u64,
-        config.play_chunk.max(1) as u64,
-    );
-    let per = chunks_per_update(config) as u64;
+    let (g, c, per) = chunking(config);
     (task / g) * per + (task % g).div_ceil(c)
 }
 

@@ -1,113 +1,75 @@
+//! Where the attention's time goes, and which form of it is faster: libtorch's fused kernel
+//! against two batched products, over the sets the policy attends over (3, 10 and 50), in
+//! f32 and bfloat16, for inference (no gradient) and for training (forward and backward).
+//! Also a ReLU over a 35 MB activation, where page-ins show: run it once as it is and once
+//! with `UAV_SYSTEM_MALLOC=1` to see what [`uav_policy::allocator`] saves.
+//!
+//! `cargo run --release -p uav-policy --example attention`
+
 use std::time::Instant;
+
 use tch::{Device, Kind, Tensor};
-fn time(name: &str, n: usize, f: impl Fn() -> Tensor) {
+
+/// Mean milliseconds of `f` over `n` calls after one warm-up; with `backward`, each call
+/// also back-propagates the sum of its result.
+fn ms(n: usize, backward: bool, f: impl Fn() -> Tensor) -> f64 {
     let _ = f();
     let t = Instant::now();
     for _ in 0..n {
         let y = f();
-        y.sum(Kind::Float).backward();
+        if backward {
+            y.sum(Kind::Float).backward();
+        }
     }
-    println!(
-        "{name}: {:.3} ms fwd+bwd",
-        t.elapsed().as_secs_f64() * 1e3 / n as f64
-    );
+    t.elapsed().as_secs_f64() * 1e3 / n as f64
 }
+
+/// softmax(q k^T / sqrt(d_k)) v over `[groups, heads, set, d_k]`.
+fn attend(q: &Tensor, k: &Tensor, v: &Tensor, fused: bool) -> Tensor {
+    if fused {
+        Tensor::scaled_dot_product_attention(q, k, v, None::<Tensor>, 0.0, false, None, false)
+    } else {
+        let scores = q.matmul(&k.transpose(-2, -1)) * (1.0 / (q.size()[3] as f64).sqrt());
+        scores.softmax(-1, q.kind()).matmul(v)
+    }
+}
+
 fn main() {
     uav_policy::allocator::keep_freed_memory();
+    let (heads, dk) = (4i64, 32i64);
+    // About 17,000 pair rows per pass: half an update's states at 10x3.
+    let rows = 17_280i64;
+    println!("| kind | set | mode | fused kernel, ms | two products, ms |\n|---|---|---|---|---|");
     for kind in [Kind::Float, Kind::BFloat16] {
-        println!("== {kind:?}");
-        let opts = (kind, Device::Cpu);
-        let (b, u, v, h) = (576i64, 10i64, 3i64, 128i64);
-        let rows = b * u * v;
-        let x = Tensor::rand([b, u, v, h], opts).set_requires_grad(true);
-        let w = Tensor::rand([3 * h, h], opts).set_requires_grad(true);
-        let wo = Tensor::rand([h, h], opts).set_requires_grad(true);
-        let w1 = Tensor::rand([512, h], opts).set_requires_grad(true);
-        let w2 = Tensor::rand([h, 512], opts).set_requires_grad(true);
-        let bias = Tensor::rand([3 * h], opts).set_requires_grad(true);
-        time("qkv linear", 5, || x.linear(&w, Some(&bias)));
-        time("out linear", 5, || x.linear(&wo, None::<Tensor>));
-        time("ff1 relu ff2", 5, || {
-            x.linear(&w1, None::<Tensor>)
-                .relu()
-                .linear(&w2, None::<Tensor>)
-        });
-        time("permute-reshape", 5, || {
-            x.permute([0, 2, 1, 3]).reshape([b * v, u, h])
-        });
-        let qkv = x.view([b * v, u, h]);
-        time("split+sdpa+merge (S=10)", 5, || {
-            let y = qkv
-                .linear(&w, Some(&bias))
-                .view([b * v, u, 3, 4, 32])
-                .permute([2, 0, 3, 1, 4]);
-            let m = Tensor::scaled_dot_product_attention(
-                &y.get(0),
-                &y.get(1),
-                &y.get(2),
-                None::<Tensor>,
-                0.0,
-                false,
-                None,
-                false,
-            );
-            m.transpose(1, 2).contiguous().view([b * v, u, h])
-        });
-        time("split+math+merge (S=10)", 5, || {
-            let y = qkv
-                .linear(&w, Some(&bias))
-                .view([b * v, u, 3, 4, 32])
-                .permute([2, 0, 3, 1, 4]);
-            let s = y.get(0).matmul(&y.get(1).transpose(-2, -1)) * 0.17;
-            let m = s.softmax(-1, kind).matmul(&y.get(2));
-            m.transpose(1, 2).contiguous().view([b * v, u, h])
-        });
-        let qkv3 = x.view([b * u, v, h]);
-        time("split+math+merge (S=3)", 5, || {
-            let y = qkv3
-                .linear(&w, Some(&bias))
-                .view([b * u, v, 3, 4, 32])
-                .permute([2, 0, 3, 1, 4]);
-            let s = y.get(0).matmul(&y.get(1).transpose(-2, -1)) * 0.17;
-            let m = s.softmax(-1, kind).matmul(&y.get(2));
-            m.transpose(1, 2).contiguous().view([b * u, v, h])
-        });
-        time("split+sdpa+merge (S=3)", 5, || {
-            let y = qkv3
-                .linear(&w, Some(&bias))
-                .view([b * u, v, 3, 4, 32])
-                .permute([2, 0, 3, 1, 4]);
-            let m = Tensor::scaled_dot_product_attention(
-                &y.get(0),
-                &y.get(1),
-                &y.get(2),
-                None::<Tensor>,
-                0.0,
-                false,
-                None,
-                false,
-            );
-            m.transpose(1, 2).contiguous().view([b * u, v, h])
-        });
-        let bnw = Tensor::ones([h], (Kind::Float, Device::Cpu)).set_requires_grad(true);
-        let bnb = Tensor::zeros([h], (Kind::Float, Device::Cpu)).set_requires_grad(true);
-        let (rm, rv) = (
-            Tensor::zeros([h], (Kind::Float, Device::Cpu)),
-            Tensor::ones([h], (Kind::Float, Device::Cpu)),
-        );
-        let x2 = x.view([rows, h]);
-        time("add + bn train", 5, || {
-            Tensor::batch_norm(
-                &(&x2 + &x2),
-                Some(&bnw),
-                Some(&bnb),
-                Some(&rm),
-                Some(&rv),
-                true,
-                0.1,
-                1e-5,
-                false,
-            )
-        });
+        for set in [3i64, 10, 50] {
+            let groups = rows / set;
+            for train in [false, true] {
+                let qkv = || {
+                    Tensor::rand([groups, heads, set, dk], (kind, Device::Cpu))
+                        .set_requires_grad(train)
+                };
+                let (q, k, v) = (qkv(), qkv(), qkv());
+                let time = |fused| {
+                    if train {
+                        ms(5, true, || attend(&q, &k, &v, fused))
+                    } else {
+                        tch::no_grad(|| ms(5, false, || attend(&q, &k, &v, fused)))
+                    }
+                };
+                println!(
+                    "| {kind:?} | {set} | {} | {:.2} | {:.2} |",
+                    if train {
+                        "forward + backward"
+                    } else {
+                        "inference"
+                    },
+                    time(true),
+                    time(false)
+                );
+            }
+        }
     }
+    let x = Tensor::rand([rows, 512], (Kind::Float, Device::Cpu));
+    let relu = tch::no_grad(|| ms(10, false, || x.relu()));
+    println!("\nReLU over a {rows} x 512 f32 activation (35 MB): {relu:.2} ms");
 }

@@ -3,8 +3,9 @@
 //! glibc's malloc serves requests above 32 MB (and, by its dynamic threshold, many smaller
 //! ones) with fresh `mmap`s and unmaps them on free, so every large activation of a forward
 //! or backward pass is paged in again, zeroed by the kernel, page by page. On the project's
-//! 2-core VM this made a `relu` over a 35 MB tensor 3x slower than over reused memory
-//! (`cargo run --release -p uav-policy --example attention`). Binaries that run the
+//! 2-core VM this made a `relu` over a 35 MB tensor 3-4x slower than over reused memory
+//! (`cargo run --release -p uav-policy --example attention`, with and without
+//! `UAV_SYSTEM_MALLOC=1`). Binaries that run the
 //! network call [`keep_freed_memory`] first: every allocation then comes from the heap,
 //! and freed memory stays there for the next pass. The price is that a process keeps its
 //! peak memory until it ends.

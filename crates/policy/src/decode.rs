@@ -15,7 +15,7 @@ use uav_solvers::{BuildError, BuildRl, Method, SolveError, Solver};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::policy::{BatchInput, Policy, Precision, pairs_of, sample_index};
+use crate::policy::{BatchInput, Policy, Precision, pairs_of, sample_index, sizes_in_order};
 
 /// A trained policy used as a solver. The policy sits behind a mutex because libtorch
 /// tensors may not be shared between threads.
@@ -129,13 +129,7 @@ pub fn decode_batch(
     seeds: &[u64],
 ) -> Vec<Solution> {
     assert_eq!(scenarios.len(), seeds.len(), "one seed per scenario");
-    let mut sizes: Vec<(usize, usize)> = Vec::new();
-    for s in scenarios {
-        let size = (s.n_uavs(), s.n_targets());
-        if !sizes.contains(&size) {
-            sizes.push(size);
-        }
-    }
+    let sizes = sizes_in_order(scenarios.iter().map(|s| (s.n_uavs(), s.n_targets())));
     let mut out: Vec<Option<Solution>> = vec![None; scenarios.len()];
     for size in sizes {
         let members: Vec<usize> = (0..scenarios.len())

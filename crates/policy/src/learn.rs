@@ -17,7 +17,7 @@ use uav_model::sim::{FEATURES, Record};
 
 use uav_plan::{Baseline, TrainConfig};
 
-use crate::policy::Policy;
+use crate::policy::{Policy, sizes_in_order};
 use crate::state::TrainState;
 
 /// At most this many (state, pair) rows go through the network at once, which bounds the
@@ -147,14 +147,8 @@ pub fn update(
     let episodes: usize = records.iter().map(|r| r.shape.rollouts).sum();
     let n = episodes.max(1) as f64;
     // Records of one scale form one batch; the scales in order of first appearance.
-    let mut scales: Vec<(usize, usize)> = Vec::new();
-    for r in records {
-        let s = (r.shape.n_uavs, r.shape.n_targets);
-        if !scales.contains(&s) {
-            scales.push(s);
-        }
-    }
-    // The entropy bonus is averaged over all the update's live steps.
+    let scales = sizes_in_order(records.iter().map(|r| (r.shape.n_uavs, r.shape.n_targets)));
+    // The entropy bonus and the behaviour gap are averaged over all the update's live steps.
     let live_steps = records
         .iter()
         .map(|r| r.actions().iter().filter(|&&a| a >= 0).count())
@@ -172,8 +166,7 @@ pub fn update(
         Some(c) => (&c.net, &c.critic),
         None => (&policy.net, &policy.critic),
     };
-    let (mut loss_sum, mut critic_sum, mut entropy_sum, mut gap_sum, mut steps) =
-        (0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut loss_sum, mut critic_sum, mut entropy_sum, mut gap_sum) = (0.0, 0.0, 0.0, 0.0);
     for &(u, v) in &scales {
         let group: Vec<&Record> = records
             .iter()
@@ -228,7 +221,6 @@ pub fn update(
             gap_sum += (part(&behaviour) - log_pi.detach())
                 .sum(Kind::Float)
                 .double_value(&[]);
-            steps += len as f64;
             start += len as usize;
         }
     }
@@ -262,6 +254,6 @@ pub fn update(
         loss: loss_sum,
         critic_loss: critic_sum,
         entropy: entropy_sum,
-        behaviour_gap: gap_sum / steps.max(1.0),
+        behaviour_gap: gap_sum / live_steps,
     }
 }

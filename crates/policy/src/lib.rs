@@ -11,7 +11,6 @@ pub mod network;
 pub mod policy;
 pub mod rollout;
 pub mod state;
-pub mod tensor;
 pub mod throughput;
 pub mod train;
 

@@ -91,20 +91,23 @@ impl Policy {
     /// here, so call it again after the weights change (training keeps f32 itself).
     pub fn set_precision(&mut self, precision: Precision) -> Result<(), PolicyError> {
         self.precision = precision;
-        self.half = None;
-        if precision != Precision::F32 {
-            let mut vs = nn::VarStore::new(self.device);
-            let net = PolicyNet::new(vs.root(), &self.config);
-            vs.copy(&self.policy_vs)?;
-            vs.bfloat16();
-            self.half = Some((vs, net));
+        if precision == Precision::F32 {
+            self.half = None;
+            return Ok(());
+        }
+        match &mut self.half {
+            // Refreshed in place (rounded to bfloat16 by the copy): training does this after
+            // every update.
+            Some((vs, _)) => vs.copy(&self.policy_vs)?,
+            None => {
+                let mut vs = nn::VarStore::new(self.device);
+                let net = PolicyNet::new(vs.root(), &self.config);
+                vs.copy(&self.policy_vs)?;
+                vs.bfloat16();
+                self.half = Some((vs, net));
+            }
         }
         Ok(())
-    }
-
-    /// The inference precision.
-    pub fn precision(&self) -> Precision {
-        self.precision
     }
 
     /// The precision training plays in: bfloat16 for a bfloat16 learning pass, else f32.
@@ -363,27 +366,18 @@ pub fn pairs_of(indices: &Tensor, n_targets: usize) -> Vec<Pair> {
         .collect()
 }
 
-/// One pair per row of `probs` `[B, A]`, drawn from `rng`: sampling on the Rust side keeps
-/// each decoder's draws its own, whatever else uses libtorch's global generator meanwhile
-/// (parallel solves share it).
-pub fn sample_pairs(probs: &Tensor, n_targets: usize, rng: &mut impl rand::Rng) -> Vec<Pair> {
-    let a = probs.size()[1] as usize;
-    let flat = Vec::<f32>::try_from(
-        probs
-            .to_kind(tch::Kind::Float)
-            .reshape([-1])
-            .to_device(Device::Cpu),
-    )
-    .expect("float probabilities");
-    flat.chunks_exact(a)
-        .map(|row| {
-            let pick = sample_index(row, rng);
-            Pair {
-                uav: pick / n_targets,
-                target: pick % n_targets,
-            }
-        })
-        .collect()
+/// The distinct sizes (N_U, N_V) among `sizes`, in order of first appearance: the batches
+/// that instances or records of several sizes are cut into.
+pub(crate) fn sizes_in_order(
+    sizes: impl IntoIterator<Item = (usize, usize)>,
+) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    for size in sizes {
+        if !out.contains(&size) {
+            out.push(size);
+        }
+    }
+    out
 }
 
 /// An index drawn from the probabilities `row` (not necessarily normalized).

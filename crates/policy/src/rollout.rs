@@ -10,8 +10,8 @@
 //!
 //! The behaviour policy runs with batch norm in evaluation mode and no gradient, in the
 //! policy's inference precision (bfloat16 when the training file says `precision =
-//! "bf16"`, see [`crate::train`]); the learner recomputes the log-probabilities with gradient in training mode (see
-//! [`crate::learn`]).
+//! "bf16"`, see [`crate::train`]); the learner recomputes the log-probabilities with
+//! gradient in training mode (see [`crate::learn`]).
 
 use std::ops::Range;
 
@@ -21,7 +21,7 @@ use uav_model::Scenario;
 use uav_model::sim::{EnvBatch, FEATURES, Pair, Record, RecordBuf, RecordMut, RecordShape};
 use uav_plan::{Task, TrainConfig};
 
-use crate::policy::{Policy, sample_index};
+use crate::policy::{Policy, sample_index, sizes_in_order};
 
 /// One task being played: its scenario, its random stream and where its record goes.
 pub struct Game<'a> {
@@ -39,22 +39,13 @@ pub fn play_games<'a>(
     games: Vec<Game<'a>>,
     each_step: &mut dyn FnMut(),
 ) -> Vec<Record<'a>> {
-    let mut sizes: Vec<(usize, usize)> = Vec::new();
-    for g in &games {
-        let size = (g.out.shape.n_uavs, g.out.shape.n_targets);
-        if !sizes.contains(&size) {
-            sizes.push(size);
-        }
-    }
+    let size_of = |g: &Game| (g.out.shape.n_uavs, g.out.shape.n_targets);
+    let sizes = sizes_in_order(games.iter().map(size_of));
     let mut done: Vec<Option<Record<'a>>> = (0..games.len()).map(|_| None).collect();
     let mut waiting: Vec<Option<Game<'a>>> = games.into_iter().map(Some).collect();
     for size in sizes {
         let of_size: Vec<usize> = (0..waiting.len())
-            .filter(|&i| {
-                waiting[i]
-                    .as_ref()
-                    .is_some_and(|g| (g.out.shape.n_uavs, g.out.shape.n_targets) == size)
-            })
+            .filter(|&i| waiting[i].as_ref().is_some_and(|g| size_of(g) == size))
             .collect();
         let group = of_size
             .iter()
@@ -185,19 +176,6 @@ fn play_lockstep<'a>(
         .collect()
 }
 
-/// Plays `rollouts` rollouts of one scenario into `out`: a game on its own.
-pub fn play<'a>(
-    policy: &Policy,
-    scenario: &'a Scenario,
-    rng: ChaCha8Rng,
-    out: RecordMut<'a>,
-) -> Record<'a> {
-    let game = Game { scenario, rng, out };
-    play_games(policy, vec![game], &mut || {})
-        .pop()
-        .expect("one record")
-}
-
 /// The tasks `tasks` of `config` (one chunk) with their scenarios.
 pub fn chunk_of(config: &TrainConfig, tasks: Range<u64>) -> Vec<(Task, Scenario)> {
     tasks
@@ -208,6 +186,31 @@ pub fn chunk_of(config: &TrainConfig, tasks: Range<u64>) -> Vec<(Task, Scenario)
         .collect()
 }
 
+/// Plays the tasks of `chunk` together, each into its record in `outs` (in the same
+/// order; the fleet's are loaned shared-memory samples), calling `each_step` after every
+/// step. Returns each record's steps.
+pub fn play_chunk_into(
+    policy: &Policy,
+    config: &TrainConfig,
+    chunk: &[(Task, Scenario)],
+    outs: Vec<RecordMut<'_>>,
+    each_step: &mut dyn FnMut(),
+) -> Vec<usize> {
+    let games = chunk
+        .iter()
+        .zip(outs)
+        .map(|((task, scenario), out)| Game {
+            scenario,
+            rng: task.rng(config.seed),
+            out,
+        })
+        .collect();
+    play_games(policy, games, each_step)
+        .iter()
+        .map(|r| r.steps)
+        .collect()
+}
+
 /// Plays the tasks `tasks` of `config` together (one chunk), each into a buffer of its own.
 pub fn play_chunk(policy: &Policy, config: &TrainConfig, tasks: Range<u64>) -> Vec<RecordBuf> {
     let chunk = chunk_of(config, tasks);
@@ -215,19 +218,8 @@ pub fn play_chunk(policy: &Policy, config: &TrainConfig, tasks: Range<u64>) -> V
         .iter()
         .map(|(task, s)| RecordBuf::new(RecordShape::of(s, task.rollouts)))
         .collect();
-    let games = chunk
-        .iter()
-        .zip(bufs.iter_mut())
-        .map(|((task, scenario), buf)| Game {
-            scenario,
-            rng: task.rng(config.seed),
-            out: buf.writer(),
-        })
-        .collect();
-    let steps: Vec<usize> = play_games(policy, games, &mut || {})
-        .iter()
-        .map(|r| r.steps)
-        .collect();
+    let outs = bufs.iter_mut().map(RecordBuf::writer).collect();
+    let steps = play_chunk_into(policy, config, &chunk, outs, &mut || {});
     for (buf, steps) in bufs.iter_mut().zip(steps) {
         buf.steps = steps;
     }

@@ -2,11 +2,11 @@
 //!
 //! Each update plays its tasks ([`crate::rollout`]: `episodes_per_update` episodes on fresh
 //! instances of the training scales, sampled from the current policy, `play_chunk` tasks at
-//! a time as one batch) and learns from their
-//! records ([`crate::learn`]): for every step t, G_t = sum_{k>=t} gamma^(k-t) r_k and
-//! delta = G_t - v(s_t) (delta = G_t without the critic); the critic descends
-//! (G_t - v(s_t))^2 and the actor ascends gamma^t * delta * grad log pi(a_t | s_t), plus
-//! `entropy` times the policy's entropy. Adam for both. The fleet (`worker` and `learner`)
+//! a time as one batch) and learns from their records ([`crate::learn`]): for every step t,
+//! G_t = sum_{k>=t} gamma^(k-t) r_k and delta = G_t - v(s_t) (delta = G_t without the
+//! critic); the critic descends (G_t - v(s_t))^2 and the actor ascends
+//! gamma^t * delta * grad log pi(a_t | s_t), plus `entropy` times the policy's entropy.
+//! Adam for both. The fleet (`worker` and `learner`)
 //! runs the same two halves in separate processes.
 //!
 //! Beyond the paper, `Baseline::Shared` plays `samples_per_instance` rollouts of every

@@ -78,32 +78,30 @@ impl<'a> EnvBatch<'a> {
     /// Writes the features of the environments at `indices`, back to back, into `out` (all
     /// of one N_U x N_V): the rollouts still deciding, without the finished ones.
     pub fn write_features_at(&self, indices: &[usize], out: &mut [f32]) {
-        let Some(&first) = indices.first() else {
-            return;
-        };
-        let s = self.envs[first].scenario();
-        let size = s.n_uavs() * s.n_targets() * FEATURES;
-        assert_eq!(out.len(), size * indices.len(), "feature buffer size");
-        out.par_chunks_mut(size.max(1))
-            .zip(indices.par_iter())
-            .for_each(|(chunk, &k)| self.envs[k].write_features(&self.scales[k], chunk));
+        self.write_features_by(indices.len(), |i| indices[i], out);
     }
 
     /// Writes the features of environments `range`, back to back, into `out` (all of one
     /// N_U x N_V).
     pub fn write_features_of(&self, range: std::ops::Range<usize>, out: &mut [f32]) {
-        let Some(first) = self.envs.get(range.start) else {
+        self.write_features_by(range.len(), |i| range.start + i, out);
+    }
+
+    /// Writes the features of environments `env(0) .. env(n - 1)` into `out`, each on one
+    /// thread of rayon's pool.
+    fn write_features_by(&self, n: usize, env: impl Fn(usize) -> usize + Sync, out: &mut [f32]) {
+        if n == 0 {
             return;
-        };
-        let size = first.scenario().n_uavs() * first.scenario().n_targets() * FEATURES;
-        assert_eq!(out.len(), size * range.len(), "feature buffer size");
+        }
+        let s = self.envs[env(0)].scenario();
+        let size = s.n_uavs() * s.n_targets() * FEATURES;
+        assert_eq!(out.len(), size * n, "feature buffer size");
         out.par_chunks_mut(size.max(1))
-            .zip(
-                self.envs[range.clone()]
-                    .par_iter()
-                    .zip(self.scales[range].par_iter()),
-            )
-            .for_each(|(chunk, (env, scale))| env.write_features(scale, chunk));
+            .enumerate()
+            .for_each(|(i, chunk)| {
+                let k = env(i);
+                self.envs[k].write_features(&self.scales[k], chunk)
+            });
     }
 }
 

@@ -2,7 +2,6 @@
 //! a scale decoded as one batch, with the same policy, instances and seeds, and whether the
 //! two give the same plans.
 
-use std::io::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -113,10 +112,6 @@ pub fn decode_bench(args: DecodeArgs) -> anyhow::Result<()> {
         args.precision,
         args.checkpoint.display()
     );
-    if let Some(path) = &args.csv {
-        let mut f =
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        writeln!(f, "{}", rows.join("\n"))?;
-    }
+    super::csv::write_csv(args.csv.as_deref(), &rows)?;
     Ok(())
 }

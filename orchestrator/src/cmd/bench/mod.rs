@@ -19,6 +19,7 @@
 //!
 //! All print a Markdown table and write it as CSV with `--csv`.
 
+mod csv;
 mod decode;
 mod update;
 
@@ -282,10 +283,7 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
             }
         }
     }
-    if let Some(path) = a.csv {
-        std::fs::write(&path, rows.join("\n") + "\n")
-            .with_context(|| format!("writing {}", path.display()))?;
-    }
+    csv::write_csv(a.csv.as_deref(), &rows)?;
     Ok(())
 }
 
@@ -368,10 +366,7 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
             }
         }
     }
-    if let Some(path) = a.csv {
-        std::fs::write(&path, rows.join("\n") + "\n")
-            .with_context(|| format!("writing {}", path.display()))?;
-    }
+    csv::write_csv(a.csv.as_deref(), &rows)?;
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())
 }

@@ -7,7 +7,6 @@
 //! shapes, [`uav_policy::throughput::forward_flops`]) over its time, held against an
 //! n x n matrix product in the same precision measured in the same run.
 
-use std::io::Write as _;
 use std::path::PathBuf;
 
 use anyhow::Context;
@@ -26,7 +25,7 @@ pub struct UpdateArgs {
     #[arg(long, value_delimiter = ',', default_value = "10x3,10x10,50x10")]
     scales: Vec<String>,
     #[arg(long, value_delimiter = ',', default_value = "f32,bf16")]
-    precisions: Vec<String>,
+    precisions: Vec<TrainPrecision>,
     /// Updates timed per scale and precision.
     #[arg(long, default_value_t = 3)]
     updates: usize,
@@ -55,12 +54,7 @@ pub fn update_bench(args: UpdateArgs) -> anyhow::Result<()> {
     println!(
         "| scale | precision | states / update | play, s | learn, s | play ep/s | learn ep/s | **episodes/s** | learn GFLOP/s | matmul GFLOP/s | learn / matmul |\n|---|---|---|---|---|---|---|---|---|---|---|"
     );
-    for name in &args.precisions {
-        let precision = match name.as_str() {
-            "f32" => TrainPrecision::F32,
-            "bf16" => TrainPrecision::Bf16,
-            other => anyhow::bail!("--precisions: `{other}` is not f32 or bf16"),
-        };
+    for &precision in &args.precisions {
         let kind = match precision {
             TrainPrecision::F32 => Kind::Float,
             TrainPrecision::Bf16 => Kind::BFloat16,
@@ -86,7 +80,7 @@ pub fn update_bench(args: UpdateArgs) -> anyhow::Result<()> {
             let gflops = flops / learn / 1e9;
             let row = [
                 scale.clone(),
-                name.clone(),
+                precision.as_str().to_string(),
                 format!("{episodes:.0}"),
                 config.play_chunk.to_string(),
                 format!("{states:.0}"),
@@ -122,10 +116,6 @@ pub fn update_bench(args: UpdateArgs) -> anyhow::Result<()> {
         args.warmup,
         args.config.display()
     );
-    if let Some(path) = &args.csv {
-        let mut f =
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        writeln!(f, "{}", rows.join("\n"))?;
-    }
+    super::csv::write_csv(args.csv.as_deref(), &rows)?;
     Ok(())
 }
