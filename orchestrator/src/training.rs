@@ -53,6 +53,10 @@ pub struct TrainFile {
     /// The learning pass's number format: "f32" or "bf16".
     #[serde(default)]
     pub precision: TrainPrecision,
+    /// The share of each update's steps the learning pass takes (drawn at random, weighted
+    /// by the inverse: unbiased), in (0, 1].
+    #[serde(default = "one_f64")]
+    pub step_fraction: f64,
     /// Output folder for the curve and the checkpoint (`train --out` or the experiment's
     /// run folder otherwise).
     #[serde(default)]
@@ -68,6 +72,10 @@ pub struct TrainFile {
 
 fn one() -> usize {
     1
+}
+
+fn one_f64() -> f64 {
+    1.0
 }
 
 fn default_play_chunk() -> usize {
@@ -127,6 +135,11 @@ impl TrainFile {
             ),
             (self.play_chunk == 0, "play_chunk", "must be at least 1"),
             (
+                !(self.step_fraction > 0.0 && self.step_fraction <= 1.0),
+                "step_fraction",
+                "must be in (0, 1]",
+            ),
+            (
                 n.heads <= 0 || n.hidden <= 0 || n.hidden % n.heads != 0,
                 "network.hidden",
                 "must be a positive multiple of network.heads",
@@ -150,6 +163,7 @@ impl TrainFile {
             validate_every: self.validate_every,
             play_chunk: self.play_chunk,
             precision: self.precision,
+            step_fraction: self.step_fraction,
         };
         Ok((config, self.network))
     }

@@ -26,6 +26,11 @@ pub struct TrainConfig {
     pub play_chunk: usize,
     /// The number format of the learning pass.
     pub precision: TrainPrecision,
+    /// The share of an update's played steps its learning pass takes, in (0, 1]: each live
+    /// step is drawn with this probability from the update's own stream and its loss
+    /// weighted by the inverse, so the gradient stays an unbiased estimate of the full one
+    /// at this share of the learning pass's compute. 1 learns from every step.
+    pub step_fraction: f64,
 }
 
 /// The number format a learning pass computes in.
@@ -80,6 +85,7 @@ impl Default for TrainConfig {
             validate_every: 100,
             play_chunk: 8,
             precision: TrainPrecision::F32,
+            step_fraction: 1.0,
         }
     }
 }

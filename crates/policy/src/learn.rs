@@ -11,11 +11,19 @@
 //! [`CHUNK_PAIRS`] state-pairs, whose gradients add up). The records are read where they
 //! lie (shared memory, in the fleet) and copied once, live rows only, into the batch
 //! ([`stack_states`]).
+//!
+//! With `step_fraction` q < 1 the pass learns from a random share of the live steps: each is
+//! kept with probability q, drawn from the update's own stream ([`kept_rows`]), and the
+//! actor's and critic's sums are divided by q, so their gradients are unbiased estimates of
+//! the full pass's at about q of its compute. The entropy and the behaviour gap are means
+//! over the kept steps.
 
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use tch::{Device, Kind, Tensor};
 use uav_model::sim::{FEATURES, Record};
 
-use uav_plan::{Baseline, TrainConfig};
+use uav_plan::{Baseline, TrainConfig, episodes_per_update};
 
 use crate::policy::{Policy, sizes_in_order};
 use crate::state::TrainState;
@@ -36,6 +44,8 @@ pub struct UpdateStats {
     /// Mean over the played steps of (behaviour log pi - learner log pi) of the chosen
     /// actions: how far the policy that played the records is from the one learning.
     pub behaviour_gap: f64,
+    /// Live steps the learning pass took (all of them with `step_fraction` 1).
+    pub steps: usize,
 }
 
 /// Per live (step, rollout) row of a scale's batch: what the loss needs besides the network.
@@ -47,9 +57,10 @@ struct Rows {
     behaviour: Vec<f32>,
 }
 
-/// The rows of `records` where the rollout still had a choice to make (action >= 0), in
-/// record, step, rollout order: the same order as [`stack_states`].
-fn rows_of(records: &[&Record], config: &TrainConfig) -> Rows {
+/// The rows of `records` where the rollout still had a choice to make (action >= 0) and
+/// `keep` (one flag per such row) is set, in record, step, rollout order: the same order as
+/// [`stack_states`].
+fn rows_of(records: &[&Record], keep: &[bool], config: &TrainConfig) -> Rows {
     let mut out = Rows {
         actions: Vec::new(),
         returns: Vec::new(),
@@ -57,6 +68,7 @@ fn rows_of(records: &[&Record], config: &TrainConfig) -> Rows {
         advantage: Vec::new(),
         behaviour: Vec::new(),
     };
+    let mut live = 0;
     for rec in records {
         let r = rec.shape.rollouts;
         let (actions, rewards, behaviour) = (rec.actions(), rec.rewards(), rec.log_probs());
@@ -76,6 +88,10 @@ fn rows_of(records: &[&Record], config: &TrainConfig) -> Rows {
                 if a < 0 {
                     continue;
                 }
+                live += 1;
+                if !keep[live - 1] {
+                    continue;
+                }
                 out.actions.push(a as i64);
                 out.returns.push(g[t * r + k]);
                 out.discount.push(config.gamma.powi(t as i32) as f32);
@@ -87,18 +103,43 @@ fn rows_of(records: &[&Record], config: &TrainConfig) -> Rows {
     out
 }
 
-/// The live states of `records` (all of one N_U x N_V) as one batch: features
-/// `[L, N_U, N_V, 12]` and masks `[L, N_U * N_V]`, copied once from where the records lie
-/// (shared memory, in the fleet) into the batch. A finished rollout's rows are left out:
-/// they carry no action, so they add nothing to the loss, and leaving them out keeps them
-/// from the batch-norm statistics and the compute.
-pub fn stack_states(records: &[&Record], device: Device) -> (Tensor, Tensor) {
-    let shape = records[0].shape;
-    let (u, v) = (shape.n_uavs as i64, shape.n_targets as i64);
-    let live: usize = records
+/// Live steps (rows with an action) of `records`.
+fn live_rows(records: &[&Record]) -> usize {
+    records
         .iter()
         .map(|r| r.actions().iter().filter(|&&a| a >= 0).count())
-        .sum();
+        .sum()
+}
+
+/// Which of an update's `live` rows the learning pass takes: all with `step_fraction` 1,
+/// else each with probability `step_fraction`, drawn from `rng`.
+fn kept_rows(live: usize, config: &TrainConfig, rng: &mut ChaCha8Rng) -> Vec<bool> {
+    if config.step_fraction >= 1.0 {
+        return vec![true; live];
+    }
+    (0..live)
+        .map(|_| rng.random::<f64>() < config.step_fraction)
+        .collect()
+}
+
+/// The stream update `update` draws its kept rows from: it follows from the seed and the
+/// update alone, so a resumed run and the fleet keep the same rows.
+fn update_stream(config: &TrainConfig, update: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x5354_4550_5f53_414d);
+    rng.set_stream(update);
+    rng
+}
+
+/// The live states of `records` (all of one N_U x N_V) that `keep` (one flag per live row)
+/// selects, as one batch: features `[L, N_U, N_V, 12]` and masks `[L, N_U * N_V]`, copied
+/// once from where the records lie (shared memory, in the fleet) into the batch. A finished
+/// rollout's rows are left out: they carry no action, so they add nothing to the loss, and
+/// leaving them out keeps them from the batch-norm statistics and the compute.
+pub fn stack_states(records: &[&Record], keep: &[bool], device: Device) -> (Tensor, Tensor) {
+    let shape = records[0].shape;
+    let (u, v) = (shape.n_uavs as i64, shape.n_targets as i64);
+    assert_eq!(keep.len(), live_rows(records));
+    let live = keep.iter().filter(|&&k| k).count();
     let mut x = Tensor::empty(
         [live as i64, u, v, FEATURES as i64],
         (Kind::Float, Device::Cpu),
@@ -113,7 +154,7 @@ pub fn stack_states(records: &[&Record], device: Device) -> (Tensor, Tensor) {
             std::slice::from_raw_parts_mut(mask.data_ptr().cast::<u8>(), live * p),
         )
     };
-    let mut row = 0;
+    let (mut row, mut seen) = (0, 0);
     for rec in records {
         assert_eq!(
             (rec.shape.n_uavs, rec.shape.n_targets),
@@ -122,6 +163,10 @@ pub fn stack_states(records: &[&Record], device: Device) -> (Tensor, Tensor) {
         let (features, masks) = (rec.features(), rec.mask());
         for (k, &a) in rec.actions().iter().enumerate() {
             if a < 0 {
+                continue;
+            }
+            seen += 1;
+            if !keep[seen - 1] {
                 continue;
             }
             xs[row * f..(row + 1) * f].copy_from_slice(&features[k * f..(k + 1) * f]);
@@ -148,12 +193,26 @@ pub fn update(
     let n = episodes.max(1) as f64;
     // Records of one scale form one batch; the scales in order of first appearance.
     let scales = sizes_in_order(records.iter().map(|r| (r.shape.n_uavs, r.shape.n_targets)));
-    // The entropy bonus and the behaviour gap are averaged over all the update's live steps.
-    let live_steps = records
+    let groups: Vec<Vec<&Record>> = scales
         .iter()
-        .map(|r| r.actions().iter().filter(|&&a| a >= 0).count())
-        .sum::<usize>()
-        .max(1) as f64;
+        .map(|&s| {
+            records
+                .iter()
+                .filter(|r| (r.shape.n_uavs, r.shape.n_targets) == s)
+                .collect()
+        })
+        .collect();
+    // The rows each scale's pass takes, drawn scale by scale from the update's stream.
+    let mut rng = update_stream(config, (state.episode / episodes_per_update(config)) as u64);
+    let keeps: Vec<Vec<bool>> = groups
+        .iter()
+        .map(|g| kept_rows(live_rows(g), config, &mut rng))
+        .collect();
+    // The entropy bonus and the behaviour gap are averaged over the kept steps; the sums
+    // of the actor and the critic are weighted by 1 / step_fraction.
+    let kept = keeps.iter().flatten().filter(|&&k| k).count();
+    let live_steps = kept.max(1) as f64;
+    let n = n * config.step_fraction.min(1.0);
     state.opt_policy.zero_grad();
     state.opt_critic.zero_grad();
     // In bfloat16 the passes run on the state's copy, loaded with the current weights.
@@ -167,14 +226,13 @@ pub fn update(
         None => (&policy.net, &policy.critic),
     };
     let (mut loss_sum, mut critic_sum, mut entropy_sum, mut gap_sum) = (0.0, 0.0, 0.0, 0.0);
-    for &(u, v) in &scales {
-        let group: Vec<&Record> = records
-            .iter()
-            .filter(|r| (r.shape.n_uavs, r.shape.n_targets) == (u, v))
-            .collect();
-        let rows = rows_of(&group, config);
+    for ((&(u, v), group), keep) in scales.iter().zip(&groups).zip(&keeps) {
+        let rows = rows_of(group, keep, config);
         let total = rows.actions.len();
-        let (x, mask) = stack_states(&group, policy.device);
+        if total == 0 {
+            continue;
+        }
+        let (x, mask) = stack_states(group, keep, policy.device);
         let x = match copy {
             Some(_) => x.to_kind(Kind::BFloat16),
             None => x,
@@ -255,5 +313,6 @@ pub fn update(
         critic_loss: critic_sum,
         entropy: entropy_sum,
         behaviour_gap: gap_sum / live_steps,
+        steps: kept,
     }
 }

@@ -60,9 +60,9 @@ impl SelfAttention {
             split(self.v.forward(x)),
         );
         // softmax(q k^T / sqrt(d_k)) v. Over sets of 3 to 50, libtorch's fused kernel is
-        // the faster except for the bfloat16 training pass, where two batched products are
-        // (forward and backward; `cargo run --release -p uav-policy --example attention`).
-        let mixed = if x.kind() == Kind::BFloat16 && x.requires_grad() {
+        // the faster in f32, and two batched products in bfloat16, for inference and for
+        // training (`cargo run --release -p uav-policy --example attention`).
+        let mixed = if x.kind() == Kind::BFloat16 {
             let scores = q.matmul(&k.transpose(-2, -1)) * (1.0 / (dk as f64).sqrt());
             scores.softmax(-1, Kind::BFloat16).matmul(&v)
         } else {

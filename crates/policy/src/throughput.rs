@@ -55,7 +55,8 @@ pub struct UpdateTiming {
     /// The learning pass: forward, backward and both optimizer steps, seconds.
     pub learn_s: f64,
     pub episodes: usize,
-    /// Live states learned from (rows of the learning pass).
+    /// Live states learned from (rows of the learning pass; a share of the played ones
+    /// with `step_fraction` < 1).
     pub states: usize,
 }
 
@@ -87,15 +88,13 @@ pub fn time_updates(
         let stats = learn::update(&policy, config, &mut state, &views);
         policy.set_precision(play)?;
         let learn_s = t1.elapsed().as_secs_f64();
+        state.episode += stats.returns.len();
         if u >= warmup {
             out.push(UpdateTiming {
                 play_s,
                 learn_s,
                 episodes: stats.returns.len(),
-                states: views
-                    .iter()
-                    .map(|r| r.actions().iter().filter(|&&a| a >= 0).count())
-                    .sum(),
+                states: stats.steps,
             });
         }
     }

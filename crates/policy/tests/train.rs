@@ -234,3 +234,59 @@ fn one_update_learns_from_records_of_two_scales() {
     assert_eq!(other.flat_weights(), policy.flat_weights());
     assert!(other.load_flat_weights(&[0.0; 3]).is_err());
 }
+
+#[test]
+fn learning_from_a_share_of_the_steps_is_unbiased_and_reproducible() {
+    use uav_policy::learn::update;
+    use uav_policy::rollout::play_chunk;
+    tch::set_num_threads(1);
+    let full = TrainConfig {
+        episodes_per_update: 8,
+        samples_per_instance: 2,
+        baseline: Baseline::Critic,
+        // No step moves the weights, so every draw sees the same policy.
+        lr_policy: 0.0,
+        lr_critic: 0.0,
+        seed: 4,
+        ..TrainConfig::default()
+    };
+    let half = TrainConfig {
+        step_fraction: 0.5,
+        ..full.clone()
+    };
+    let policy = Policy::seeded(tiny(), Device::Cpu, 4);
+    let records = play_chunk(&policy, &full, 0..4);
+    let views: Vec<_> = records.iter().map(|r| r.record()).collect();
+    let mut state = TrainState::new(&policy, &full);
+    let all = update(&policy, &full, &mut state, &views);
+    // Update k draws its own steps; the same k draws the same ones again.
+    let at = |k: usize| {
+        let mut state = TrainState::new(&policy, &half);
+        state.episode = k * 8;
+        update(&policy, &half, &mut state, &views)
+    };
+    assert_eq!(at(3), at(3));
+    assert_ne!(at(3).steps, all.steps);
+    let draws = 400;
+    let (mut loss, mut critic, mut steps) = (0.0, 0.0, 0.0);
+    for k in 0..draws {
+        let s = at(k);
+        loss += s.loss / draws as f64;
+        critic += s.critic_loss / draws as f64;
+        steps += s.steps as f64 / draws as f64;
+    }
+    // The weighted sums estimate the full pass's (up to the batch-norm statistics of the
+    // drawn rows), and about half the steps are drawn.
+    let near = |a: f64, b: f64| (a / b - 1.0).abs() < 0.03;
+    assert!(near(loss, all.loss), "{loss} vs {}", all.loss);
+    assert!(
+        near(critic, all.critic_loss),
+        "{critic} vs {}",
+        all.critic_loss
+    );
+    assert!(
+        near(steps, all.steps as f64 / 2.0),
+        "{steps} of {}",
+        all.steps
+    );
+}

@@ -56,6 +56,10 @@ pub struct SolveRow {
     pub status: Option<String>,
 }
 
+fn all_steps() -> f64 {
+    1.0
+}
+
 /// One training episode of one training job (a line of its `curve.csv`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CurveRow {
@@ -65,6 +69,9 @@ pub struct CurveRow {
     pub baseline: String,
     /// The learning pass's number format (f32 or bf16).
     pub precision: String,
+    /// The share of each update's steps the learning pass took (1 for runs made before).
+    #[serde(default = "all_steps")]
+    pub step_fraction: f64,
     pub seed: u64,
     pub episodes: u32,
     pub episodes_per_update: u32,
@@ -149,6 +156,7 @@ pub fn curve_frame(rows: &[CurveRow]) -> Result<DataFrame> {
         Column::new("train_scales".into(), strs(rows, |r| &r.train_scales)),
         Column::new("baseline".into(), strs(rows, |r| &r.baseline)),
         Column::new("precision".into(), strs(rows, |r| &r.precision)),
+        col("step_fraction", rows, |r| r.step_fraction),
         col("seed", rows, |r| r.seed),
         col("episodes", rows, |r| r.episodes),
         col("episodes_per_update", rows, |r| r.episodes_per_update),

@@ -93,6 +93,7 @@ fn write_frames(dir: &Path) {
                     let wobble = ((episode as u64 * 31 + seed * 17) % 11) as f64 - 5.0;
                     curves.push(CurveRow {
                         precision: "f32".into(),
+                        step_fraction: 1.0,
                         job: format!("{scale}-{baseline}-{seed}"),
                         train_scales: scale.into(),
                         baseline: baseline.into(),

@@ -357,6 +357,7 @@ fn curve_rows(folder: &RunFolder, job: &TrainJob) -> anyhow::Result<Vec<CurveRow
             train_scales: t.scales.join("+"),
             baseline: t.baseline.as_str().into(),
             precision: t.precision.as_str().into(),
+            step_fraction: t.step_fraction,
             seed: t.seed,
             episodes: t.episodes as u32,
             episodes_per_update: t.episodes_per_update as u32,

@@ -32,6 +32,10 @@ impl Report for Fig3 {
         // Runs made before the precision column trained in f32.
         let precisions = str_values(frame, "precision")
             .unwrap_or_else(|_| vec!["f32".to_string(); frame.height()]);
+        // And before the step fraction, on every step.
+        let fractions: Vec<String> = f64_values(frame, "step_fraction")
+            .map(|v| v.iter().map(|q| q.unwrap_or(1.0).to_string()).collect())
+            .unwrap_or_else(|_| vec!["1".to_string(); frame.height()]);
         let episode = f64_values(frame, "episode")?;
         let window = f64_values(frame, "episodes_per_update")?;
         let e = f64_values(frame, "sampled_effectiveness")?;
@@ -40,9 +44,10 @@ impl Report for Fig3 {
         for (i, j) in jobs.iter().enumerate() {
             by_job.entry(j).or_default().push(i);
         }
-        // (scales, baseline and precision) -> episode -> smoothed values of the seeds. The
-        // precision is named only where the run trained in both.
+        // (scales, baseline, precision and step fraction) -> episode -> smoothed values of
+        // the seeds. The precision and the step fraction are named only where they vary.
         let both = distinct(precisions.iter().cloned()).len() > 1;
+        let sampled = distinct(fractions.iter().cloned()).len() > 1;
         let mut groups: BTreeMap<(String, String), BTreeMap<u64, Vec<f64>>> = BTreeMap::new();
         for rows in by_job.values() {
             let mut rows = rows.clone();
@@ -56,6 +61,9 @@ impl Report for Fig3 {
             let mut series = baseline_label(&baselines[rows[0]]);
             if both {
                 series = format!("{series}, {}", precisions[rows[0]]);
+            }
+            if sampled {
+                series = format!("{series}, steps x{}", fractions[rows[0]]);
             }
             let key = (scales[rows[0]].clone(), series);
             let curve = groups.entry(key).or_default();

@@ -26,6 +26,9 @@ pub struct UpdateArgs {
     scales: Vec<String>,
     #[arg(long, value_delimiter = ',', default_value = "f32,bf16")]
     precisions: Vec<TrainPrecision>,
+    /// Shares of each update's steps the learning pass takes (`step_fraction`).
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    step_fractions: Vec<f64>,
     /// Updates timed per scale and precision.
     #[arg(long, default_value_t = 3)]
     updates: usize,
@@ -49,10 +52,10 @@ pub fn update_bench(args: UpdateArgs) -> anyhow::Result<()> {
     let (base, network) = file
         .config()
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.config.display()))?;
-    let header = "scale,precision,episodes_per_update,play_chunk,states_per_update,play_s,learn_s,play_episodes_per_s,learn_episodes_per_s,episodes_per_s,learn_gflops,matmul_gflops,learn_share_of_matmul";
+    let header = "scale,precision,step_fraction,episodes_per_update,play_chunk,states_per_update,play_s,learn_s,play_episodes_per_s,learn_episodes_per_s,episodes_per_s,learn_gflops,matmul_gflops,learn_share_of_matmul";
     let mut rows = vec![header.to_string()];
     println!(
-        "| scale | precision | states / update | play, s | learn, s | play ep/s | learn ep/s | **episodes/s** | learn GFLOP/s | matmul GFLOP/s | learn / matmul |\n|---|---|---|---|---|---|---|---|---|---|---|"
+        "| scale | precision | step fraction | states learned / update | play, s | learn, s | play ep/s | learn ep/s | **episodes/s** | learn GFLOP/s | matmul GFLOP/s | learn / matmul |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for &precision in &args.precisions {
         let kind = match precision {
@@ -60,11 +63,19 @@ pub fn update_bench(args: UpdateArgs) -> anyhow::Result<()> {
             TrainPrecision::Bf16 => Kind::BFloat16,
         };
         let matmul = matmul_gflops(kind, args.matmul, 5);
-        for scale in &args.scales {
+        for (scale, &step_fraction) in args
+            .scales
+            .iter()
+            .flat_map(|s| args.step_fractions.iter().map(move |q| (s, q)))
+        {
             let (u, v) = parse_scale(scale).with_context(|| format!("--scales: `{scale}`"))?;
+            if !(step_fraction > 0.0 && step_fraction <= 1.0) {
+                anyhow::bail!("--step-fractions: {step_fraction} is not in (0, 1]");
+            }
             let config = uav_plan::TrainConfig {
                 scales: vec![(u, v)],
                 precision,
+                step_fraction,
                 validate_every: 0,
                 ..base.clone()
             };
@@ -81,6 +92,7 @@ pub fn update_bench(args: UpdateArgs) -> anyhow::Result<()> {
             let row = [
                 scale.clone(),
                 precision.as_str().to_string(),
+                step_fraction.to_string(),
                 format!("{episodes:.0}"),
                 config.play_chunk.to_string(),
                 format!("{states:.0}"),
@@ -93,19 +105,12 @@ pub fn update_bench(args: UpdateArgs) -> anyhow::Result<()> {
                 format!("{matmul:.0}"),
                 format!("{:.0}%", 100.0 * gflops / matmul),
             ];
+            let cell = |i: &[usize]| i.iter().map(|&i| row[i].as_str()).collect::<Vec<_>>();
             println!(
-                "| {} | {} | {} | {} | {} | {} | {} | **{}** | {} | {} | {} |",
-                row[0],
-                row[1],
-                row[4],
-                row[5],
-                row[6],
-                row[7],
-                row[8],
-                row[9],
+                "| {} | **{}** | {} |",
+                cell(&[0, 1, 2, 5, 6, 7, 8, 9]).join(" | "),
                 row[10],
-                row[11],
-                row[12]
+                cell(&[11, 12, 13]).join(" | ")
             );
             rows.push(row.join(","));
         }
