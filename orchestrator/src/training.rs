@@ -8,6 +8,8 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
+use uav_model::DistanceModel;
+use uav_model::generator::{Layout, PMode};
 use uav_plan::{
     Baseline, FleetPlan, NetworkConfig, RunFolder, TrainConfig, TrainPrecision,
     episodes_per_update, open_curve,
@@ -44,7 +46,15 @@ pub struct TrainFile {
     pub samples_per_instance: usize,
     #[serde(default)]
     pub entropy: f64,
+    /// `MxN` (UAVs x targets): the paper's formation for 3, 6 or 10 targets, a uniform
+    /// layout for any other count.
     pub scales: Vec<String>,
+    /// How p is drawn: pair, uav or constant, taken in turn (default: pair).
+    #[serde(default = "pair")]
+    pub p_modes: Vec<PMode>,
+    /// sequential or from-start, taken in turn (default: sequential).
+    #[serde(default = "sequential")]
+    pub distance_models: Vec<DistanceModel>,
     pub validation_instances: usize,
     pub validate_every: usize,
     /// Tasks played together as one batch (and what a fleet worker plays at a time).
@@ -57,6 +67,10 @@ pub struct TrainFile {
     /// by the inverse: unbiased), in (0, 1].
     #[serde(default = "one_f64")]
     pub step_fraction: f64,
+    /// A policy checkpoint the run starts from instead of random weights (fresh optimizers
+    /// and episode count): a curriculum stage. Its network must be the file's.
+    #[serde(default)]
+    pub init_from: Option<PathBuf>,
     /// Output folder for the curve and the checkpoint (`train --out` or the experiment's
     /// run folder otherwise).
     #[serde(default)]
@@ -72,6 +86,14 @@ pub struct TrainFile {
 
 fn one() -> usize {
     1
+}
+
+fn pair() -> Vec<PMode> {
+    vec![PMode::Pair]
+}
+
+fn sequential() -> Vec<DistanceModel> {
+    vec![DistanceModel::Sequential]
 }
 
 fn one_f64() -> f64 {
@@ -114,14 +136,20 @@ impl TrainFile {
             .scales
             .iter()
             .map(|s| {
-                uav_model::generator::parse_scale(s).ok_or_else(|| {
-                    format!("key `scales`: `{s}` is not a scale like \"10x3\" (targets 3, 6 or 10)")
+                Layout::Uniform.parse_scale(s).ok_or_else(|| {
+                    format!("key `scales`: `{s}` is not a scale like \"10x3\" (UAVs x targets, both at least 1)")
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
         let n = &self.network;
         let checks = [
             (scales.is_empty(), "scales", "must name at least one scale"),
+            (self.p_modes.is_empty(), "p_modes", "must name at least one p mode"),
+            (
+                self.distance_models.is_empty(),
+                "distance_models",
+                "must name at least one distance model",
+            ),
             (self.episodes == 0, "episodes", "must be at least 1"),
             (
                 self.episodes_per_update == 0,
@@ -159,11 +187,14 @@ impl TrainFile {
             entropy: self.entropy,
             seed: self.seed,
             scales,
+            p_modes: self.p_modes.clone(),
+            distance_models: self.distance_models.clone(),
             validation_instances: self.validation_instances,
             validate_every: self.validate_every,
             play_chunk: self.play_chunk,
             precision: self.precision,
             step_fraction: self.step_fraction,
+            init_from: self.init_from.clone(),
         };
         Ok((config, self.network))
     }

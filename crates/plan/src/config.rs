@@ -2,6 +2,8 @@
 //! training file resolves to and what every process of a run agrees on.
 
 use serde::{Deserialize, Serialize};
+use uav_model::DistanceModel;
+use uav_model::generator::PMode;
 
 /// Everything Algorithm 1 is configured by.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -16,8 +18,13 @@ pub struct TrainConfig {
     pub samples_per_instance: usize,
     pub entropy: f64,
     pub seed: u64,
-    /// Training scales (UAVs, targets), taken in turn by the updates.
+    /// Training scales (UAVs, targets), taken in turn by the tasks. Targets in the paper's
+    /// formation where it has one of that size (3, 6 or 10), uniform otherwise.
     pub scales: Vec<(usize, usize)>,
+    /// How p is drawn, taken in turn after each round of the scales.
+    pub p_modes: Vec<PMode>,
+    /// Distance models, taken in turn after each round of scales and p modes.
+    pub distance_models: Vec<DistanceModel>,
     pub validation_instances: usize,
     pub validate_every: usize,
     /// Tasks played together as one batch: one forward pass per step for all their live
@@ -31,6 +38,10 @@ pub struct TrainConfig {
     /// weighted by the inverse, so the gradient stays an unbiased estimate of the full one
     /// at this share of the learning pass's compute. 1 learns from every step.
     pub step_fraction: f64,
+    /// A policy checkpoint whose weights (policy, critic and batch-norm statistics) a fresh
+    /// run starts from instead of random ones, with fresh optimizers and episode count: a
+    /// stage of a curriculum. Its network sizes are the run's.
+    pub init_from: Option<std::path::PathBuf>,
 }
 
 /// The number format a learning pass computes in.
@@ -81,11 +92,14 @@ impl Default for TrainConfig {
             entropy: 0.0,
             seed: 0,
             scales: vec![(10, 3)],
+            p_modes: vec![PMode::Pair],
+            distance_models: vec![DistanceModel::Sequential],
             validation_instances: 20,
             validate_every: 100,
             play_chunk: 8,
             precision: TrainPrecision::F32,
             step_fraction: 1.0,
+            init_from: None,
         }
     }
 }

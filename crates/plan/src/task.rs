@@ -12,8 +12,8 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use uav_model::Scenario;
-use uav_model::generator::{GeneratorConfig, generate};
+use uav_model::generator::{GeneratorConfig, PMode, generate};
+use uav_model::{DistanceModel, Scenario};
 use uav_model::sim::RecordShape;
 
 use crate::TrainConfig;
@@ -24,25 +24,39 @@ pub struct Task {
     pub index: u64,
     /// (UAVs, targets): the training scales take turns by task.
     pub scale: (usize, usize),
+    /// The p mode and the distance model: each takes its turn after a round of the ones
+    /// before (scales, then p modes), so every combination comes up equally often.
+    pub p_mode: PMode,
+    pub distance_model: DistanceModel,
     pub scenario_seed: u64,
     pub rollouts: usize,
 }
 
 impl Task {
     pub fn new(config: &TrainConfig, index: u64) -> Self {
+        let i = index as usize;
+        let (s, p) = (config.scales.len(), config.p_modes.len().max(1));
         Task {
             index,
-            scale: config.scales[index as usize % config.scales.len()],
+            scale: config.scales[i % s],
+            p_mode: config.p_modes.get((i / s) % p).copied().unwrap_or_default(),
+            distance_model: config
+                .distance_models
+                .get((i / (s * p)) % config.distance_models.len().max(1))
+                .copied()
+                .unwrap_or_default(),
             scenario_seed: config.seed.wrapping_mul(1_000_003).wrapping_add(index),
             rollouts: config.samples_per_instance.max(1),
         }
     }
 
     pub fn scenario(&self) -> Scenario {
-        generate(
-            &GeneratorConfig::paper(self.scale.0, self.scale.1),
-            self.scenario_seed,
-        )
+        let generator = GeneratorConfig {
+            p_mode: self.p_mode,
+            distance_model: self.distance_model,
+            ..GeneratorConfig::paper(self.scale.0, self.scale.1)
+        };
+        generate(&generator, self.scenario_seed)
     }
 
     /// The stream the task's actions are drawn from.
@@ -147,5 +161,37 @@ mod tests {
             assert_eq!(chunks_before(&config, tasks.end), number + 1);
             next = tasks.end;
         }
+    }
+
+    #[test]
+    fn every_family_comes_up_equally_often() {
+        let config = TrainConfig {
+            scales: vec![(10, 3), (100, 20)],
+            p_modes: vec![PMode::Pair, PMode::Uav, PMode::Constant],
+            distance_models: vec![DistanceModel::Sequential, DistanceModel::FromStart],
+            ..TrainConfig::default()
+        };
+        let mut seen = Vec::new();
+        for i in 0..24 {
+            let t = Task::new(&config, i);
+            seen.push((t.scale, t.p_mode, t.distance_model));
+        }
+        for family in &seen {
+            assert_eq!(seen.iter().filter(|f| *f == family).count(), 2);
+        }
+        assert_eq!(seen[..12].iter().filter(|f| **f == seen[0]).count(), 1);
+        // The scenario follows the task's family; 20 targets are laid out uniformly.
+        let t = Task::new(&config, 2 * 3 + 1);
+        assert_eq!(
+            (t.scale, t.p_mode, t.distance_model),
+            ((100, 20), PMode::Pair, DistanceModel::FromStart)
+        );
+        let s = t.scenario();
+        assert_eq!((s.n_uavs(), s.n_targets()), (100, 20));
+        assert_eq!(s.distance_model, DistanceModel::FromStart);
+        let c = Task::new(&config, 4).scenario();
+        assert_eq!(c.n_targets(), 3);
+        let p: Vec<f64> = c.p_rows().concat();
+        assert!(p.iter().all(|&x| x == p[0]), "constant p");
     }
 }

@@ -1,12 +1,14 @@
-//! RL greedy and RL sampling (K) (Sec. 3.3), as solvers.
+//! RL greedy and RL sampling (K) (Sec. 3.3), and multi-start greedy (K), as solvers.
 //!
-//! Both run under no-grad with batch norm in evaluation mode. Sampling plays its K rollouts
-//! as one batch: one forward pass per step for all K.
+//! All run under no-grad with batch norm in evaluation mode. Sampling and multi-start play
+//! their K rollouts as one batch: one forward pass per step for all K. Multi-start forces
+//! rollout j to start with the policy's j-th most probable feasible first pair and goes on
+//! greedily, so its K rollouts are K distinct greedy solutions.
 
 use std::path::PathBuf;
 use std::sync::Mutex;
 
-use tch::Device;
+use tch::{Device, Tensor};
 use uav_model::sim::{EnvBatch, Pair};
 use uav_model::{Scenario, Solution, effectiveness};
 pub use uav_solvers::Decoding;
@@ -164,91 +166,156 @@ fn decode_one_size(
     decoding: Decoding,
     seeds: &[u64],
 ) -> Vec<Solution> {
-    let k = decoding.rollouts();
-    let (n, pairs) = (
-        scenarios.len(),
-        scenarios[0].n_uavs() * scenarios[0].n_targets(),
-    );
+    let n = scenarios.len();
     let n_targets = scenarios[0].n_targets();
+    let pairs = scenarios[0].n_uavs() * n_targets;
     let pair_at = |flat: usize| Pair {
         uav: flat / n_targets,
         target: flat % n_targets,
     };
+    let mut input = BatchInput::default();
+    // Each instance's rollouts, and the pair each is forced to start with (multi-start).
+    let starts: Vec<Vec<Option<Pair>>> = match decoding {
+        Decoding::MultiStart(k) => first_pairs(policy, scenarios, k)
+            .into_iter()
+            .map(|f| match f.is_empty() {
+                true => vec![None],
+                false => f.into_iter().map(Some).collect(),
+            })
+            .collect(),
+        _ => vec![vec![None; decoding.rollouts()]; n],
+    };
+    let owner: Vec<usize> = (0..n)
+        .flat_map(|i| std::iter::repeat_n(i, starts[i].len()))
+        .collect();
+    let forced: Vec<Option<Pair>> = starts.iter().flatten().copied().collect();
     let mut rngs: Vec<ChaCha8Rng> = seeds
         .iter()
         .map(|&s| ChaCha8Rng::seed_from_u64(s))
         .collect();
-    // Rollout r belongs to instance r / k.
-    let mut batch = EnvBatch::new(scenarios.iter().flat_map(|s| std::iter::repeat_n(*s, k)));
-    let mut input = BatchInput::default();
-    let mut rewards = vec![0.0; n * k];
-    let mut actions = vec![pair_at(0); n * k];
-    let mut open: Vec<Vec<usize>> = vec![Vec::with_capacity(k); n];
+    let mut batch = EnvBatch::new(owner.iter().map(|&i| scenarios[i]));
+    let mut rewards = vec![0.0; owner.len()];
+    let mut actions = vec![pair_at(0); owner.len()];
+    let mut open: Vec<Vec<usize>> = vec![Vec::new(); n];
+    let mut first_step = true;
     while !batch.all_done() {
         open.iter_mut().for_each(Vec::clear);
         for (r, env) in batch.envs().iter().enumerate() {
-            match env.n_feasible() {
-                0 => {}
-                1 => actions[r] = pair_at(env.mask().iter().position(|&f| f).expect("one")),
-                _ => open[r / k].push(r),
+            match (forced[r].filter(|_| first_step), env.n_feasible()) {
+                (_, 0) => {}
+                (Some(p), _) => actions[r] = p,
+                (None, 1) => actions[r] = pair_at(env.mask().iter().position(|&f| f).expect("one")),
+                (None, _) => open[owner[r]].push(r),
             }
         }
-        if open.iter().any(|o| !o.is_empty()) {
-            for bf16 in [false, true] {
-                let members: Vec<usize> = (0..n)
-                    .filter(|&i| {
-                        !open[i].is_empty()
-                            && policy.uses_bf16((open[i].len() * pairs) as i64) == bf16
-                    })
-                    .collect();
-                if members.is_empty() {
-                    continue;
-                }
-                // Only the rollouts with a choice to make are written and passed.
-                let rows: Vec<usize> = members.iter().flat_map(|&i| open[i].clone()).collect();
-                let (x, m) = input.tensors_of(&batch, &rows, policy.device);
-                let log_p = policy.infer_log_probs_in(&x, &m, bf16);
-                match decoding {
-                    Decoding::Greedy => {
-                        let picked = pairs_of(&log_p.argmax(-1, false), n_targets);
-                        for (&r, a) in rows.iter().zip(picked) {
-                            actions[r] = a;
-                        }
+        first_step = false;
+        for_each_precision(policy, &batch, &open, &mut input, |members, rows, log_p| {
+            match decoding {
+                Decoding::Greedy | Decoding::MultiStart(_) => {
+                    let picked = pairs_of(&log_p.argmax(-1, false), n_targets);
+                    for (&r, a) in rows.iter().zip(picked) {
+                        actions[r] = a;
                     }
-                    Decoding::Sample(_) => {
-                        let probs = Vec::<f32>::try_from(
-                            log_p
-                                .exp()
-                                .to_kind(tch::Kind::Float)
-                                .reshape([-1])
-                                .to_device(Device::Cpu),
-                        )
-                        .expect("float probabilities");
-                        let mut row = probs.chunks_exact(pairs);
-                        for &i in &members {
-                            for &r in &open[i] {
-                                let p = row.next().expect("a row per open rollout");
-                                actions[r] = pair_at(sample_index(p, &mut rngs[i]));
-                            }
+                }
+                Decoding::Sample(_) => {
+                    let probs = float_rows(&log_p.exp());
+                    let mut row = probs.chunks_exact(pairs);
+                    for &i in members {
+                        for &r in &open[i] {
+                            let p = row.next().expect("a row per open rollout");
+                            actions[r] = pair_at(sample_index(p, &mut rngs[i]));
                         }
                     }
                 }
             }
-        }
+        });
         batch
             .step(&actions, &mut rewards)
             .expect("the policy picks feasible pairs");
     }
-    batch
-        .envs()
-        .chunks_exact(k)
+    let mut envs = batch.envs().iter();
+    starts
+        .iter()
         .zip(scenarios)
         .map(|(rollouts, s)| {
-            rollouts
-                .iter()
+            envs.by_ref()
+                .take(rollouts.len())
                 .map(|e| e.solution())
                 .max_by(|a, b| effectiveness(s, a).total_cmp(&effectiveness(s, b)))
                 .expect("at least one rollout")
         })
         .collect()
+}
+
+/// Runs the policy on the rollouts `open[i]` of every instance i that has some, in the
+/// number format each instance's rows would choose alone (a pass per format that occurs),
+/// and hands `f` the pass's instances, rollouts and log-probabilities (one row per rollout,
+/// in that order).
+fn for_each_precision(
+    policy: &Policy,
+    batch: &EnvBatch,
+    open: &[Vec<usize>],
+    input: &mut BatchInput,
+    mut f: impl FnMut(&[usize], &[usize], Tensor),
+) {
+    let pairs = batch.envs().first().map_or(0, |e| e.mask().len());
+    for bf16 in [false, true] {
+        let members: Vec<usize> = (0..open.len())
+            .filter(|&i| {
+                !open[i].is_empty() && policy.uses_bf16((open[i].len() * pairs) as i64) == bf16
+            })
+            .collect();
+        if members.is_empty() {
+            continue;
+        }
+        // Only the rollouts with a choice to make are written and passed.
+        let rows: Vec<usize> = members.iter().flat_map(|&i| open[i].clone()).collect();
+        let (x, m) = input.tensors_of(batch, &rows, policy.device);
+        f(&members, &rows, policy.infer_log_probs_in(&x, &m, bf16));
+    }
+}
+
+/// A tensor's values as f32, row after row.
+fn float_rows(t: &Tensor) -> Vec<f32> {
+    Vec::<f32>::try_from(
+        t.to_kind(tch::Kind::Float)
+            .reshape([-1])
+            .to_device(Device::Cpu),
+    )
+    .expect("float values")
+}
+
+/// Each scenario's first pairs for multi-start: the `k` feasible pairs of highest
+/// probability under the policy at the initial state, most probable first (all feasible
+/// ones where there are fewer, none where there is none). The scenarios are all of one size.
+pub fn first_pairs(policy: &Policy, scenarios: &[&Scenario], k: usize) -> Vec<Vec<Pair>> {
+    let n_targets = scenarios[0].n_targets();
+    let size = |s: &Scenario| (s.n_uavs(), s.n_targets());
+    assert!(
+        scenarios.iter().all(|s| size(s) == size(scenarios[0])),
+        "first_pairs takes scenarios of one size"
+    );
+    let batch = EnvBatch::new(scenarios.iter().copied());
+    let open: Vec<Vec<usize>> = batch
+        .envs()
+        .iter()
+        .enumerate()
+        .map(|(r, e)| if e.n_feasible() > 0 { vec![r] } else { Vec::new() })
+        .collect();
+    let mut out = vec![Vec::new(); scenarios.len()];
+    let mut input = BatchInput::default();
+    for_each_precision(policy, &batch, &open, &mut input, |members, _, log_p| {
+        let pairs = log_p.size()[1];
+        let (values, indices) = log_p.topk(k.min(pairs as usize) as i64, -1, true, true);
+        let values = float_rows(&values);
+        let picked = pairs_of(&indices, n_targets);
+        let per = values.len() / members.len();
+        for (j, &i) in members.iter().enumerate() {
+            out[i] = (j * per..(j + 1) * per)
+                .filter(|&c| values[c].is_finite())
+                .map(|c| picked[c])
+                .collect();
+        }
+    });
+    out
 }

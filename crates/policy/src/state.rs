@@ -34,8 +34,9 @@ impl TrainState {
         }
     }
 
-    /// A run's policy and state: resumed from the checkpoint `resume_from`, or fresh (the
-    /// initial weights drawn from `config.seed`).
+    /// A run's policy and state: resumed from the checkpoint `resume_from`, or fresh: the
+    /// weights of `config.init_from` where it names a checkpoint (of `network`'s sizes),
+    /// else drawn from `config.seed`.
     pub fn start(
         config: &TrainConfig,
         network: NetworkConfig,
@@ -49,7 +50,22 @@ impl TrainState {
                 (policy, state)
             }
             None => {
-                let policy = Policy::seeded(network, device, config.seed);
+                let policy = match &config.init_from {
+                    Some(path) => {
+                        let policy = Policy::load(path, device)?;
+                        if policy.config != network {
+                            return Err(PolicyError::Checkpoint {
+                                path: path.display().to_string(),
+                                message: format!(
+                                    "`init_from`: its network is {:?}, the run's {:?}",
+                                    policy.config, network
+                                ),
+                            });
+                        }
+                        policy
+                    }
+                    None => Policy::seeded(network, device, config.seed),
+                };
                 let state = TrainState::new(&policy, config);
                 (policy, state)
             }

@@ -5,7 +5,7 @@ use tch::nn::OptimizerConfig;
 use tch::{Device, Kind, Tensor, nn};
 use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::sim::{Env, FEATURES, FeatureScale};
-use uav_model::{Scenario, check};
+use uav_model::{Scenario, check, effectiveness};
 use uav_policy::policy::{probabilities, state_tensors};
 use uav_policy::{Decoding, NetworkConfig, Policy, Precision, decode, decode_batch};
 
@@ -199,7 +199,11 @@ fn decoders_never_pick_an_infeasible_pair() {
             .zip([Precision::F32, Precision::Bf16, Precision::Auto])
     {
         p.set_precision(precision).unwrap();
-        for decoding in [Decoding::Greedy, Decoding::Sample(4)] {
+        for decoding in [
+            Decoding::Greedy,
+            Decoding::Sample(4),
+            Decoding::MultiStart(5),
+        ] {
             let sol = decode(&p, &s, decoding, 1);
             assert!(check(&s, &sol).is_ok());
             // Rollouts run to the end: no feasible pair is left.
@@ -244,7 +248,11 @@ fn batched_decoding_gives_the_plans_of_single_decoding() {
     let seeds: Vec<u64> = (0..scenarios.len() as u64).map(|k| 7 * k + 1).collect();
     for precision in [Precision::F32, Precision::Auto] {
         p.set_precision(precision).unwrap();
-        for decoding in [Decoding::Greedy, Decoding::Sample(4)] {
+        for decoding in [
+            Decoding::Greedy,
+            Decoding::Sample(4),
+            Decoding::MultiStart(3),
+        ] {
             let batched = decode_batch(&p, &refs, decoding, &seeds);
             for ((s, &seed), plan) in scenarios.iter().zip(&seeds).zip(&batched) {
                 assert!(check(s, plan).is_ok(), "{precision:?} {decoding:?}");
@@ -257,5 +265,35 @@ fn batched_decoding_gives_the_plans_of_single_decoding() {
                 );
             }
         }
+    }
+}
+
+#[test]
+fn multi_start_rollouts_start_from_distinct_feasible_pairs() {
+    use uav_policy::decode::first_pairs;
+    let mut p = Policy::seeded(small(), Device::Cpu, 5);
+    p.set_precision(Precision::F32).unwrap();
+    let scenarios = instances();
+    for k in [1, 4, 1000] {
+        for s in &scenarios {
+            let firsts = first_pairs(&p, &[s], k).pop().unwrap();
+            let env = Env::new(s);
+            let feasible = env.n_feasible();
+            assert_eq!(firsts.len(), k.min(feasible));
+            let distinct: std::collections::HashSet<_> =
+                firsts.iter().map(|q| (q.uav, q.target)).collect();
+            assert_eq!(distinct.len(), firsts.len(), "distinct first pairs");
+            let mask = env.mask();
+            assert!(
+                firsts.iter().all(|q| mask[q.uav * s.n_targets() + q.target]),
+                "feasible first pairs"
+            );
+        }
+    }
+    // The first start is greedy's own first pair, so K starts never do worse than greedy.
+    for s in &scenarios {
+        let greedy = effectiveness(s, &decode(&p, s, Decoding::Greedy, 0));
+        let multi = effectiveness(s, &decode(&p, s, Decoding::MultiStart(8), 0));
+        assert!(multi >= greedy - 1e-9, "{multi} < {greedy}");
     }
 }

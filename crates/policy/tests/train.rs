@@ -290,3 +290,35 @@ fn learning_from_a_share_of_the_steps_is_unbiased_and_reproducible() {
         all.steps
     );
 }
+
+#[test]
+fn a_run_can_start_from_another_policy_s_weights() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("stage1.safetensors");
+    let stage1 = TrainConfig {
+        episodes: 4,
+        episodes_per_update: 2,
+        lr_policy: 1e-3,
+        validate_every: 0,
+        seed: 6,
+        ..TrainConfig::default()
+    };
+    run_saving(&stage1, &path);
+    let trained = Policy::load(&path, Device::Cpu).unwrap();
+    let stage2 = TrainConfig {
+        init_from: Some(path.clone()),
+        scales: vec![(5, 20)],
+        ..stage1.clone()
+    };
+    let (policy, state) = TrainState::start(&stage2, tiny(), Device::Cpu, None).unwrap();
+    assert_eq!(policy.flat_weights(), trained.flat_weights());
+    assert_eq!(state.episode, 0, "a new run, not a resumed one");
+    let wider = NetworkConfig {
+        hidden: 32,
+        ..tiny()
+    };
+    let e = TrainState::start(&stage2, wider, Device::Cpu, None)
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("init_from"), "{e}");
+}

@@ -106,6 +106,10 @@ pub enum Decoding {
     Greedy,
     /// K sampled rollouts, the best kept: `rl-sample-K`.
     Sample(usize),
+    /// Greedy rollouts from K distinct first pairs, the policy's K most probable feasible
+    /// ones (all of them where fewer are feasible), the best kept: `rl-multistart-K`
+    /// (POMO's multiple starts, Kwon et al. 2020).
+    MultiStart(usize),
 }
 
 impl Decoding {
@@ -113,10 +117,13 @@ impl Decoding {
     pub fn rollouts(self) -> usize {
         match self {
             Decoding::Greedy => 1,
-            Decoding::Sample(k) => k.max(1),
+            Decoding::Sample(k) | Decoding::MultiStart(k) => k.max(1),
         }
     }
 }
+
+/// K of a bare `rl-multistart`: as many rollouts as `rl-sample-16`.
+pub const DEFAULT_STARTS: usize = 16;
 
 /// K of a bare `rl-sample` where nothing else says (the paper's larger K).
 pub const DEFAULT_SAMPLES: usize = 10;
@@ -205,13 +212,19 @@ impl Method {
             Base::Rl(Decoding::Greedy)
         } else if base == "rl-sample" {
             Base::Rl(Decoding::Sample(samples.max(1)))
+        } else if base == "rl-multistart" {
+            Base::Rl(Decoding::MultiStart(DEFAULT_STARTS))
         } else {
-            let k = base
-                .strip_prefix("rl-sample-")
-                .and_then(|k| k.parse::<usize>().ok())
-                .filter(|&k| k > 0)
-                .ok_or_else(unknown)?;
-            Base::Rl(Decoding::Sample(k))
+            let k = |prefix: &str| {
+                base.strip_prefix(prefix)
+                    .and_then(|k| k.parse::<usize>().ok())
+                    .filter(|&k| k > 0)
+            };
+            match (k("rl-sample-"), k("rl-multistart-")) {
+                (Some(k), _) => Base::Rl(Decoding::Sample(k)),
+                (_, Some(k)) => Base::Rl(Decoding::MultiStart(k)),
+                _ => return Err(unknown()),
+            }
         };
         Ok(Method { base, polish })
     }
@@ -222,6 +235,8 @@ impl Method {
             Base::Classical(c) => c.name.to_string(),
             Base::Rl(Decoding::Greedy) => "rl-greedy".into(),
             Base::Rl(Decoding::Sample(k)) => format!("rl-sample-{k}"),
+            Base::Rl(Decoding::MultiStart(k)) if k == DEFAULT_STARTS => "rl-multistart".into(),
+            Base::Rl(Decoding::MultiStart(k)) => format!("rl-multistart-{k}"),
         };
         if self.polish {
             format!("{base}+polish")
@@ -233,7 +248,7 @@ impl Method {
     /// What the names look like, for error messages and `--help`.
     pub fn known() -> String {
         format!(
-            "{}, rl-greedy, rl-sample-K; each also as `name+polish`",
+            "{}, rl-greedy, rl-sample-K, rl-multistart(-K); each also as `name+polish`",
             classical_names().join(", ")
         )
     }
@@ -329,6 +344,9 @@ mod tests {
             "rl-sample-5",
             "greedy+polish",
             "rl-sample-3+polish",
+            "rl-sample-128",
+            "rl-multistart",
+            "rl-multistart-64+polish",
         ] {
             let m: Method = name.parse().unwrap();
             assert_eq!(m.name(), name);
@@ -341,10 +359,14 @@ mod tests {
             "rl-sample".parse::<Method>().unwrap().name(),
             "rl-sample-10"
         );
+        let m = "rl-multistart-16".parse::<Method>().unwrap();
+        assert_eq!(m.base, Base::Rl(Decoding::MultiStart(16)));
+        assert_eq!(m.name(), "rl-multistart");
         for bad in [
             "magic",
             "rl-sample-0",
             "rl-sample-x",
+            "rl-multistart-0",
             "greedy+polish+polish",
             "",
         ] {
