@@ -51,6 +51,7 @@ enum Command {
 
 fn main() -> ExitCode {
     uav_policy::allocator::keep_freed_memory();
+    uav_policy::denormal::flush_denormals();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into()),

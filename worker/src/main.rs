@@ -43,6 +43,7 @@ struct Args {
 
 fn main() -> ExitCode {
     uav_policy::allocator::keep_freed_memory();
+    uav_policy::denormal::flush_denormals();
     match run() {
         Ok(code) => code,
         Err(e) => {

@@ -6,6 +6,7 @@ pub mod adam;
 pub mod allocator;
 pub mod bf16;
 pub mod decode;
+pub mod denormal;
 pub mod learn;
 pub mod network;
 pub mod policy;

@@ -60,7 +60,7 @@ pub struct UpdateTiming {
     pub states: usize,
 }
 
-/// Runs `warmup + updates` updates of `config` from a fresh policy, as the single-process
+/// Runs `warmup + updates` updates of `config` from a fresh policy (or `init_from`'s), as the single-process
 /// trainer does (play in the training precision, learn, refresh the playing copy), and
 /// times the last `updates` of them.
 pub fn time_updates(
@@ -69,8 +69,7 @@ pub fn time_updates(
     warmup: usize,
     updates: usize,
 ) -> Result<Vec<UpdateTiming>, PolicyError> {
-    let mut policy = Policy::seeded(network, Device::Cpu, config.seed);
-    let mut state = TrainState::new(&policy, config);
+    let (mut policy, mut state) = TrainState::start(config, network, Device::Cpu, None)?;
     let play = Policy::play_precision(config.precision);
     policy.set_precision(play)?;
     let stop = AtomicBool::new(false);

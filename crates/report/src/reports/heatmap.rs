@@ -80,6 +80,34 @@ impl Report for Heatmap {
             format: |v| format!("{v:.2}"),
         };
         save_figure(canvas, &figure, "heatmap")?;
+        // A line per policy and decoder: where it stays within 1% of the optimum, where not.
+        let mut lines = Vec::new();
+        for m in &methods {
+            for p in &policies {
+                let gaps: Vec<(&String, f64)> = scales
+                    .iter()
+                    .filter_map(|s| {
+                        let c = rl.iter().find(|c| {
+                            c.get("method") == m && c.get("policy") == p && c.get("scale") == s
+                        })?;
+                        Some((s, c.gap_mean?))
+                    })
+                    .collect();
+                let list = |within: bool| {
+                    let picked: Vec<String> = gaps
+                        .iter()
+                        .filter(|(_, g)| (*g <= GENERALIZES) == within)
+                        .map(|(s, g)| format!("{s} ({g:.2}%)"))
+                        .collect();
+                    if picked.is_empty() { "none".to_string() } else { picked.join(", ") }
+                };
+                lines.push(format!(
+                    "- policy {p}, {m}: within {GENERALIZES}% of the optimum at {}; beyond it at {}",
+                    list(true),
+                    list(false)
+                ));
+            }
+        }
         let versus = format!(
             "mean gap {:.2}% where the evaluation scale is the training scale, {:.2}% elsewhere; the paper \
              evaluates only its 10x3 policy on the other scales",
@@ -88,11 +116,18 @@ impl Report for Heatmap {
         );
         Ok(Section {
             title: "Generalization across scales".into(),
-            body: figure_body(
-                "heatmap",
-                "Mean gap of each policy to the proven optimum, training scale by evaluation scale",
+            body: format!(
+                "{}\n\nWhere each policy generalizes (mean gap per scale):\n\n{}\n",
+                figure_body(
+                    "heatmap",
+                    "Mean gap of each policy to the proven optimum, training scale by evaluation scale",
+                ),
+                lines.join("\n")
             ),
             versus,
         })
     }
 }
+
+/// The mean gap to the optimum, %, up to which a policy is said to generalize to a scale.
+const GENERALIZES: f64 = 1.0;
