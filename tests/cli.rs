@@ -522,3 +522,58 @@ fn batched_rl_solves_give_the_plans_of_single_solves() {
         }
     }
 }
+
+#[test]
+fn the_default_checkpoint_solves_every_scale_of_the_suite_feasibly() {
+    let dir = tempfile::tempdir().unwrap();
+    let (inst, out) = (dir.path().join("inst"), dir.path().join("out"));
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let scales = [
+        (50, 10),
+        (20, 10),
+        (10, 10),
+        (50, 6),
+        (20, 6),
+        (10, 6),
+        (30, 3),
+        (20, 3),
+        (10, 3),
+    ];
+    let mut files = Vec::new();
+    for (m, n) in scales {
+        let (m, n) = (m.to_string(), n.to_string());
+        let o = orchestrator(&[
+            "generate",
+            "--uavs",
+            &m,
+            "--targets",
+            &n,
+            "--seed",
+            "77",
+            "--out",
+            p(&inst),
+        ]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        files.push(inst.join(format!("{m}x{n}-s77.json")));
+    }
+    // No --checkpoint: the default one, found from the repository root as a user runs it.
+    let mut args = vec!["solve", "--method", "rl-greedy", "--out", p(&out)];
+    args.extend(files.iter().map(|f| p(f)));
+    let o = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
+        .args(&args)
+        .current_dir(&root)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    for f in &files {
+        let stem = f.file_stem().unwrap().to_str().unwrap();
+        let solution = out.join(format!("{stem}.rl-greedy.json"));
+        let c = orchestrator(&["check", p(f), p(&solution)]);
+        assert!(
+            c.status.success() && text(&c.stdout).starts_with("feasible"),
+            "{stem}: {}{}",
+            text(&c.stdout),
+            text(&c.stderr)
+        );
+    }
+}

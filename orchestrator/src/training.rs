@@ -144,7 +144,11 @@ impl TrainFile {
         let n = &self.network;
         let checks = [
             (scales.is_empty(), "scales", "must name at least one scale"),
-            (self.p_modes.is_empty(), "p_modes", "must name at least one p mode"),
+            (
+                self.p_modes.is_empty(),
+                "p_modes",
+                "must name at least one p mode",
+            ),
             (
                 self.distance_models.is_empty(),
                 "distance_models",

@@ -13,8 +13,8 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use uav_model::generator::{GeneratorConfig, PMode, generate};
-use uav_model::{DistanceModel, Scenario};
 use uav_model::sim::RecordShape;
+use uav_model::{DistanceModel, Scenario};
 
 use crate::TrainConfig;
 

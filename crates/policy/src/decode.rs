@@ -209,8 +209,12 @@ fn decode_one_size(
             }
         }
         first_step = false;
-        for_each_precision(policy, &batch, &open, &mut input, |members, rows, log_p| {
-            match decoding {
+        for_each_precision(
+            policy,
+            &batch,
+            &open,
+            &mut input,
+            |members, rows, log_p| match decoding {
                 Decoding::Greedy | Decoding::MultiStart(_) => {
                     let picked = pairs_of(&log_p.argmax(-1, false), n_targets);
                     for (&r, a) in rows.iter().zip(picked) {
@@ -227,8 +231,8 @@ fn decode_one_size(
                         }
                     }
                 }
-            }
-        });
+            },
+        );
         batch
             .step(&actions, &mut rewards)
             .expect("the policy picks feasible pairs");
@@ -300,7 +304,13 @@ pub fn first_pairs(policy: &Policy, scenarios: &[&Scenario], k: usize) -> Vec<Ve
         .envs()
         .iter()
         .enumerate()
-        .map(|(r, e)| if e.n_feasible() > 0 { vec![r] } else { Vec::new() })
+        .map(|(r, e)| {
+            if e.n_feasible() > 0 {
+                vec![r]
+            } else {
+                Vec::new()
+            }
+        })
         .collect();
     let mut out = vec![Vec::new(); scenarios.len()];
     let mut input = BatchInput::default();

@@ -285,7 +285,9 @@ fn multi_start_rollouts_start_from_distinct_feasible_pairs() {
             assert_eq!(distinct.len(), firsts.len(), "distinct first pairs");
             let mask = env.mask();
             assert!(
-                firsts.iter().all(|q| mask[q.uav * s.n_targets() + q.target]),
+                firsts
+                    .iter()
+                    .all(|q| mask[q.uav * s.n_targets() + q.target]),
                 "feasible first pairs"
             );
         }

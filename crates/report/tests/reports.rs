@@ -155,6 +155,14 @@ fn every_report_is_drawn_and_redrawn_identically() {
     ] {
         assert!(dir.join(f).exists(), "{f} is missing");
     }
+    // The heatmap's section says where each policy generalizes.
+    let readme = std::fs::read_to_string(dir.join("README.md")).unwrap();
+    assert!(
+        readme.contains(
+            "- policy 10x3, rl-greedy: within 1% of the optimum at none; beyond it at 10x3 (2.00%)"
+        ),
+        "{readme}"
+    );
     // The summary groups by every instance parameter, and names the optimum's rows.
     let summary = std::fs::read_to_string(dir.join("summary.md")).unwrap();
     assert!(

@@ -99,7 +99,11 @@ impl Report for Heatmap {
                         .filter(|(_, g)| (*g <= GENERALIZES) == within)
                         .map(|(s, g)| format!("{s} ({g:.2}%)"))
                         .collect();
-                    if picked.is_empty() { "none".to_string() } else { picked.join(", ") }
+                    if picked.is_empty() {
+                        "none".to_string()
+                    } else {
+                        picked.join(", ")
+                    }
                 };
                 lines.push(format!(
                     "- policy {p}, {m}: within {GENERALIZES}% of the optimum at {}; beyond it at {}",

@@ -16,7 +16,7 @@ use uav_solvers::{Base, Method};
 #[derive(clap::Args)]
 pub struct DecodeArgs {
     /// The policy.
-    #[arg(long, default_value = "checkpoints/policy-10x3.safetensors")]
+    #[arg(long, default_value = crate::cmd::solve::DEFAULT_CHECKPOINT)]
     checkpoint: PathBuf,
     #[arg(long, value_delimiter = ',', default_value = "10x3,50x10")]
     scales: Vec<String>,
