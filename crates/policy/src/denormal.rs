@@ -1,10 +1,11 @@
 //! Subnormal numbers flushed to zero.
 //!
-//! A trained policy's activations and gradients drift into the subnormal range of f32,
+//! A trained policy's activations and gradients can fall into the subnormal range of f32,
 //! where x86 cores take a slow path for every operation on them. On this project's 2-core
-//! VM an update of a 20x6 policy trained for 640 episodes ran about 6x slower than a fresh
-//! policy's, with the same number of states (`orchestrator bench update` with `init_from`,
-//! with and without `UAV_KEEP_DENORMALS=1`). Binaries that run the network call
+//! VM, one update (64 episodes) of a 20x6 policy trained for 640 episodes played in 1.99 s
+//! with subnormals flushed and 2.74 s without, and learned in 6.74 s and 7.00 s
+//! (`orchestrator bench update` with `init_from`, with and without `UAV_KEEP_DENORMALS=1`,
+//! one run each). Binaries that run the network call
 //! [`flush_denormals`] first, as `torch.set_flush_denormal(True)` does in Python (tch has
 //! no binding): results that would be subnormal become zero, and subnormal inputs read as
 //! zero. The control register is per thread, and a new thread starts with its creator's, so
