@@ -556,7 +556,8 @@ fn the_default_checkpoint_solves_every_scale_of_the_suite_feasibly() {
         assert!(o.status.success(), "{}", text(&o.stderr));
         files.push(inst.join(format!("{m}x{n}-s77.json")));
     }
-    // No --checkpoint: the default one, found from the repository root as a user runs it.
+    // No --checkpoint: the default one, found from the repository root as a user runs it;
+    // then the mixed-scale policy, which is meant for every scale.
     let mut args = vec!["solve", "--method", "rl-greedy", "--out", p(&out)];
     args.extend(files.iter().map(|f| p(f)));
     let o = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
@@ -565,9 +566,27 @@ fn the_default_checkpoint_solves_every_scale_of_the_suite_feasibly() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o.stderr));
-    for f in &files {
+    let mixed = root.join("checkpoints/policy-mixed.safetensors");
+    let mixed_out = dir.path().join("mixed");
+    let mut args = vec![
+        "solve",
+        "--method",
+        "rl-multistart-4",
+        "--checkpoint",
+        p(&mixed),
+        "--out",
+        p(&mixed_out),
+    ];
+    args.extend(files.iter().map(|f| p(f)));
+    let o = orchestrator(&args);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    for (f, (folder, method)) in files.iter().flat_map(|f| {
+        [(&out, "rl-greedy"), (&mixed_out, "rl-multistart-4")]
+            .into_iter()
+            .map(move |x| (f, x))
+    }) {
         let stem = f.file_stem().unwrap().to_str().unwrap();
-        let solution = out.join(format!("{stem}.rl-greedy.json"));
+        let solution = folder.join(format!("{stem}.{method}.json"));
         let c = orchestrator(&["check", p(f), p(&solution)]);
         assert!(
             c.status.success() && text(&c.stdout).starts_with("feasible"),

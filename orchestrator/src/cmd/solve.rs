@@ -71,7 +71,7 @@ pub struct Args {
 }
 
 /// Where `solve` looks for the policy when no checkpoint is named.
-pub const DEFAULT_CHECKPOINT: &str = "checkpoints/policy-mixed.safetensors";
+pub const DEFAULT_CHECKPOINT: &str = "checkpoints/policy-10x3.safetensors";
 
 /// One instance solved by one method.
 struct Record {
