@@ -369,8 +369,10 @@ mod tests {
         );
         let e = format!(
             "{:#}",
-            read(&text.replace("\"10x10\"", "\"10x11\"")).unwrap_err()
+            read(&text.replace("\"10x10\"", "\"10x0\"")).unwrap_err()
         );
-        assert!(e.contains("line 8") && e.contains("10x11"), "{e}");
+        assert!(e.contains("line 8") && e.contains("10x0"), "{e}");
+        // Any target count is a scale: a uniform layout where no formation has it.
+        assert!(read(&text.replace("\"10x10\"", "\"10x11\"")).is_ok());
     }
 }
