@@ -40,6 +40,12 @@ impl Report for Heatmap {
         let methods = distinct(rl.iter().map(|c| c.get("method").to_string()));
         let policies = distinct(rl.iter().map(|c| c.get("policy").to_string()));
         let scales = distinct(rl.iter().map(|c| c.get("scale").to_string()));
+        // The mean gap of method m's policy p at scale s, where there is one.
+        let gap = |m: &str, p: &str, s: &str| {
+            rl.iter()
+                .find(|c| c.get("method") == m && c.get("policy") == p && c.get("scale") == s)?
+                .gap_mean
+        };
         let mut diagonal = Vec::new();
         let mut off = Vec::new();
         let panels = methods
@@ -54,14 +60,7 @@ impl Report for Heatmap {
                         scales
                             .iter()
                             .map(|s| {
-                                let g = rl
-                                    .iter()
-                                    .find(|c| {
-                                        c.get("method") == m
-                                            && c.get("policy") == p
-                                            && c.get("scale") == s
-                                    })?
-                                    .gap_mean?;
+                                let g = gap(m, p, s)?;
                                 if p == s { &mut diagonal } else { &mut off }.push(g);
                                 Some(g)
                             })
@@ -86,12 +85,7 @@ impl Report for Heatmap {
             for p in &policies {
                 let gaps: Vec<(&String, f64)> = scales
                     .iter()
-                    .filter_map(|s| {
-                        let c = rl.iter().find(|c| {
-                            c.get("method") == m && c.get("policy") == p && c.get("scale") == s
-                        })?;
-                        Some((s, c.gap_mean?))
-                    })
+                    .filter_map(|s| Some((s, gap(m, p, s)?)))
                     .collect();
                 let list = |within: bool| {
                     let picked: Vec<String> = gaps
