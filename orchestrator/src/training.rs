@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use uav_model::DistanceModel;
 use uav_model::generator::{Layout, PMode};
 use uav_plan::{
-    Baseline, FleetPlan, NetworkConfig, RunFolder, TrainConfig, TrainPrecision,
+    Advantage, Baseline, FleetPlan, NetworkConfig, RunFolder, TrainConfig, TrainPrecision,
     episodes_per_update, open_curve,
 };
 use uav_policy::TrainState;
@@ -42,6 +42,10 @@ pub struct TrainFile {
     pub lr_critic: f64,
     /// none, critic or shared.
     pub baseline: Baseline,
+    /// How the shared baseline's advantages are scaled: raw, or per-task (divided by the
+    /// std of the task's E and by its UAVs, so every scale of a mixed update weighs alike).
+    #[serde(default)]
+    pub advantage: Advantage,
     #[serde(default = "one")]
     pub samples_per_instance: usize,
     #[serde(default)]
@@ -104,22 +108,45 @@ fn default_play_chunk() -> usize {
     TrainConfig::default().play_chunk
 }
 
-/// A training file's text as a table, for experiments that override some of its keys.
+/// Keys a training file never takes from its `base`: where its own results go.
+const OWN_KEYS: &[&str] = &["out", "checkpoint"];
+
+/// A training file's keys as a table, its `base` file's first (for experiments that
+/// override some of them). `base = "other.toml"` names a training file whose keys this one
+/// starts from, all but `out` and `checkpoint`, so a variant never writes over the
+/// original's results.
 pub fn read_table(path: &Path) -> anyhow::Result<toml::Table> {
+    read_table_from(path, &mut Vec::new())
+}
+
+fn read_table_from(path: &Path, seen: &mut Vec<PathBuf>) -> anyhow::Result<toml::Table> {
+    if seen.iter().any(|p| p == path) {
+        bail!("{}: key `base`: the files' bases form a cycle", path.display());
+    }
+    seen.push(path.to_path_buf());
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    let mut table: toml::Table =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let Some(base) = table.remove("base") else {
+        return Ok(table);
+    };
+    let Some(base) = base.as_str() else {
+        bail!("{}: key `base`: must be the path of a training file", path.display());
+    };
+    let mut merged = read_table_from(Path::new(base), seen)
+        .with_context(|| format!("{}: key `base`", path.display()))?;
+    for key in OWN_KEYS {
+        merged.remove(*key);
+    }
+    merged.extend(table);
+    Ok(merged)
 }
 
 impl TrainFile {
     pub fn read(path: &Path) -> anyhow::Result<TrainFile> {
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let file: TrainFile =
-            toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        file.config()
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        Ok(file)
+        let table = read_table(path)?;
+        TrainFile::from_table(table).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     }
 
     /// From a table (a training file with an experiment's overrides); errors name the key.
@@ -167,6 +194,11 @@ impl TrainFile {
             ),
             (self.play_chunk == 0, "play_chunk", "must be at least 1"),
             (
+                self.advantage != Advantage::Raw && self.baseline != Baseline::Shared,
+                "advantage",
+                "scales the shared baseline's advantages: it needs baseline = \"shared\"",
+            ),
+            (
                 !(self.step_fraction > 0.0 && self.step_fraction <= 1.0),
                 "step_fraction",
                 "must be in (0, 1]",
@@ -187,6 +219,7 @@ impl TrainFile {
             lr_critic: self.lr_critic,
             gamma: self.gamma,
             baseline: self.baseline,
+            advantage: self.advantage,
             samples_per_instance: self.samples_per_instance,
             entropy: self.entropy,
             seed: self.seed,
@@ -355,4 +388,85 @@ pub fn train_to_total(
         ..config.clone()
     };
     train(&rest, network, runner, out, Some(&checkpoint), stop)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    #[test]
+    fn a_file_starts_from_its_base_but_never_takes_its_results() {
+        let dir = tempfile::tempdir().unwrap();
+        let base = write(
+            dir.path(),
+            "base.toml",
+            r#"episodes = 64
+episodes_per_update = 8
+seed = 3
+gamma = 0.98
+lr_policy = 2e-4
+lr_critic = 1e-3
+baseline = "shared"
+samples_per_instance = 8
+scales = ["10x3", "20x6"]
+validation_instances = 4
+validate_every = 32
+out = "results/base"
+checkpoint = "checkpoints/base.safetensors"
+"#,
+        );
+        let variant = write(
+            dir.path(),
+            "variant.toml",
+            &format!(
+                "base = {:?}\nadvantage = \"per-task\"\nseed = 4\n",
+                base.display().to_string()
+            ),
+        );
+        let file = TrainFile::read(&variant).unwrap();
+        assert_eq!((file.seed, file.episodes), (4, 64));
+        assert_eq!(file.advantage, Advantage::PerTask);
+        assert_eq!(file.scales, ["10x3", "20x6"]);
+        assert_eq!((file.out, file.checkpoint), (None, None));
+
+        let bad = write(dir.path(), "bad.toml", "base = \"no/such.toml\"\n");
+        let err = format!("{:#}", TrainFile::read(&bad).unwrap_err());
+        assert!(err.contains("bad.toml") && err.contains("base"), "{err}");
+        let cycle = dir.path().join("cycle.toml");
+        std::fs::write(&cycle, format!("base = {:?}\n", cycle.display().to_string())).unwrap();
+        let err = format!("{:#}", TrainFile::read(&cycle).unwrap_err());
+        assert!(err.contains("cycle"), "{err}");
+    }
+
+    #[test]
+    fn per_task_advantages_need_the_shared_baseline() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = write(
+            dir.path(),
+            "critic.toml",
+            r#"episodes = 64
+episodes_per_update = 8
+seed = 0
+gamma = 0.98
+lr_policy = 2e-4
+lr_critic = 1e-3
+baseline = "critic"
+advantage = "per-task"
+scales = ["10x3"]
+validation_instances = 4
+validate_every = 32
+"#,
+        );
+        let err = format!("{:#}", TrainFile::read(&path).unwrap_err());
+        assert!(
+            err.contains("critic.toml") && err.contains("key `advantage`"),
+            "{err}"
+        );
+    }
 }

@@ -14,6 +14,8 @@ pub struct TrainConfig {
     pub lr_critic: f64,
     pub gamma: f64,
     pub baseline: Baseline,
+    /// How the shared baseline's advantages are scaled.
+    pub advantage: Advantage,
     /// Rollouts per instance in an update (the group of the shared baseline).
     pub samples_per_instance: usize,
     pub entropy: f64,
@@ -88,6 +90,7 @@ impl Default for TrainConfig {
             lr_critic: 1e-5,
             gamma: 0.98,
             baseline: Baseline::Critic,
+            advantage: Advantage::Raw,
             samples_per_instance: 1,
             entropy: 0.0,
             seed: 0,
@@ -187,5 +190,32 @@ mod tests {
             assert_eq!(p.as_str().parse::<TrainPrecision>(), Ok(p));
         }
         assert!("f16".parse::<TrainPrecision>().unwrap_err().contains("f16"));
+    }
+}
+
+/// How the shared baseline's advantages are scaled before they weigh a rollout's steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Advantage {
+    /// E(rollout) minus its task's mean E, as it is: a task's weight in the update grows
+    /// with the spread of its E and with its steps, so in a mixed-scale update the largest
+    /// scales dominate.
+    #[default]
+    Raw,
+    /// Divided by the standard deviation of its task's E and by the task's UAVs (its
+    /// steps): every task of an update weighs alike, whatever its scale. A task whose
+    /// rollouts all score the same teaches nothing either way.
+    PerTask,
+}
+
+impl Advantage {
+    pub const ALL: [Advantage; 2] = [Advantage::Raw, Advantage::PerTask];
+
+    /// Its name in training files and curves.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Advantage::Raw => "raw",
+            Advantage::PerTask => "per-task",
+        }
     }
 }

@@ -2,7 +2,8 @@
 //!
 //! For every played step t of every rollout: G_t = sum_{k>=t} gamma^(k-t) r_k, and
 //! delta = G_t - v(s_t) with the critic, G_t without a baseline, or E(rollout) minus the
-//! mean E of its task's rollouts with the shared baseline. The actor descends
+//! mean E of its task's rollouts with the shared baseline (with `advantage = "per-task"`
+//! divided by the std of the task's E and by its UAVs, so that every task weighs alike). The actor descends
 //! -sum gamma^t delta log pi(a_t | s_t) / episodes minus `entropy` times the mean entropy of
 //! the policy over the steps; the critic descends sum (G_t - v(s_t))^2 / episodes.
 //!
@@ -23,7 +24,7 @@ use rand_chacha::ChaCha8Rng;
 use tch::{Device, Kind, Tensor};
 use uav_model::sim::{FEATURES, Record};
 
-use uav_plan::{Baseline, TrainConfig, episodes_per_update};
+use uav_plan::{Advantage, Baseline, TrainConfig, episodes_per_update};
 
 use crate::policy::{Policy, sizes_in_order};
 use crate::state::TrainState;
@@ -80,8 +81,7 @@ fn rows_of(records: &[&Record], keep: &[bool], config: &TrainConfig) -> Rows {
                 g[t * r + k] = next[k] as f32;
             }
         }
-        let e = rec.effectiveness();
-        let mean = e.iter().sum::<f64>() / r as f64;
+        let advantage = advantages(rec.effectiveness(), rec.shape.n_uavs, config.advantage);
         for t in 0..rec.steps {
             for k in 0..r {
                 let a = actions[t * r + k];
@@ -95,12 +95,32 @@ fn rows_of(records: &[&Record], keep: &[bool], config: &TrainConfig) -> Rows {
                 out.actions.push(a as i64);
                 out.returns.push(g[t * r + k]);
                 out.discount.push(config.gamma.powi(t as i32) as f32);
-                out.advantage.push((e[k] - mean) as f32);
+                out.advantage.push(advantage[k] as f32);
                 out.behaviour.push(behaviour[t * r + k]);
             }
         }
     }
     out
+}
+
+/// The shared baseline's advantage of each of a task's rollouts, whose E are `e`, in a
+/// task of `n_uavs` UAVs: E minus the task's mean E, scaled as `how` says.
+fn advantages(e: &[f64], n_uavs: usize, how: Advantage) -> Vec<f64> {
+    let r = e.len() as f64;
+    let mean = e.iter().sum::<f64>() / r;
+    let scale = match how {
+        Advantage::Raw => 1.0,
+        Advantage::PerTask => {
+            let std = (e.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / r).sqrt();
+            // Rollouts that all score the same (up to rounding) teach nothing.
+            if std <= 1e-9 * mean.abs().max(1.0) {
+                0.0
+            } else {
+                1.0 / (std * n_uavs as f64)
+            }
+        }
+    };
+    e.iter().map(|x| (x - mean) * scale).collect()
 }
 
 /// Live steps (rows with an action) of `records`.
@@ -314,5 +334,35 @@ pub fn update(
         entropy: entropy_sum,
         behaviour_gap: gap_sum / live_steps,
         steps: kept,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn raw_advantages_are_e_minus_the_task_mean() {
+        let a = advantages(&[1.0, 2.0, 6.0], 4, Advantage::Raw);
+        assert_eq!(a, vec![-2.0, -1.0, 3.0]);
+    }
+
+    #[test]
+    fn per_task_advantages_weigh_every_scale_alike() {
+        let e = [110.0, 112.0, 115.0, 119.0];
+        let a = advantages(&e, 10, Advantage::PerTask);
+        let mean = a.iter().sum::<f64>() / 4.0;
+        let std = (a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 4.0).sqrt();
+        assert!(mean.abs() < 1e-12);
+        assert!((std - 0.1).abs() < 1e-12, "std {std}: one over the UAVs");
+        // Ten times the spread (a larger scale's E) gives the same advantages.
+        let wide: Vec<f64> = e.iter().map(|x| 1000.0 + 10.0 * x).collect();
+        for (x, y) in a.iter().zip(advantages(&wide, 10, Advantage::PerTask)) {
+            assert!((x - y).abs() < 1e-12);
+        }
+        assert_eq!(
+            advantages(&[5.0, 5.0, 5.0], 3, Advantage::PerTask),
+            vec![0.0; 3]
+        );
     }
 }
