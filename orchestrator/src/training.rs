@@ -121,7 +121,10 @@ pub fn read_table(path: &Path) -> anyhow::Result<toml::Table> {
 
 fn read_table_from(path: &Path, seen: &mut Vec<PathBuf>) -> anyhow::Result<toml::Table> {
     if seen.iter().any(|p| p == path) {
-        bail!("{}: key `base`: the files' bases form a cycle", path.display());
+        bail!(
+            "{}: key `base`: the files' bases form a cycle",
+            path.display()
+        );
     }
     seen.push(path.to_path_buf());
     let text =
@@ -132,7 +135,10 @@ fn read_table_from(path: &Path, seen: &mut Vec<PathBuf>) -> anyhow::Result<toml:
         return Ok(table);
     };
     let Some(base) = base.as_str() else {
-        bail!("{}: key `base`: must be the path of a training file", path.display());
+        bail!(
+            "{}: key `base`: must be the path of a training file",
+            path.display()
+        );
     };
     let mut merged = read_table_from(Path::new(base), seen)
         .with_context(|| format!("{}: key `base`", path.display()))?;
@@ -439,7 +445,11 @@ checkpoint = "checkpoints/base.safetensors"
         let err = format!("{:#}", TrainFile::read(&bad).unwrap_err());
         assert!(err.contains("bad.toml") && err.contains("base"), "{err}");
         let cycle = dir.path().join("cycle.toml");
-        std::fs::write(&cycle, format!("base = {:?}\n", cycle.display().to_string())).unwrap();
+        std::fs::write(
+            &cycle,
+            format!("base = {:?}\n", cycle.display().to_string()),
+        )
+        .unwrap();
         let err = format!("{:#}", TrainFile::read(&cycle).unwrap_err());
         assert!(err.contains("cycle"), "{err}");
     }
