@@ -106,12 +106,7 @@ impl Report for Heatmap {
                 ));
             }
         }
-        let versus = format!(
-            "mean gap {:.2}% where the evaluation scale is the training scale, {:.2}% elsewhere; the paper \
-             evaluates only its 10x3 policy on the other scales",
-            mean_std(&diagonal).0,
-            mean_std(&off).0
-        );
+        let versus = versus_paper(&diagonal, &off);
         Ok(Section {
             title: "Generalization across scales".into(),
             body: format!(
@@ -129,3 +124,41 @@ impl Report for Heatmap {
 
 /// The mean gap to the optimum, %, up to which a policy is said to generalize to a scale.
 const GENERALIZES: f64 = 1.0;
+
+/// The comparison line: the mean gap where a policy is evaluated on the scale it is named
+/// for and elsewhere, or over every cell when no policy is named for an evaluation scale
+/// (a mixed-scale policy's name is no scale).
+fn versus_paper(diagonal: &[f64], off: &[f64]) -> String {
+    let paper = "the paper evaluates only its 10x3 policy on the other scales";
+    if diagonal.is_empty() {
+        return format!(
+            "mean gap {:.2}% over every policy and scale (no policy here is named for an \
+             evaluation scale); {paper}",
+            mean_std(off).0
+        );
+    }
+    format!(
+        "mean gap {:.2}% where the evaluation scale is the training scale, {:.2}% elsewhere; \
+         {paper}",
+        mean_std(diagonal).0,
+        mean_std(off).0
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_comparison_never_averages_an_empty_diagonal() {
+        let line = versus_paper(&[], &[1.0, 3.0]);
+        assert!(
+            line.starts_with("mean gap 2.00% over every policy"),
+            "{line}"
+        );
+        assert!(!line.contains("NaN"));
+        let line = versus_paper(&[0.5], &[1.0, 3.0]);
+        assert!(line.starts_with("mean gap 0.50% where"), "{line}");
+        assert!(line.contains("2.00% elsewhere"), "{line}");
+    }
+}
