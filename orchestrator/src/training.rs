@@ -406,26 +406,26 @@ mod tests {
         path
     }
 
+    /// A small training file's keys with this baseline, then `more`.
+    fn small(baseline: &str, more: &str) -> String {
+        format!(
+            "episodes = 64\nepisodes_per_update = 8\nseed = 3\ngamma = 0.98\n\
+             lr_policy = 2e-4\nlr_critic = 1e-3\nbaseline = \"{baseline}\"\n\
+             samples_per_instance = 8\nvalidation_instances = 4\nvalidate_every = 32\n{more}"
+        )
+    }
+
     #[test]
     fn a_file_starts_from_its_base_but_never_takes_its_results() {
         let dir = tempfile::tempdir().unwrap();
         let base = write(
             dir.path(),
             "base.toml",
-            r#"episodes = 64
-episodes_per_update = 8
-seed = 3
-gamma = 0.98
-lr_policy = 2e-4
-lr_critic = 1e-3
-baseline = "shared"
-samples_per_instance = 8
-scales = ["10x3", "20x6"]
-validation_instances = 4
-validate_every = 32
-out = "results/base"
-checkpoint = "checkpoints/base.safetensors"
-"#,
+            &small(
+                "shared",
+                "scales = [\"10x3\", \"20x6\"]\nout = \"results/base\"\n\
+                 checkpoint = \"checkpoints/base.safetensors\"\n",
+            ),
         );
         let variant = write(
             dir.path(),
@@ -460,18 +460,7 @@ checkpoint = "checkpoints/base.safetensors"
         let path = write(
             dir.path(),
             "critic.toml",
-            r#"episodes = 64
-episodes_per_update = 8
-seed = 0
-gamma = 0.98
-lr_policy = 2e-4
-lr_critic = 1e-3
-baseline = "critic"
-advantage = "per-task"
-scales = ["10x3"]
-validation_instances = 4
-validate_every = 32
-"#,
+            &small("critic", "advantage = \"per-task\"\nscales = [\"10x3\"]\n"),
         );
         let err = format!("{:#}", TrainFile::read(&path).unwrap_err());
         assert!(
