@@ -3,8 +3,9 @@
 //! For every played step t of every rollout: G_t = sum_{k>=t} gamma^(k-t) r_k, and
 //! delta = G_t - v(s_t) with the critic, G_t without a baseline, or E(rollout) minus the
 //! mean E of its task's rollouts with the shared baseline (with `advantage = "per-task"`
-//! divided by the std of the task's E and by its UAVs, so that every task weighs alike). The actor descends
-//! -sum gamma^t delta log pi(a_t | s_t) / episodes minus `entropy` times the mean entropy of
+//! divided by the std of the task's E and by its UAVs, so that every task weighs alike).
+//! The actor descends -sum gamma^t delta log pi(a_t | s_t) / episodes minus `entropy`
+//! times the mean entropy of
 //! the policy over the steps; the critic descends sum (G_t - v(s_t))^2 / episodes.
 //!
 //! The log-probabilities are recomputed here with gradient, batch norm in training mode,
