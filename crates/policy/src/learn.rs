@@ -5,7 +5,8 @@
 //! mean E of its task's rollouts with the shared baseline (with `advantage = "per-task"`
 //! divided by the std of the task's E and by its UAVs, so that every task weighs alike).
 //! The actor descends -sum gamma^t delta log pi(a_t | s_t) / episodes minus `entropy`
-//! times the mean entropy of the policy over the steps; the critic descends sum (G_t - v(s_t))^2 / episodes.
+//! times the mean entropy of the policy over the steps; the critic descends
+//! sum (G_t - v(s_t))^2 / episodes.
 //!
 //! The log-probabilities are recomputed here with gradient, batch norm in training mode,
 //! over all the update's live states of one scale at once (in chunks of at most
