@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use uav_model::DistanceModel;
 use uav_model::generator::{Layout, PMode};
 use uav_plan::{
-    Advantage, Baseline, FleetPlan, NetworkConfig, RunFolder, TrainConfig, TrainPrecision,
+    Advantage, Baseline, FleetPlan, Keep, NetworkConfig, RunFolder, TrainConfig, TrainPrecision,
     episodes_per_update, open_curve,
 };
 use uav_policy::TrainState;
@@ -59,8 +59,17 @@ pub struct TrainFile {
     /// sequential or from-start, taken in turn (default: sequential).
     #[serde(default = "sequential")]
     pub distance_models: Vec<DistanceModel>,
+    /// Validation instances per validation scale.
     pub validation_instances: usize,
     pub validate_every: usize,
+    /// Scales the greedy decoder is validated on, `MxN` (paper formations, p per pair);
+    /// default: the first of `scales`.
+    #[serde(default)]
+    pub validation_scales: Vec<String>,
+    /// The policy the run exports: "last" (default) or "best", the one of the validation
+    /// with the highest mean ratio to greedy marginal return.
+    #[serde(default)]
+    pub keep: Keep,
     /// Tasks played together as one batch (and what a fleet worker plays at a time).
     #[serde(default = "default_play_chunk")]
     pub play_chunk: usize,
@@ -165,15 +174,17 @@ impl TrainFile {
 
     /// The trainer's configuration and the network's shape, checked.
     pub fn config(&self) -> Result<(TrainConfig, NetworkConfig), String> {
-        let scales = self
-            .scales
-            .iter()
-            .map(|s| {
-                Layout::Uniform.parse_scale(s).ok_or_else(|| {
-                    format!("key `scales`: `{s}` is not a scale like \"10x3\" (UAVs x targets, both at least 1)")
+        let parse = |key: &str, list: &[String]| {
+            list.iter()
+                .map(|s| {
+                    Layout::Uniform.parse_scale(s).ok_or_else(|| {
+                        format!("key `{key}`: `{s}` is not a scale like \"10x3\" (UAVs x targets, both at least 1)")
+                    })
                 })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+                .collect::<Result<Vec<_>, _>>()
+        };
+        let scales = parse("scales", &self.scales)?;
+        let validation_scales = parse("validation_scales", &self.validation_scales)?;
         let n = &self.network;
         let checks = [
             (scales.is_empty(), "scales", "must name at least one scale"),
@@ -234,6 +245,8 @@ impl TrainFile {
             distance_models: self.distance_models.clone(),
             validation_instances: self.validation_instances,
             validate_every: self.validate_every,
+            validation_scales,
+            keep: self.keep,
             play_chunk: self.play_chunk,
             precision: self.precision,
             step_fraction: self.step_fraction,
@@ -467,5 +480,50 @@ mod tests {
             err.contains("critic.toml") && err.contains("key `advantage`"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn validation_scales_and_the_kept_policy_are_read_and_checked() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = write(
+            dir.path(),
+            "best.toml",
+            &small(
+                "shared",
+                "scales = [\"10x3\"]\nvalidation_scales = [\"10x10\", \"50x6\"]\nkeep = \"best\"\n",
+            ),
+        );
+        let (config, _) = TrainFile::read(&path).unwrap().config().unwrap();
+        assert_eq!(config.validation_scales(), [(10, 10), (50, 6)]);
+        assert_eq!(config.keep, Keep::Best);
+        let plain = write(
+            dir.path(),
+            "plain.toml",
+            &small("shared", "scales = [\"20x6\"]\n"),
+        );
+        let (config, _) = TrainFile::read(&plain).unwrap().config().unwrap();
+        assert_eq!(
+            (config.validation_scales(), config.keep),
+            (vec![(20, 6)], Keep::Last)
+        );
+        for (name, more, key) in [
+            (
+                "scale.toml",
+                "validation_scales = [\"10by3\"]\n",
+                "validation_scales",
+            ),
+            ("keep.toml", "keep = \"first\"\n", "keep"),
+        ] {
+            let path = write(
+                dir.path(),
+                name,
+                &small("shared", &format!("scales = [\"10x3\"]\n{more}")),
+            );
+            let err = format!("{:#}", TrainFile::read(&path).unwrap_err());
+            assert!(
+                err.contains(name) && err.contains(&format!("`{key}`")),
+                "{err}"
+            );
+        }
     }
 }

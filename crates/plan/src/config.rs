@@ -27,8 +27,16 @@ pub struct TrainConfig {
     pub p_modes: Vec<PMode>,
     /// Distance models, taken in turn after each round of scales and p modes.
     pub distance_models: Vec<DistanceModel>,
+    /// Validation instances per validation scale.
     pub validation_instances: usize,
     pub validate_every: usize,
+    /// The scales the greedy decoder is validated on (paper formations, p per pair); empty:
+    /// the first training scale.
+    #[serde(default)]
+    pub validation_scales: Vec<(usize, usize)>,
+    /// Which policy the run exports: its last, or its best validated one.
+    #[serde(default)]
+    pub keep: Keep,
     /// Tasks played together as one batch: one forward pass per step for all their live
     /// rollouts. Chunks never span two updates, and the fleet's workers play whole chunks,
     /// so the curve depends on this number, never on how many workers there are.
@@ -99,12 +107,37 @@ impl Default for TrainConfig {
             distance_models: vec![DistanceModel::Sequential],
             validation_instances: 20,
             validate_every: 100,
+            validation_scales: Vec::new(),
+            keep: Keep::Last,
             play_chunk: 8,
             precision: TrainPrecision::F32,
             step_fraction: 1.0,
             init_from: None,
         }
     }
+}
+
+impl TrainConfig {
+    /// The scales validated on: `validation_scales`, or the first training scale.
+    pub fn validation_scales(&self) -> Vec<(usize, usize)> {
+        if self.validation_scales.is_empty() {
+            self.scales.iter().take(1).copied().collect()
+        } else {
+            self.validation_scales.clone()
+        }
+    }
+}
+
+/// Which of a run's policies it exports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Keep {
+    /// The policy at the end of the run.
+    #[default]
+    Last,
+    /// The policy of the validation with the highest ratio to greedy marginal return (the
+    /// run folder's `best.safetensors`); the last one where nothing was validated.
+    Best,
 }
 
 /// What REINFORCE subtracts from the return.

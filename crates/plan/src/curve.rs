@@ -18,11 +18,18 @@ pub struct CurvePoint {
     pub entropy: f64,
     /// Mean greedy E on the validation set, on the episodes where it is measured.
     pub validation_greedy: Option<f64>,
+    /// Mean over the validation instances of the greedy decoder's E divided by greedy
+    /// marginal return's on the same instance (above 1: the policy beats it), where
+    /// measured; the measure `keep = "best"` selects by. Curves written before it have none.
+    pub validation_ratio: Option<f64>,
 }
 
 /// The columns of `curve.csv`, in order.
-pub const CURVE_HEADER: &str =
-    "episode,scale,sampled_effectiveness,loss,critic_loss,entropy,validation_greedy";
+pub const CURVE_HEADER: &str = "episode,scale,sampled_effectiveness,loss,critic_loss,entropy,validation_greedy,validation_ratio";
+
+/// The columns every curve file has; `validation_ratio`, the last of [`CURVE_HEADER`], came
+/// later and may be missing.
+const REQUIRED_COLUMNS: usize = 7;
 
 /// A curve file that cannot be read or written.
 #[derive(Debug, thiserror::Error)]
@@ -44,7 +51,7 @@ impl CurvePoint {
     /// The point as a line of `curve.csv` (without the newline).
     pub fn csv(&self) -> String {
         format!(
-            "{},{}x{},{},{},{},{},{}",
+            "{},{}x{},{},{},{},{},{},{}",
             self.episode,
             self.scale.0,
             self.scale.1,
@@ -52,10 +59,14 @@ impl CurvePoint {
             self.loss,
             self.critic_loss,
             self.entropy,
-            self.validation_greedy
-                .map_or(String::new(), |v| v.to_string())
+            optional(self.validation_greedy),
+            optional(self.validation_ratio),
         )
     }
+}
+
+fn optional(v: Option<f64>) -> String {
+    v.map_or(String::new(), |v| v.to_string())
 }
 
 /// Every point of the curve file at `path`, in file order. Columns are found by their names
@@ -78,21 +89,39 @@ pub fn read_curve(path: &Path) -> Result<Vec<CurvePoint>, CurveError> {
             .position(|h| *h == name)
             .ok_or_else(|| bad(1, format!("no column `{name}` in the header")))
     };
-    let columns: Vec<usize> = CURVE_HEADER
-        .split(',')
-        .map(index)
+    let names: Vec<&str> = CURVE_HEADER.split(',').collect();
+    let mut columns: Vec<Option<usize>> = names[..REQUIRED_COLUMNS]
+        .iter()
+        .map(|name| index(name).map(Some))
         .collect::<Result<_, _>>()?;
+    columns.extend(
+        names[REQUIRED_COLUMNS..]
+            .iter()
+            .map(|name| header.iter().position(|h| h == name)),
+    );
     lines
         .enumerate()
         .map(|(i, line)| {
             let n = i + 2;
             let fields: Vec<&str> = line.split(',').collect();
+            // A missing optional column reads as empty.
             let field = |c: usize| -> Result<&str, CurveError> {
-                let name = CURVE_HEADER.split(',').nth(c).expect("a column");
+                let Some(column) = columns[c] else {
+                    return Ok("");
+                };
                 fields
-                    .get(columns[c])
+                    .get(column)
                     .copied()
-                    .ok_or_else(|| bad(n, format!("no `{name}`")))
+                    .ok_or_else(|| bad(n, format!("no `{}`", names[c])))
+            };
+            let maybe = |c: usize| -> Result<Option<f64>, CurveError> {
+                let v = field(c)?;
+                if v.is_empty() {
+                    return Ok(None);
+                }
+                v.parse()
+                    .map(Some)
+                    .map_err(|_| bad(n, format!("`{v}` is not a number")))
             };
             let num = |c: usize| -> Result<f64, CurveError> {
                 let v = field(c)?;
@@ -103,7 +132,6 @@ pub fn read_curve(path: &Path) -> Result<Vec<CurvePoint>, CurveError> {
             let parsed = scale
                 .split_once('x')
                 .and_then(|(u, t)| Some((u.parse().ok()?, t.parse().ok()?)));
-            let validation = field(6)?;
             Ok(CurvePoint {
                 episode: num(0)? as usize,
                 scale: parsed.ok_or_else(|| bad(n, format!("`{scale}` is not a scale")))?,
@@ -111,11 +139,8 @@ pub fn read_curve(path: &Path) -> Result<Vec<CurvePoint>, CurveError> {
                 loss: num(3)?,
                 critic_loss: num(4)?,
                 entropy: num(5)?,
-                validation_greedy: if validation.is_empty() {
-                    None
-                } else {
-                    Some(num(6)?)
-                },
+                validation_greedy: maybe(6)?,
+                validation_ratio: maybe(7)?,
             })
         })
         .collect()
@@ -162,6 +187,7 @@ mod tests {
             critic_loss: 0.0,
             entropy: 1.75,
             validation_greedy: validation,
+            validation_ratio: validation.map(|v| v / 110.0),
         }
     }
 
@@ -189,11 +215,13 @@ mod tests {
         let path = dir.path().join("curve.csv");
         let reordered = "scale,episode,validation_greedy,entropy,critic_loss,loss,sampled_effectiveness\n10x3,7,,0.5,0,1,99\n";
         std::fs::write(&path, reordered).unwrap();
+        // A curve from before `validation_ratio` reads, without it.
         let p = &read_curve(&path).unwrap()[0];
         assert_eq!(
             (p.episode, p.scale, p.sampled_effectiveness),
             (7, (10, 3), 99.0)
         );
+        assert_eq!(p.validation_ratio, None);
         std::fs::write(&path, format!("{CURVE_HEADER}\n1,10x3,x,0,0,0,\n")).unwrap();
         let e = read_curve(&path).unwrap_err().to_string();
         assert!(e.contains("line 2") && e.contains("`x`"), "{e}");

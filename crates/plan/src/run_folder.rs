@@ -18,6 +18,21 @@ impl RunFolder {
         self.dir.join("policy.safetensors")
     }
 
+    /// The policy of the best validation so far (without training state), with
+    /// `keep = "best"`.
+    pub fn best(&self) -> PathBuf {
+        self.dir.join("best.safetensors")
+    }
+
+    /// The policy a finished run exports: the best validated one with `keep = "best"`
+    /// (where one was saved), else the last.
+    pub fn kept(&self, keep: crate::Keep) -> PathBuf {
+        match keep {
+            crate::Keep::Best if self.best().exists() => self.best(),
+            _ => self.checkpoint(),
+        }
+    }
+
     /// The training curve, one line per episode.
     pub fn curve(&self) -> PathBuf {
         self.dir.join("curve.csv")

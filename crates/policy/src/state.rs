@@ -12,6 +12,8 @@ use crate::policy::{Policy, PolicyError};
 
 /// The checkpoint's tensor that holds the episodes done.
 const EPISODE: &str = "train.episode";
+/// ... and the one that holds the best validation ratio so far (with `keep = "best"`).
+const BEST_RATIO: &str = "train.best_ratio";
 
 /// Where a training run stands: episodes done and both optimizers' state. Saved in the
 /// checkpoint (`train.episode`, `adam_policy.*`, `adam_critic.*`) beside the weights, so
@@ -22,6 +24,8 @@ pub struct TrainState {
     pub opt_critic: Adam,
     /// The bfloat16 copy the learning passes run on, with `precision = "bf16"`.
     pub bf16: Option<Bf16Copy>,
+    /// The highest validation ratio so far, whose policy `keep = "best"` saved.
+    pub best_ratio: Option<f64>,
 }
 
 impl TrainState {
@@ -31,6 +35,7 @@ impl TrainState {
             opt_policy: Adam::new(&policy.policy_vs, config.lr_policy),
             opt_critic: Adam::new(&policy.critic_vs, config.lr_critic),
             bf16: (config.precision == TrainPrecision::Bf16).then(|| Bf16Copy::new(policy)),
+            best_ratio: None,
         }
     }
 
@@ -86,6 +91,7 @@ impl TrainState {
             .int64_value(&[0]);
         let mut state = TrainState::new(policy, config);
         state.episode = episode as usize;
+        state.best_ratio = get(BEST_RATIO).map(|t| t.double_value(&[0]));
         state
             .opt_policy
             .load_state("adam_policy", get)
@@ -103,6 +109,9 @@ impl TrainState {
             EPISODE.to_string(),
             Tensor::from_slice(&[self.episode as i64]),
         )];
+        if let Some(best) = self.best_ratio {
+            extra.push((BEST_RATIO.to_string(), Tensor::from_slice(&[best])));
+        }
         extra.extend(self.opt_policy.state("adam_policy"));
         extra.extend(self.opt_critic.state("adam_critic"));
         policy.save_with(path, extra)

@@ -14,7 +14,10 @@
 //! advantage of all its steps (the shared baseline of POMO-style training), which needs no
 //! critic and suits an episode whose return is the objective itself.
 //!
-//! Every `validate_every` episodes the greedy decoder is scored on a fixed validation set.
+//! Every `validate_every` episodes the greedy decoder is scored on a fixed validation set
+//! (`validation_instances` per validation scale): its mean E, and its mean ratio to greedy
+//! marginal return's E on the same instances, which `keep = "best"` selects the exported
+//! policy by.
 //! Same seed, same configuration, one thread: the same curve, whether the run went in one
 //! go or was stopped and resumed from its checkpoint.
 
@@ -26,7 +29,8 @@ use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::sim::{Record, RecordBuf};
 use uav_model::{Scenario, effectiveness};
 use uav_plan::{
-    CurvePoint, TrainConfig, chunk_tasks, chunks_before, episodes_per_update, tasks_per_update,
+    CurvePoint, Keep, TrainConfig, chunk_tasks, chunks_before, episodes_per_update,
+    tasks_per_update,
 };
 
 use crate::decode::{Decoding, decode};
@@ -169,10 +173,7 @@ pub fn train_with<R: Rollouts>(
     rollouts: &mut R,
 ) -> Result<Vec<CurvePoint>, PolicyError> {
     let first_episode = state.episode;
-    let (vu, vv) = config.scales[0];
-    let validation: Vec<Scenario> = (0..config.validation_instances as u64)
-        .map(|k| generate(&GeneratorConfig::paper(vu, vv), VALIDATION_SEED + k))
-        .collect();
+    let validation = Validation::new(config);
     let tasks = tasks_per_update(config);
     let per_update = episodes_per_update(config);
     // The tasks are played in the training precision, from a copy made after each update.
@@ -197,13 +198,13 @@ pub fn train_with<R: Rollouts>(
                 config.validate_every > 0 && episode.is_multiple_of(config.validate_every);
             // Validation decodes in f32 whatever the training precision, so that curves of
             // both precisions are scored alike.
-            let validation_greedy = if validate {
+            let (validation_greedy, validation_ratio) = if validate {
                 policy.set_precision(Precision::F32)?;
-                let v = mean_greedy(policy, &validation);
+                let (e, ratio) = validation.score(policy);
                 policy.set_precision(play)?;
-                Some(v)
+                (Some(e), Some(ratio))
             } else {
-                None
+                (None, None)
             };
             let row = CurvePoint {
                 episode,
@@ -213,6 +214,7 @@ pub fn train_with<R: Rollouts>(
                 critic_loss: stats.critic_loss,
                 entropy: stats.entropy,
                 validation_greedy,
+                validation_ratio,
             };
             writeln!(curve, "{}", row.csv()).map_err(|e| PolicyError::Checkpoint {
                 path: "training curve".into(),
@@ -230,6 +232,55 @@ pub fn train_with<R: Rollouts>(
     Ok(rows)
 }
 
+/// The validation instances and greedy marginal return's E on each.
+pub struct Validation {
+    instances: Vec<Scenario>,
+    greedy: Vec<f64>,
+}
+
+impl Validation {
+    /// `validation_instances` per validation scale, in the paper's formations with p per
+    /// pair, from seeds far from the training stream's.
+    pub fn new(config: &TrainConfig) -> Self {
+        let instances: Vec<Scenario> = config
+            .validation_scales()
+            .into_iter()
+            .flat_map(|(u, v)| {
+                (0..config.validation_instances as u64)
+                    .map(move |k| generate(&GeneratorConfig::paper(u, v), VALIDATION_SEED + k))
+            })
+            .collect();
+        let greedy = instances
+            .iter()
+            .map(|s| {
+                let mut env = uav_model::sim::Env::new(s);
+                uav_solvers::greedy_episode(&mut env)
+            })
+            .collect();
+        Validation { instances, greedy }
+    }
+
+    /// The greedy decoder's mean E and its mean ratio to greedy marginal return's.
+    pub fn score(&self, policy: &Policy) -> (f64, f64) {
+        let n = self.instances.len().max(1) as f64;
+        let (total, ratio) =
+            self.instances
+                .iter()
+                .zip(&self.greedy)
+                .fold((0.0, 0.0), |(total, ratio), (s, &g)| {
+                    let e = effectiveness(s, &decode(policy, s, Decoding::Greedy, 0));
+                    (total + e, ratio + if g > 0.0 { e / g } else { 1.0 })
+                });
+        (total / n, ratio / n)
+    }
+}
+
+/// Where `keep = "best"` saves the best validated policy: `best.safetensors` beside the
+/// checkpoint (the run folder's [`uav_plan::RunFolder::best`]).
+pub fn best_beside(checkpoint: &Path) -> std::path::PathBuf {
+    uav_plan::RunFolder::new(checkpoint.parent().unwrap_or(Path::new("."))).best()
+}
+
 /// Mean E of the greedy decoder over `instances`.
 pub fn mean_greedy(policy: &Policy, instances: &[Scenario]) -> f64 {
     let total: f64 = instances
@@ -241,7 +292,8 @@ pub fn mean_greedy(policy: &Policy, instances: &[Scenario]) -> f64 {
 
 /// [`train_with`] in chunks of about `validate_every` episodes, saving `policy` with its
 /// state to `checkpoint` after each chunk and when stopped: a crash loses at most one chunk,
-/// Ctrl-C nothing.
+/// Ctrl-C nothing. With `keep = "best"`, a chunk whose validation ratio beats every earlier
+/// one also saves the policy (without state) to `best.safetensors` beside the checkpoint.
 pub fn train_checkpointed<R: Rollouts>(
     policy: &mut Policy,
     config: &TrainConfig,
@@ -260,7 +312,21 @@ pub fn train_checkpointed<R: Rollouts>(
             episodes: chunk.min(target - state.episode),
             ..config.clone()
         };
-        rows.extend(train_with(policy, &part, state, curve, stop, rollouts)?);
+        let chunk_rows = train_with(policy, &part, state, curve, stop, rollouts)?;
+        // A validation of the chunk's last update scored the policy about to be saved.
+        let last_ratio = chunk_rows
+            .iter()
+            .rev()
+            .take_while(|r| r.episode + per_update > state.episode)
+            .find_map(|r| r.validation_ratio);
+        if config.keep == Keep::Best
+            && let Some(ratio) = last_ratio
+            && state.best_ratio.is_none_or(|best| ratio > best)
+        {
+            policy.save(best_beside(checkpoint))?;
+            state.best_ratio = Some(ratio);
+        }
+        rows.extend(chunk_rows);
         state.save(policy, checkpoint)?;
     }
     Ok(rows)

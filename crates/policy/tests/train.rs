@@ -3,8 +3,9 @@
 use std::sync::atomic::AtomicBool;
 
 use tch::Device;
-use uav_plan::CURVE_HEADER;
+use uav_plan::{CURVE_HEADER, Keep};
 use uav_policy::Baseline;
+use uav_policy::train::{PlayHere, Validation, best_beside, train_checkpointed};
 use uav_policy::{NetworkConfig, Policy, TrainConfig, TrainPrecision, TrainState, train};
 
 static GO_ON: AtomicBool = AtomicBool::new(false);
@@ -65,7 +66,7 @@ fn same_seed_same_curve_on_one_thread() {
         });
         assert_ne!(a, c, "another seed, another curve");
     }
-    assert_eq!(CURVE_HEADER.split(',').count(), 7);
+    assert_eq!(CURVE_HEADER.split(',').count(), 8);
 }
 
 #[test]
@@ -321,4 +322,71 @@ fn a_run_can_start_from_another_policy_s_weights() {
         .err()
         .unwrap();
     assert!(e.to_string().contains("init_from"), "{e}");
+}
+
+#[test]
+fn keep_best_saves_the_best_validated_policy_and_its_ratio_survives_a_resume() {
+    tch::set_num_threads(1);
+    let dir = tempfile::tempdir().unwrap();
+    let checkpoint = dir.path().join("policy.safetensors");
+    let config = TrainConfig {
+        episodes: 12,
+        episodes_per_update: 2,
+        lr_policy: 3e-3,
+        validation_instances: 2,
+        validate_every: 2,
+        validation_scales: vec![(4, 3), (6, 3)],
+        keep: Keep::Best,
+        seed: 7,
+        ..TrainConfig::default()
+    };
+    let mut policy = Policy::seeded(tiny(), Device::Cpu, 7);
+    let mut state = TrainState::new(&policy, &config);
+    let rows = train_checkpointed(
+        &mut policy,
+        &config,
+        &mut state,
+        &mut Vec::new(),
+        &GO_ON,
+        &mut PlayHere::new(&config),
+        &checkpoint,
+    )
+    .unwrap();
+    let ratios: Vec<f64> = rows.iter().filter_map(|r| r.validation_ratio).collect();
+    assert_eq!(ratios.len(), 6);
+    assert!(
+        ratios.iter().all(|r| *r > 0.0 && r.is_finite()),
+        "{ratios:?}"
+    );
+    let best = ratios.iter().copied().fold(f64::MIN, f64::max);
+    assert_eq!(state.best_ratio, Some(best));
+    // The saved policy is the one that scored it (validation decodes deterministically).
+    let kept = Policy::load(best_beside(&checkpoint), Device::Cpu).unwrap();
+    let (_, again) = Validation::new(&config).score(&kept);
+    assert!((again - best).abs() < 1e-9, "{again} against {best}");
+    // The best ratio is part of the training state.
+    let resumed = Policy::load(&checkpoint, Device::Cpu).unwrap();
+    let state = TrainState::resume(&resumed, &config, &checkpoint).unwrap();
+    assert_eq!(state.best_ratio, Some(best));
+    // With keep = "last" nothing but the checkpoint is written.
+    let last = dir.path().join("last");
+    std::fs::create_dir(&last).unwrap();
+    let config = TrainConfig {
+        keep: Keep::Last,
+        ..config
+    };
+    let mut policy = Policy::seeded(tiny(), Device::Cpu, 7);
+    let mut state = TrainState::new(&policy, &config);
+    train_checkpointed(
+        &mut policy,
+        &config,
+        &mut state,
+        &mut Vec::new(),
+        &GO_ON,
+        &mut PlayHere::new(&config),
+        &last.join("policy.safetensors"),
+    )
+    .unwrap();
+    assert!(!best_beside(&last.join("policy.safetensors")).exists());
+    assert_eq!(state.best_ratio, None);
 }

@@ -89,6 +89,9 @@ pub struct CurveRow {
     pub entropy: f64,
     /// The greedy decoder's mean E on the validation instances, where measured.
     pub validation_greedy: Option<f64>,
+    /// Its mean ratio to greedy marginal return's E, where measured (none in older runs).
+    #[serde(default)]
+    pub validation_ratio: Option<f64>,
 }
 
 fn one() -> u32 {
@@ -171,6 +174,7 @@ pub fn curve_frame(rows: &[CurveRow]) -> Result<DataFrame> {
         col("critic_loss", rows, |r| r.critic_loss),
         col("entropy", rows, |r| r.entropy),
         col("validation_greedy", rows, |r| r.validation_greedy),
+        col("validation_ratio", rows, |r| r.validation_ratio),
     ])?)
 }
 

@@ -112,6 +112,7 @@ fn write_frames(dir: &Path) {
                         critic_loss: 0.0,
                         entropy: 1.0,
                         validation_greedy: (episode % 100 == 0).then_some(top),
+                        validation_ratio: (episode % 100 == 0).then_some(1.0),
                     });
                 }
             }

@@ -291,7 +291,7 @@ fn policies(
                     // Trained only because `target` was missing: a file that appeared there
                     // meanwhile is not replaced.
                     export(
-                        &RunFolder::new(&work).checkpoint(),
+                        &RunFolder::new(&work).kept(config.keep),
                         &target,
                         Replace::Missing,
                         false,
@@ -372,6 +372,7 @@ fn curve_rows(folder: &RunFolder, job: &TrainJob) -> anyhow::Result<Vec<CurveRow
             critic_loss: p.critic_loss,
             entropy: p.entropy,
             validation_greedy: p.validation_greedy,
+            validation_ratio: p.validation_ratio,
         })
         .collect())
 }

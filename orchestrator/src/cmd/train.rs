@@ -67,6 +67,21 @@ pub struct Args {
     hang_timeout: f64,
 }
 
+/// The best validation of a curve, in words.
+fn best_note(validated: &[uav_plan::CurvePoint]) -> String {
+    // The first of equal ratios, as the trainer keeps it.
+    validated
+        .iter()
+        .filter_map(|p| Some((p.validation_ratio?, p.episode)))
+        .fold(None, |best: Option<(f64, usize)>, (r, e)| match best {
+            Some((b, _)) if b >= r => best,
+            _ => Some((r, e)),
+        })
+        .map_or("no validation with a ratio".into(), |(r, e)| {
+            format!("validation ratio {r:.4} at episode {e}")
+        })
+}
+
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let file = TrainFile::read(&args.config)?;
     let (mut config, network) = file.config().expect("checked by read");
@@ -150,21 +165,33 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         Ended::Finished { episodes } => episodes,
     };
     let secs = started.elapsed().as_secs_f64();
-    let last = read_curve(&folder.curve())?
-        .iter()
-        .rev()
-        .find_map(|p| p.validation_greedy);
+    let validated: Vec<_> = read_curve(&folder.curve())?
+        .into_iter()
+        .filter(|p| p.validation_greedy.is_some())
+        .collect();
+    let last = validated.last();
     println!(
-        "{} episodes in {:.1} s ({:.1} episodes/s); last validation greedy E {}; wrote {} and {}",
+        "{} episodes in {:.1} s ({:.1} episodes/s); last validation greedy E {} (ratio to greedy marginal return {}); wrote {} and {}",
         episodes,
         secs,
         episodes as f64 / secs,
-        last.map_or("-".into(), |v| format!("{v:.3}")),
+        last.and_then(|p| p.validation_greedy)
+            .map_or("-".into(), |v| format!("{v:.3}")),
+        last.and_then(|p| p.validation_ratio)
+            .map_or("-".into(), |v| format!("{v:.4}")),
         folder.curve().display(),
         checkpoint.display()
     );
+    let kept = folder.kept(config.keep);
+    if kept != checkpoint {
+        println!(
+            "keep = \"best\": the policy to export is {} ({})",
+            kept.display(),
+            best_note(&validated)
+        );
+    }
     if let (Export::To(target), Some(replace)) = (&export_to, replace) {
-        export(&checkpoint, target, replace, args.force)?;
+        export(&kept, target, replace, args.force)?;
         println!(
             "exported the policy (without its training state) to {}",
             target.display()
