@@ -42,8 +42,9 @@ pub struct TrainFile {
     pub lr_critic: f64,
     /// none, critic or shared.
     pub baseline: Baseline,
-    /// How the shared baseline's advantages are scaled: raw, or per-task (divided by the
-    /// std of the task's E and by its UAVs, so every scale of a mixed update weighs alike).
+    /// The shared baseline's advantages: raw (E minus its task's mean), per-task (divided by
+    /// the std of the task's E and by its UAVs, so every scale of a mixed update weighs
+    /// alike) or to-go (per step: the return from the step on minus its task's mean).
     #[serde(default)]
     pub advantage: Advantage,
     #[serde(default = "one")]
@@ -81,7 +82,8 @@ pub struct TrainFile {
     #[serde(default = "one_f64")]
     pub step_fraction: f64,
     /// A policy checkpoint the run starts from instead of random weights (fresh optimizers
-    /// and episode count): a curriculum stage. Its network must be the file's.
+    /// and episode count): a curriculum stage. Its network must be the file's. "" means
+    /// random weights (to undo a `base` file's).
     #[serde(default)]
     pub init_from: Option<PathBuf>,
     /// Output folder for the curve and the checkpoint (`train --out` or the experiment's
@@ -250,7 +252,8 @@ impl TrainFile {
             play_chunk: self.play_chunk,
             precision: self.precision,
             step_fraction: self.step_fraction,
-            init_from: self.init_from.clone(),
+            // "" starts from random weights, also over a base file's checkpoint.
+            init_from: self.init_from.clone().filter(|p| !p.as_os_str().is_empty()),
         };
         Ok((config, self.network))
     }
@@ -453,6 +456,27 @@ mod tests {
         assert_eq!(file.advantage, Advantage::PerTask);
         assert_eq!(file.scales, ["10x3", "20x6"]);
         assert_eq!((file.out, file.checkpoint), (None, None));
+        // A variant can undo its base's curriculum start with an empty path.
+        let started = write(
+            dir.path(),
+            "started.toml",
+            &format!(
+                "base = {:?}\ninit_from = \"checkpoints/p.safetensors\"\n",
+                base.display().to_string()
+            ),
+        );
+        let (config, _) = TrainFile::read(&started).unwrap().config().unwrap();
+        assert_eq!(config.init_from, Some("checkpoints/p.safetensors".into()));
+        let scratch = write(
+            dir.path(),
+            "scratch.toml",
+            &format!(
+                "base = {:?}\ninit_from = \"\"\n",
+                started.display().to_string()
+            ),
+        );
+        let (config, _) = TrainFile::read(&scratch).unwrap().config().unwrap();
+        assert_eq!(config.init_from, None);
 
         let bad = write(dir.path(), "bad.toml", "base = \"no/such.toml\"\n");
         let err = format!("{:#}", TrainFile::read(&bad).unwrap_err());

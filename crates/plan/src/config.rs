@@ -239,16 +239,23 @@ pub enum Advantage {
     /// steps): every task of an update weighs alike, whatever its scale. A task whose
     /// rollouts all score the same teaches nothing either way.
     PerTask,
+    /// Per step: the rollout's return from that step on (undiscounted, the E it still
+    /// adds) minus the mean of its task's rollouts' returns from the same step index on. A
+    /// step's advantage then leaves out the rewards before it, which its action cannot
+    /// change (pure noise in its gradient), and still has a baseline that its action does
+    /// not change but through its own share of the mean, as the raw one.
+    ToGo,
 }
 
 impl Advantage {
-    pub const ALL: [Advantage; 2] = [Advantage::Raw, Advantage::PerTask];
+    pub const ALL: [Advantage; 3] = [Advantage::Raw, Advantage::PerTask, Advantage::ToGo];
 
     /// Its name in training files and curves.
     pub fn as_str(self) -> &'static str {
         match self {
             Advantage::Raw => "raw",
             Advantage::PerTask => "per-task",
+            Advantage::ToGo => "to-go",
         }
     }
 }

@@ -3,7 +3,9 @@
 //! For every played step t of every rollout: G_t = sum_{k>=t} gamma^(k-t) r_k, and
 //! delta = G_t - v(s_t) with the critic, G_t without a baseline, or E(rollout) minus the
 //! mean E of its task's rollouts with the shared baseline (with `advantage = "per-task"`
-//! divided by the std of the task's E and by its UAVs, so that every task weighs alike).
+//! divided by the std of the task's E and by its UAVs, so that every task weighs alike;
+//! with `"to-go"`, per step, the rollout's return from the step on minus the mean of its
+//! task's rollouts' returns from the same step on).
 //! The actor descends -sum gamma^t delta log pi(a_t | s_t) / episodes minus `entropy`
 //! times the mean entropy of the policy over the steps; the critic descends
 //! sum (G_t - v(s_t))^2 / episodes.
@@ -82,7 +84,13 @@ fn rows_of(records: &[&Record], keep: &[bool], config: &TrainConfig) -> Rows {
                 g[t * r + k] = next[k] as f32;
             }
         }
-        let advantage = advantages(rec.effectiveness(), rec.shape.n_uavs, config.advantage);
+        let advantage = match config.advantage {
+            Advantage::ToGo => to_go_advantages(rewards, rec.steps, r),
+            how => {
+                let per_rollout = advantages(rec.effectiveness(), rec.shape.n_uavs, how);
+                (0..rec.steps * r).map(|i| per_rollout[i % r]).collect()
+            }
+        };
         for t in 0..rec.steps {
             for k in 0..r {
                 let a = actions[t * r + k];
@@ -96,7 +104,7 @@ fn rows_of(records: &[&Record], keep: &[bool], config: &TrainConfig) -> Rows {
                 out.actions.push(a as i64);
                 out.returns.push(g[t * r + k]);
                 out.discount.push(config.gamma.powi(t as i32) as f32);
-                out.advantage.push(advantage[k] as f32);
+                out.advantage.push(advantage[t * r + k] as f32);
                 out.behaviour.push(behaviour[t * r + k]);
             }
         }
@@ -110,7 +118,8 @@ fn advantages(e: &[f64], n_uavs: usize, how: Advantage) -> Vec<f64> {
     let r = e.len() as f64;
     let mean = e.iter().sum::<f64>() / r;
     let scale = match how {
-        Advantage::Raw => 1.0,
+        // To-go advantages are per step (`to_go_advantages`); per rollout they are the raw.
+        Advantage::Raw | Advantage::ToGo => 1.0,
         Advantage::PerTask => {
             let std = (e.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / r).sqrt();
             // Rollouts that all score the same (up to rounding) teach nothing.
@@ -122,6 +131,24 @@ fn advantages(e: &[f64], n_uavs: usize, how: Advantage) -> Vec<f64> {
         }
     };
     e.iter().map(|x| (x - mean) * scale).collect()
+}
+
+/// The to-go advantage of every (step t, rollout k) of a task with `r` rollouts whose
+/// rewards are `rewards` (step-major): k's undiscounted return from t on minus the mean of
+/// the task's rollouts' returns from t on (a finished rollout adds nothing from there).
+fn to_go_advantages(rewards: &[f32], steps: usize, r: usize) -> Vec<f64> {
+    let mut out = vec![0.0; steps * r];
+    let mut to_go = vec![0f64; r];
+    for t in (0..steps).rev() {
+        for k in 0..r {
+            to_go[k] += rewards[t * r + k] as f64;
+        }
+        let mean = to_go.iter().sum::<f64>() / r as f64;
+        for k in 0..r {
+            out[t * r + k] = to_go[k] - mean;
+        }
+    }
+    out
 }
 
 /// Live steps (rows with an action) of `records`.
@@ -341,6 +368,19 @@ pub fn update(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn to_go_advantages_leave_out_the_rewards_before_the_step() {
+        // Two rollouts, three steps: rewards (step-major) 1 | 4, 2 | 0, 3 | 1.
+        let a = to_go_advantages(&[1.0, 4.0, 2.0, 0.0, 3.0, 1.0], 3, 2);
+        // From step 2: 3 and 1; from step 1: 5 and 1; from step 0: 6 and 5.
+        assert_eq!(a, [0.5, -0.5, 2.0, -2.0, 1.0, -1.0]);
+        // At the first step it is the raw advantage (E minus the mean E).
+        assert_eq!(
+            &a[..2],
+            advantages(&[6.0, 5.0], 2, Advantage::Raw).as_slice()
+        );
+    }
 
     #[test]
     fn raw_advantages_are_e_minus_the_task_mean() {
