@@ -556,8 +556,8 @@ fn the_default_checkpoint_solves_every_scale_of_the_suite_feasibly() {
         assert!(o.status.success(), "{}", text(&o.stderr));
         files.push(inst.join(format!("{m}x{n}-s77.json")));
     }
-    // No --checkpoint: the default one, found from the repository root as a user runs it;
-    // then the mixed-scale policy, which is meant for every scale.
+    // No --checkpoint: the default one (the mixed-scale policy), found from the repository
+    // root as a user runs it; then the 10x3 policy of the paper's Table 5, multi-start.
     let mut args = vec!["solve", "--method", "rl-greedy", "--out", p(&out)];
     args.extend(files.iter().map(|f| p(f)));
     let o = Command::new(env!("CARGO_BIN_EXE_orchestrator"))
@@ -566,22 +566,22 @@ fn the_default_checkpoint_solves_every_scale_of_the_suite_feasibly() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o.stderr));
-    let mixed = root.join("checkpoints/policy-mixed.safetensors");
-    let mixed_out = dir.path().join("mixed");
+    let paper = root.join("checkpoints/policy-10x3.safetensors");
+    let paper_out = dir.path().join("10x3");
     let mut args = vec![
         "solve",
         "--method",
         "rl-multistart-4",
         "--checkpoint",
-        p(&mixed),
+        p(&paper),
         "--out",
-        p(&mixed_out),
+        p(&paper_out),
     ];
     args.extend(files.iter().map(|f| p(f)));
     let o = orchestrator(&args);
     assert!(o.status.success(), "{}", text(&o.stderr));
     for (f, (folder, method)) in files.iter().flat_map(|f| {
-        [(&out, "rl-greedy"), (&mixed_out, "rl-multistart-4")]
+        [(&out, "rl-greedy"), (&paper_out, "rl-multistart-4")]
             .into_iter()
             .map(move |x| (f, x))
     }) {

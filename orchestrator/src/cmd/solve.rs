@@ -70,8 +70,9 @@ pub struct Args {
     instances: Vec<PathBuf>,
 }
 
-/// Where `solve` looks for the policy when no checkpoint is named.
-pub const DEFAULT_CHECKPOINT: &str = "checkpoints/policy-10x3.safetensors";
+/// Where `solve` looks for the policy when no checkpoint is named: the mixed-scale policy
+/// (experiments/train-mixed-balanced.toml), meant for every scale.
+pub const DEFAULT_CHECKPOINT: &str = "checkpoints/policy-mixed-balanced.safetensors";
 
 /// One instance solved by one method.
 struct Record {
