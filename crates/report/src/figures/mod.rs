@@ -70,8 +70,9 @@ pub fn save<F: Figure>(figure: &F, dir: &Path, stem: &str) -> Result<()> {
     Ok(())
 }
 
-/// Distinguishable colours (Tableau 10).
-pub const PALETTE: [RGBColor; 10] = [
+/// Distinguishable colours: Tableau 10, then its ten lighter companions (Tableau 20's), so
+/// that up to 20 series never share a colour.
+pub const PALETTE: [RGBColor; 20] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -82,6 +83,16 @@ pub const PALETTE: [RGBColor; 10] = [
     RGBColor(127, 127, 127),
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
+    RGBColor(174, 199, 232),
+    RGBColor(255, 187, 120),
+    RGBColor(152, 223, 138),
+    RGBColor(255, 152, 150),
+    RGBColor(197, 176, 213),
+    RGBColor(196, 156, 148),
+    RGBColor(247, 182, 210),
+    RGBColor(199, 199, 199),
+    RGBColor(219, 219, 141),
+    RGBColor(158, 218, 229),
 ];
 
 pub fn colour(i: usize) -> RGBColor {
@@ -92,8 +103,9 @@ pub fn font(size: u32) -> TextStyle<'static> {
     (FAMILY, size).into_font().color(&BLACK)
 }
 
-/// A figure's one legend: coloured marks and labels in a row, in a strip of its own under
-/// the title (so it covers no data), and the panel grid below it.
+/// A figure's one legend: coloured marks and labels in rows (as many as the labels need to
+/// fit the width), in a strip of its own under the title (so it covers no data), and the
+/// panel grid below it.
 pub fn legend_and_panels<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
@@ -102,18 +114,43 @@ pub fn legend_and_panels<DB: DrawingBackend>(
     cols: usize,
 ) -> Plot<Vec<DrawingArea<DB, Shift>>> {
     let body = root.titled(title, font(22)).s()?;
-    let (strip, rest) = body.split_vertically(34);
-    let mut x = 50;
-    for (k, label) in labels.iter().enumerate() {
+    let places = legend_places(labels, body.dim_in_pixel().0 as i32);
+    let lines = places.last().map_or(1, |&(_, line)| line + 1);
+    let (strip, rest) = body.split_vertically(34 + LEGEND_LINE * (lines as i32 - 1));
+    for (k, (label, &(x, line))) in labels.iter().zip(&places).enumerate() {
+        let y = 10 + LEGEND_LINE * line as i32;
         strip
-            .draw(&Rectangle::new([(x, 10), (x + 14, 24)], colour(k).filled()))
+            .draw(&Rectangle::new(
+                [(x, y), (x + 14, y + 14)],
+                colour(k).filled(),
+            ))
             .s()?;
         strip
-            .draw(&Text::new(label.clone(), (x + 20, 10), font(14)))
+            .draw(&Text::new(label.clone(), (x + 20, y), font(14)))
             .s()?;
-        x += 40 + 8 * label.chars().count() as i32;
     }
     Ok(rest.split_evenly((rows.max(1), cols.max(1))))
+}
+
+/// The height of a legend line, pixels.
+const LEGEND_LINE: i32 = 22;
+
+/// Where each legend entry goes: its x and its line, wrapping before an entry that would
+/// pass `width` (about 8 pixels a character at 14 px).
+fn legend_places(labels: &[String], width: i32) -> Vec<(i32, usize)> {
+    let (start, mut x, mut line) = (50, 50, 0);
+    labels
+        .iter()
+        .map(|label| {
+            let w = 40 + 8 * label.chars().count() as i32;
+            if x > start && x + w > width {
+                (x, line) = (start, line + 1);
+            }
+            let place = (x, line);
+            x += w;
+            place
+        })
+        .collect()
 }
 
 /// A row-by-column grid of panels below a title line.
@@ -152,4 +189,28 @@ pub fn distinct<T: PartialEq + Clone>(xs: impl IntoIterator<Item = T>) -> Vec<T>
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_legend_wraps_before_an_entry_would_pass_the_width() {
+        let labels: Vec<String> = (0..11).map(|k| format!("rl-sample-{k} [mixed]")).collect();
+        let one_line = legend_places(&labels[..2], 1600);
+        assert!(one_line.iter().all(|&(_, line)| line == 0));
+        let places = legend_places(&labels, 1600);
+        let lines = places.last().unwrap().1 + 1;
+        assert!(lines >= 2, "{places:?}");
+        for (label, &(x, _)) in labels.iter().zip(&places) {
+            assert!(
+                x + 40 + 8 * label.chars().count() as i32 <= 1600,
+                "{places:?}"
+            );
+        }
+        // Every line starts at the left margin, and no two series share a colour.
+        assert!((0..lines).all(|l| places.iter().find(|p| p.1 == l).unwrap().0 == 50));
+        assert!((0..labels.len()).all(|k| (0..k).all(|j| colour(j) != colour(k))));
+    }
 }
