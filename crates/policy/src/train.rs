@@ -281,15 +281,6 @@ pub fn best_beside(checkpoint: &Path) -> std::path::PathBuf {
     uav_plan::RunFolder::new(checkpoint.parent().unwrap_or(Path::new("."))).best()
 }
 
-/// Mean E of the greedy decoder over `instances`.
-pub fn mean_greedy(policy: &Policy, instances: &[Scenario]) -> f64 {
-    let total: f64 = instances
-        .iter()
-        .map(|s| effectiveness(s, &decode(policy, s, Decoding::Greedy, 0)))
-        .sum();
-    total / instances.len().max(1) as f64
-}
-
 /// [`train_with`] in chunks of about `validate_every` episodes, saving `policy` with its
 /// state to `checkpoint` after each chunk and when stopped: a crash loses at most one chunk,
 /// Ctrl-C nothing. With `keep = "best"`, a chunk whose validation ratio beats every earlier
