@@ -2,61 +2,16 @@
 //! the real binary, the real fleet for training jobs, the real frames and figures.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
 mod common;
+use common::runs::{frames, orchestrator, read, root, run, run_dir, same_frames, untimed};
 use common::{p, text};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-/// The orchestrator, run from the repository root (experiment files name paths from it).
-fn orchestrator() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_orchestrator"));
-    c.current_dir(root());
-    c
-}
-
-fn run(args: &[&str]) -> Output {
-    orchestrator()
-        .args(args)
-        .output()
-        .expect("the orchestrator binary runs")
-}
-
-/// The only run folder of experiment `name` under `results`.
-fn run_dir(results: &Path, name: &str) -> PathBuf {
-    let dirs: Vec<PathBuf> = std::fs::read_dir(results.join(name))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    assert_eq!(dirs.len(), 1, "{dirs:?}");
-    dirs[0].clone()
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// A CSV without its timing columns (times differ between runs; nothing else may).
-fn untimed(csv: &str) -> String {
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    let keep: Vec<usize> = (0..header.len())
-        .filter(|&i| header[i] != "seconds")
-        .collect();
-    std::iter::once(header.join(","))
-        .chain(lines.map(|l| {
-            let cells: Vec<&str> = l.split(',').collect();
-            keep.iter()
-                .map(|&i| cells.get(i).copied().unwrap_or(""))
-                .collect::<Vec<_>>()
-                .join(",")
-        }))
-        .collect::<Vec<_>>()
-        .join("\n")
+#[test]
+fn untimed_drops_the_seconds_cell_of_quoted_rows() {
+    let csv = "job,seconds,e\n\"a=1,b=2\",0.5,3\n";
+    assert_eq!(untimed(csv), "job,e\n\"a=1,b=2\",3");
 }
 
 #[test]
@@ -173,34 +128,6 @@ method = ["rsa", "greedy", "ga"]
     )
     .unwrap();
     config
-}
-
-/// The run's frames, timing columns aside: results, curves, table5.
-fn frames(run_dir: &Path) -> [String; 3] {
-    [
-        untimed(&read(&run_dir.join("results.csv"))),
-        read(&run_dir.join("curves.csv")),
-        untimed(&read(&run_dir.join("table5.csv"))),
-    ]
-}
-
-/// Equal frames, or a panic that shows the first line that differs.
-fn same_frames(got: &[String; 3], want: &[String; 3]) {
-    for ((g, w), name) in got
-        .iter()
-        .zip(want)
-        .zip(["results.csv", "curves.csv", "table5.csv"])
-    {
-        if g != w {
-            let (i, (a, b)) = g
-                .lines()
-                .zip(w.lines())
-                .enumerate()
-                .find(|(_, (a, b))| a != b)
-                .unwrap_or((0, ("(lengths differ)", "")));
-            panic!("{name} differs at line {}:\n  got  {a}\n  want {b}", i + 1);
-        }
-    }
 }
 
 #[test]

@@ -8,8 +8,11 @@ mod device;
 mod experiment;
 mod export;
 mod fleet;
+mod jobs;
 mod manifest;
 mod progress;
+mod shard;
+mod slurm;
 mod training;
 
 use std::process::ExitCode;
@@ -41,6 +44,8 @@ enum Command {
     ImportWta(cmd::import_wta::Args),
     /// Run an experiment file (a TOML grid) and write its results and report.
     Run(cmd::run::Args),
+    /// What a run folder holds and, for a Slurm run, what its jobs are doing.
+    Status(cmd::status::Args),
     /// Redraw the tables and figures of a run folder from its stored frames.
     Report(cmd::report::Args),
     /// Train the attention policy (REINFORCE, with or without the critic) from a TOML file.
@@ -64,6 +69,7 @@ fn main() -> ExitCode {
         Command::Check(args) => cmd::check::run(args),
         Command::ImportWta(args) => cmd::import_wta::run(args),
         Command::Run(args) => cmd::run::run(args),
+        Command::Status(args) => cmd::status::run(args),
         Command::Report(args) => cmd::report::run(args),
         Command::Train(args) => cmd::train::run(args),
         Command::Bench(args) => cmd::bench::run(args),

@@ -21,6 +21,11 @@ pub struct Manifest {
     pub wall_seconds: f64,
     #[serde(default)]
     pub finished: bool,
+    /// The experiment file, as given, and its `--set` overrides.
+    #[serde(default)]
+    pub config_file: Option<std::path::PathBuf>,
+    #[serde(default)]
+    pub overrides: Vec<crate::experiment::Override>,
 }
 
 /// The libtorch version the binary was built against (from the build's `LIBTORCH`).
@@ -144,6 +149,8 @@ pub fn write(exp: &Experiment, dir: &Path, wall: f64, finished: bool) -> anyhow:
         reports: exp.reports.clone(),
         wall_seconds: wall,
         finished,
+        config_file: Some(exp.file.clone()),
+        overrides: exp.overrides.clone(),
     })
 }
 

@@ -296,8 +296,14 @@ impl Runner {
     }
 }
 
+/// The cores this process may use: a Slurm task's `SLURM_CPUS_PER_TASK`, else the
+/// machine's.
 pub fn cores() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
+    std::env::var("SLURM_CPUS_PER_TASK")
+        .ok()
+        .and_then(|n| n.parse::<usize>().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
 }
 
 /// How a training run ended.

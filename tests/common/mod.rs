@@ -3,6 +3,8 @@
 
 use std::path::Path;
 
+pub mod runs;
+
 pub fn text(out: &[u8]) -> String {
     String::from_utf8_lossy(out).into_owned()
 }

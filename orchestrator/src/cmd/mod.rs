@@ -7,4 +7,5 @@ pub mod import_wta;
 pub mod report;
 pub mod run;
 pub mod solve;
+pub mod status;
 pub mod train;

@@ -88,7 +88,7 @@ const MAX_POINTS: usize = 1_000_000;
 
 /// `--set SECTION.KEY=VALUE` or `--set SECTION.grid.KEY=VALUE`: a key of `[train]` or
 /// `[solve]` replaced, or added, before the file is checked (the manifest records it).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Override {
     pub section: String,
     /// Whether it sets a grid axis.
