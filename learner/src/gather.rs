@@ -11,23 +11,52 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use anyhow::Context as _;
 use serde::Serialize;
 use uav_fleet::{
-    EpisodeQueue, EpisodeReceiver, FleetNode, Heartbeat, HeartbeatSender, ReceivedEpisode, Role,
-    ServiceNames, WeightsHeader, WeightsSender,
+    EpisodeHeader, EpisodeQueue, EpisodeReceiver, FleetNode, Heartbeat, HeartbeatSender,
+    ReceivedEpisode, Role, ServiceNames, WeightsHeader, WeightsSender,
 };
-use uav_model::sim::Record;
-use uav_plan::FleetPlan;
+use uav_model::sim::{Record, RecordShape};
+use uav_plan::{FleetPlan, RunFolder};
 use uav_policy::learn::UpdateStats;
+use uav_policy::rollout::chunk_of;
 use uav_policy::train::{HoldsRecord, Rollouts};
 use uav_policy::{Policy, PolicyError};
+use uav_remote::{RemoteHub, Secret};
+
+/// An episode from a local worker (borrowed in shared memory) or a remote one (copied
+/// out of its Zenoh message, already checked).
+pub enum Episode {
+    Local(ReceivedEpisode),
+    Remote(EpisodeHeader, Vec<u64>),
+}
+
+impl Episode {
+    fn header(&self) -> &EpisodeHeader {
+        match self {
+            Episode::Local(ep) => ep.header(),
+            Episode::Remote(h, _) => h,
+        }
+    }
+
+    fn is_intact(&self) -> bool {
+        match self {
+            Episode::Local(ep) => ep.is_intact(),
+            Episode::Remote(..) => true,
+        }
+    }
+}
 
 /// A held episode.
-pub struct Held(ReceivedEpisode);
+pub struct Held(Episode);
 
 impl HoldsRecord for Held {
     fn record(&self) -> Record<'_> {
-        self.0.record()
+        match &self.0 {
+            Episode::Local(ep) => ep.record(),
+            Episode::Remote(h, words) => Record::new(h.shape(), h.steps as usize, words),
+        }
     }
 }
 
@@ -54,6 +83,11 @@ pub struct Summary {
     pub dropped_repeat: u64,
     pub torn: u64,
     pub updates: u64,
+    /// Remote workers (`--listen`): joined, joins refused (no free slot), and messages
+    /// dropped as malformed (not decoding, or a task or shape that does not fit the run).
+    pub remote_joined: u64,
+    pub remote_refused: u64,
+    pub malformed: u64,
     pub incarnations: Vec<IncarnationLog>,
 }
 
@@ -66,7 +100,8 @@ pub struct FleetRollouts {
     total_tasks: u64,
     /// The update in progress (= weight version published).
     version: u64,
-    held: BTreeMap<u64, ReceivedEpisode>,
+    held: BTreeMap<u64, Episode>,
+    remote: Option<RemoteHub>,
     logs: HashMap<(u32, u32), IncarnationLog>,
     summary: Summary,
     last_lag: f64,
@@ -78,7 +113,21 @@ impl FleetRollouts {
         let names = ServiceNames::of(&plan.run_id);
         let node = FleetNode::new("learner")?;
         let queue = EpisodeQueue::of(&plan);
+        let remote = match &plan.remote {
+            None => None,
+            Some(r) => {
+                let secret = Secret::read(&r.secret_file)?;
+                let users = RunFolder::new(&plan.out).remote_users();
+                secret.write_dictionary(&users)?;
+                let slots = r.slot_range(plan.workers).map(|s| s as u32);
+                let hub = RemoteHub::listen(&r.listen, &secret, &users, plan.clone(), slots)
+                    .with_context(|| format!("listening for remote workers on {}", r.listen))?;
+                tracing::info!(endpoint = %r.listen, slots = r.slots, "listening for remote workers");
+                Some(hub)
+            }
+        };
         Ok(FleetRollouts {
+            remote,
             episodes: EpisodeReceiver::new(&node, &names, queue)?,
             weights: WeightsSender::new(&node, &names, n_floats)?,
             beats: HeartbeatSender::new(&node, &names)?,
@@ -106,7 +155,11 @@ impl FleetRollouts {
             finished: finished as u64,
             ..WeightsHeader::default()
         };
-        self.weights.send(header, &policy.flat_weights())?;
+        let weights = policy.flat_weights();
+        self.weights.send(header, &weights)?;
+        if let Some(hub) = &mut self.remote {
+            hub.publish_weights(&header, &weights)?;
+        }
         Ok(())
     }
 
@@ -130,13 +183,49 @@ impl FleetRollouts {
 
     pub fn summary(&self) -> Summary {
         let mut s = self.summary.clone();
+        if let Some(hub) = &self.remote {
+            (s.remote_joined, s.remote_refused, s.malformed) =
+                (hub.joined, hub.refused, hub.malformed);
+        }
         s.incarnations = self.logs.values().cloned().collect();
         s.incarnations.sort_by_key(|l| (l.worker, l.incarnation));
         s
     }
 
+    /// Serves the remote workers: answers joins, passes their heartbeats on to the
+    /// orchestrator, and takes in their episodes. One whose task lies outside the run or
+    /// its window, or whose shape is not its task's, is malformed: counted and dropped.
+    fn serve_remote(&mut self, first: u64) -> anyhow::Result<()> {
+        let Some(hub) = &mut self.remote else {
+            return Ok(());
+        };
+        hub.serve()?;
+        for beat in hub.heartbeats() {
+            let _ = self.beats.send(beat);
+        }
+        let window = self.plan.window(self.version, self.total_tasks);
+        let mut fitting = Vec::new();
+        for decoded in hub.episodes() {
+            let Ok((h, words)) = decoded else {
+                continue;
+            };
+            let fits = h.task < self.total_tasks.min(window.end)
+                && (h.worker as usize) < self.plan.workers
+                && expected_shape(&self.plan, h.task) == Some(h.shape());
+            if fits {
+                fitting.push(Episode::Remote(h, words));
+            } else {
+                hub.count_malformed();
+            }
+        }
+        for ep in fitting {
+            self.take(ep, first);
+        }
+        Ok(())
+    }
+
     /// Takes in one received episode: checks it and holds it, or counts why not.
-    fn take(&mut self, ep: ReceivedEpisode, first: u64) {
+    fn take(&mut self, ep: Episode, first: u64) {
         self.summary.received += 1;
         if !ep.is_intact() {
             self.summary.torn += 1;
@@ -177,6 +266,13 @@ impl FleetRollouts {
     }
 }
 
+/// The record shape of task `task` of the run.
+fn expected_shape(plan: &FleetPlan, task: u64) -> Option<RecordShape> {
+    chunk_of(&plan.train, task..task + 1)
+        .first()
+        .map(|(t, s)| RecordShape::of(s, t.rollouts))
+}
+
 impl Rollouts for FleetRollouts {
     type Held = Held;
 
@@ -191,8 +287,10 @@ impl Rollouts for FleetRollouts {
         let last = first + count as u64;
         loop {
             while let Some(ep) = self.episodes.receive().map_err(fleet)? {
-                self.take(ep, first);
+                self.take(Episode::Local(ep), first);
             }
+            self.serve_remote(first)
+                .map_err(|e| PolicyError::Source(format!("{e:#}")))?;
             if (first..last).all(|k| self.held.contains_key(&k)) {
                 let held: Vec<Held> = (first..last)
                     .map(|k| Held(self.held.remove(&k).expect("checked")))

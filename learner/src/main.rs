@@ -45,7 +45,8 @@ fn main() -> ExitCode {
 fn run() -> anyhow::Result<ExitCode> {
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "info,zenoh=error".into()),
         )
         .with_ansi(false)
         .with_writer(std::io::stderr)

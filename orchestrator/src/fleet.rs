@@ -38,12 +38,15 @@ struct WorkerLog {
     /// The last heartbeat was its final one (it finished its work).
     finished: bool,
     exit: String,
+    /// On another host, over Zenoh.
+    remote: bool,
 }
 
 pub const FLEET_CSV_HEADER: &str = "seconds,episodes,episodes_per_s,updates,updates_per_s,queue_depth,mean_lag,dropped_stale,dropped_repeat,torn,workers_alive,restarts";
 
 struct WorkerProc {
-    child: Child,
+    /// None: a remote worker's slot (its process runs on another host).
+    child: Option<Child>,
     incarnation: u32,
     started: Instant,
     last_beat: Instant,
@@ -59,9 +62,13 @@ impl WorkerProc {
             incarnation: self.incarnation,
             episodes_sent: self.episodes,
             finished: self.finished,
-            exit: self
-                .exited
-                .map_or("running".into(), |status| status.to_string()),
+            exit: match (&self.child, self.exited) {
+                (_, Some(status)) => status.to_string(),
+                (Some(_), None) => "running".into(),
+                (None, None) if self.finished => "finished".into(),
+                (None, None) => "dropped or never joined".into(),
+            },
+            remote: self.child.is_none(),
         }
     }
 }
@@ -153,7 +160,7 @@ pub fn run_fleet(
             &log,
         )?;
         Ok(WorkerProc {
-            child,
+            child: Some(child),
             incarnation,
             started: Instant::now(),
             last_beat: Instant::now(),
@@ -162,8 +169,27 @@ pub fn run_fleet(
             exited: None,
         })
     };
+    let remote = plan
+        .remote
+        .as_ref()
+        .map_or(plan.workers..plan.workers, |r| r.slot_range(plan.workers));
     let mut workers: Vec<WorkerProc> = (0..plan.workers)
-        .map(|s| start_worker(s, 0))
+        .map(|s| {
+            if remote.contains(&s) {
+                // Joins over Zenoh; watched by its heartbeats, which the learner passes on.
+                Ok(WorkerProc {
+                    child: None,
+                    incarnation: 0,
+                    started: Instant::now(),
+                    last_beat: Instant::now(),
+                    episodes: 0,
+                    finished: false,
+                    exited: None,
+                })
+            } else {
+                start_worker(s, 0)
+            }
+        })
         .collect::<anyhow::Result<_>>()?;
     tracing::info!(
         learner = learner.id(),
@@ -191,8 +217,8 @@ pub fn run_fleet(
         if stop.load(Ordering::Relaxed) && stopping.is_none() {
             stopping = Some(Instant::now());
             signal(&learner, libc::SIGINT);
-            for w in &workers {
-                signal(&w.child, libc::SIGINT);
+            for child in workers.iter().filter_map(|w| w.child.as_ref()) {
+                signal(child, libc::SIGINT);
             }
         }
         if let Some(t) = stopping {
@@ -202,19 +228,32 @@ pub fn run_fleet(
             }
         } else {
             for (slot, w) in workers.iter_mut().enumerate() {
-                if w.exited.is_none() {
-                    w.exited = w.child.try_wait()?;
-                }
-                let hung = w.exited.is_none()
+                let silent = !w.finished
                     && w.last_beat.elapsed() > hang_timeout
                     && w.started.elapsed() > hang_timeout;
-                if hung {
+                let Some(child) = w.child.as_mut() else {
+                    if silent {
+                        tracing::warn!(
+                            slot,
+                            "remote worker sent no heartbeat for {hang_timeout:?}: dropped, \
+                             its tasks go to a local worker"
+                        );
+                        logs.push(w.log(slot));
+                        *w = start_worker(slot, w.incarnation + 1)?;
+                        restarts += 1;
+                    }
+                    continue;
+                };
+                if w.exited.is_none() {
+                    w.exited = child.try_wait()?;
+                }
+                if w.exited.is_none() && silent {
                     tracing::warn!(
                         slot,
                         "worker sent no heartbeat for {hang_timeout:?}: killed"
                     );
-                    let _ = w.child.kill();
-                    w.exited = Some(w.child.wait()?);
+                    let _ = child.kill();
+                    w.exited = Some(child.wait()?);
                 }
                 if let Some(status) = w.exited
                     && !status.success()
@@ -261,13 +300,16 @@ pub fn run_fleet(
     // The learner is done: the workers got its last weights (finished) or a SIGINT.
     let deadline = Instant::now() + Duration::from_secs(2);
     for w in &mut workers {
-        while w.child.try_wait()?.is_none() && Instant::now() < deadline {
+        let Some(child) = w.child.as_mut() else {
+            continue;
+        };
+        while child.try_wait()?.is_none() && Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(10));
         }
-        if w.child.try_wait()?.is_none() {
-            let _ = w.child.kill();
+        if child.try_wait()?.is_none() {
+            let _ = child.kill();
         }
-        w.exited = Some(w.child.wait()?);
+        w.exited = Some(child.wait()?);
     }
     absorb(beats.drain(), &mut last, &mut workers);
     logs.extend(workers.iter().enumerate().map(|(slot, w)| w.log(slot)));

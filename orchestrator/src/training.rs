@@ -11,12 +11,13 @@ use serde::{Deserialize, Serialize};
 use uav_model::DistanceModel;
 use uav_model::generator::{Layout, PMode};
 use uav_plan::{
-    Advantage, Baseline, FleetPlan, Keep, NetworkConfig, RunFolder, TrainConfig, TrainPrecision,
-    episodes_per_update, open_curve,
+    Advantage, Baseline, FleetPlan, Keep, NetworkConfig, RemotePlan, RunFolder, TrainConfig,
+    TrainPrecision, episodes_per_update, open_curve,
 };
 use uav_policy::TrainState;
 use uav_policy::state::episodes_done;
 use uav_policy::train::{PlayHere, train_checkpointed};
+use uav_remote::Secret;
 
 use crate::device::Choice;
 use crate::fleet::run_fleet;
@@ -269,6 +270,17 @@ pub struct Runner {
     pub threads: usize,
     pub hang_timeout: Duration,
     pub device: Choice,
+    /// Slots for workers on other hosts, over Zenoh (`--listen`).
+    pub remote: Option<RemoteWorkers>,
+}
+
+/// `orchestrator train --listen`: where the learner listens, for how many remote workers,
+/// with which secret (None: one generated into the run folder).
+#[derive(Debug, Clone)]
+pub struct RemoteWorkers {
+    pub listen: String,
+    pub slots: usize,
+    pub secret_file: Option<PathBuf>,
 }
 
 impl Runner {
@@ -292,6 +304,7 @@ impl Runner {
             },
             hang_timeout: Duration::from_secs(30),
             device: Choice::Auto,
+            remote: None,
         }
     }
 }
@@ -331,7 +344,7 @@ pub fn train(
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let folder = RunFolder::new(out);
     let checkpoint = folder.checkpoint();
-    if runner.workers == 0 {
+    if runner.workers == 0 && runner.remote.is_none() {
         tch::set_num_threads(runner.threads.max(1) as i32);
         let device = runner.device.resolve()?;
         let (mut policy, mut state) = TrainState::start(config, network, device, resume_from)?;
@@ -361,7 +374,13 @@ pub fn train(
             Ended::Finished { episodes }
         });
     }
+    let remote = runner
+        .remote
+        .as_ref()
+        .map(|r| remote_plan(r, &folder))
+        .transpose()?;
     let plan = FleetPlan {
+        remote,
         run_id: format!(
             "{}-{}",
             std::process::id(),
@@ -369,7 +388,7 @@ pub fn train(
         ),
         train: config.clone(),
         network,
-        workers: runner.workers,
+        workers: runner.workers + runner.remote.as_ref().map_or(0, |r| r.slots),
         max_policy_lag: runner.max_policy_lag,
         out: out.to_path_buf(),
         resume_from: resume_from.map(Path::to_path_buf),
@@ -388,10 +407,45 @@ pub fn train(
         );
     }
     println!(
-        "fleet: {} workers, {} restarts, {} episodes dropped as stale, {} as repeats",
-        runner.workers, outcome.restarts, outcome.last.dropped_stale, outcome.last.dropped_repeat
+        "fleet: {} workers{}, {} restarts, {} episodes dropped as stale, {} as repeats",
+        runner.workers,
+        runner
+            .remote
+            .as_ref()
+            .map_or(String::new(), |r| format!(" and {} remote slots", r.slots)),
+        outcome.restarts,
+        outcome.last.dropped_stale,
+        outcome.last.dropped_repeat
     );
     Ok(Ended::Finished { episodes })
+}
+
+/// The remote slots' plan: the secret given, or a fresh one in the run folder (mode 600).
+fn remote_plan(r: &RemoteWorkers, folder: &RunFolder) -> anyhow::Result<RemotePlan> {
+    let secret_file = match &r.secret_file {
+        Some(path) => {
+            Secret::read(path)?;
+            path.clone()
+        }
+        None => {
+            let path = folder.remote_secret();
+            Secret::generate()?.write(&path)?;
+            path
+        }
+    };
+    eprintln!(
+        "listening on {} for {} remote worker(s): on each host, `worker --connect {} \
+         --secret-file FILE` with a copy of {}",
+        r.listen,
+        r.slots,
+        r.listen,
+        secret_file.display()
+    );
+    Ok(RemotePlan {
+        listen: r.listen.clone(),
+        secret_file: std::path::absolute(secret_file)?,
+        slots: r.slots,
+    })
 }
 
 /// Trains `config.episodes` episodes in all into `out`: from scratch, or, when `out`

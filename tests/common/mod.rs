@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+pub mod fleet;
 pub mod runs;
 
 pub fn text(out: &[u8]) -> String {

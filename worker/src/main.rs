@@ -9,36 +9,48 @@
 //! Heartbeats go out every 200 ms, also during a long chunk. Ends when the learner says
 //! training is over, or on SIGINT / SIGTERM.
 //!
-//! Started by `orchestrator train CONFIG --workers N`.
+//! Started by `orchestrator train CONFIG --workers N`; on another host, by hand (or by
+//! `srun`): `worker --connect tcp/HOST:PORT --secret-file FILE` joins a learner started
+//! with `orchestrator train CONFIG --listen tcp/HOST:PORT` and plays the slot it is given.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
 use clap::Parser;
 use tch::Device;
-use uav_fleet::{
-    EpisodeQueue, EpisodeSender, FleetNode, Heartbeat, HeartbeatSender, Role, ServiceNames,
-    WeightsHeader, WeightsReceiver,
-};
+use uav_fleet::{FleetNode, Heartbeat, Role, WeightsHeader};
 use uav_model::sim::RecordShape;
 use uav_plan::{FleetPlan, TaskWindow, chunk_tasks};
 use uav_policy::Policy;
 use uav_policy::rollout::{chunk_of, play_chunk_into};
+use uav_remote::{RemoteLink, Secret};
+
+mod transport;
+use transport::{BeatSink, IDLE, Transport};
 
 #[derive(Parser)]
 #[command(name = "worker", version, about = "A rollout process of the fleet")]
 struct Args {
-    /// The run's plan, written by the orchestrator.
-    #[arg(long)]
-    plan: PathBuf,
+    /// The run's plan, written by the orchestrator (a local worker).
+    #[arg(long, required_unless_present = "connect", conflicts_with = "connect")]
+    plan: Option<PathBuf>,
     /// Which tasks to play: those with index % workers == slot.
-    #[arg(long)]
+    #[arg(long, default_value_t = 0)]
     slot: u32,
     /// Counts this slot's restarts; names the worker's episodes with its slot.
     #[arg(long, default_value_t = 0)]
     incarnation: u32,
+    /// Join a learner on another host over Zenoh (`orchestrator train --listen`), e.g.
+    /// tcp/10.0.0.1:7447: the plan and the slot come from it.
+    #[arg(long, value_name = "ENDPOINT", requires = "secret_file")]
+    connect: Option<String>,
+    /// The run's secret (the learner's `OUT/remote.secret`, copied here).
+    #[arg(long, value_name = "FILE")]
+    secret_file: Option<PathBuf>,
+    /// How long to keep trying to join, s.
+    #[arg(long, default_value_t = 60.0)]
+    join_timeout: f64,
 }
 
 fn main() -> ExitCode {
@@ -53,8 +65,9 @@ fn main() -> ExitCode {
     }
 }
 
+/// Heartbeats every 200 ms.
 struct Beats {
-    sender: HeartbeatSender,
+    sink: BeatSink,
     last: Instant,
     template: Heartbeat,
 }
@@ -67,7 +80,7 @@ impl Beats {
     }
 
     fn now(&mut self, sent: u64, version: u64, finished: bool) {
-        let _ = self.sender.send(Heartbeat {
+        self.sink.send(Heartbeat {
             episodes: sent,
             weight_version: version,
             finished: finished as u32,
@@ -79,21 +92,46 @@ impl Beats {
 
 fn run() -> anyhow::Result<ExitCode> {
     let args = Args::parse();
-    let plan = FleetPlan::read(&args.plan).map_err(anyhow::Error::msg)?;
     tch::set_num_threads(1);
-    let names = ServiceNames::of(&plan.run_id);
-    let node = FleetNode::new(&format!("worker-{}-{}", args.slot, args.incarnation))?;
-    let queue = EpisodeQueue::of(&plan);
-    let mut sender = EpisodeSender::new(&node, &names, queue, args.slot, args.incarnation)
-        .context("opening the episode service")?;
-    let weights = WeightsReceiver::new(&node, &names).context("opening the weights service")?;
+    let (plan, slot, incarnation, node, (mut transport, sink)) = match &args.connect {
+        Some(endpoint) => {
+            let secret_file = args.secret_file.as_ref().expect("clap requires it");
+            let secret = Secret::read(secret_file)?;
+            let link = RemoteLink::connect(
+                endpoint,
+                &secret,
+                Duration::from_secs_f64(args.join_timeout.max(0.0)),
+            )?;
+            let joined = link.joined.clone();
+            eprintln!(
+                "worker: joined {endpoint} as slot {} (run {})",
+                joined.slot, joined.plan.run_id
+            );
+            let node = FleetNode::new(&format!("remote-worker-{}", std::process::id()))?;
+            let transport = Transport::remote(link)?;
+            (
+                joined.plan,
+                joined.slot,
+                joined.incarnation,
+                node,
+                transport,
+            )
+        }
+        None => {
+            let path = args.plan.as_ref().expect("clap requires it");
+            let plan = FleetPlan::read(path).map_err(anyhow::Error::msg)?;
+            let node = FleetNode::new(&format!("worker-{}-{}", args.slot, args.incarnation))?;
+            let transport = Transport::local(&node, &plan, args.slot, args.incarnation)?;
+            (plan, args.slot, args.incarnation, node, transport)
+        }
+    };
     let mut beats = Beats {
-        sender: HeartbeatSender::new(&node, &names)?,
+        sink,
         last: Instant::now() - Duration::from_secs(1),
         template: Heartbeat {
             role: Role::Worker as u32,
-            slot: args.slot,
-            incarnation: args.incarnation,
+            slot,
+            incarnation,
             ..Heartbeat::default()
         },
     };
@@ -101,27 +139,18 @@ fn run() -> anyhow::Result<ExitCode> {
     policy.set_precision(Policy::play_precision(plan.train.precision))?;
     let mut current: Option<WeightsHeader> = None;
     let slots = plan.workers.max(1) as u64;
-    let slot = args.slot as u64;
-    let mut next = slot;
+    let mut next = slot as u64;
     loop {
         if !node.tick(Duration::ZERO) {
             return Ok(ExitCode::from(130));
         }
-        if let Some(w) = weights.latest()? {
-            if w.is_intact() {
-                policy.load_flat_weights(w.weights())?;
-                current = Some(*w.header());
-            } else {
-                eprintln!(
-                    "worker {}: weights failed their checksum; waiting for the next",
-                    args.slot
-                );
-            }
+        if let Some(h) = transport.load_newest(&mut policy, slot)? {
+            current = Some(h);
         }
         let version = current.map_or(0, |h| h.version);
-        beats.maybe(sender.sent(), version);
+        beats.maybe(transport.sent(), version);
         let Some(h) = current else {
-            node.tick(Duration::from_millis(1));
+            node.tick(IDLE);
             continue;
         };
         if h.finished == 1 {
@@ -131,8 +160,11 @@ fn run() -> anyhow::Result<ExitCode> {
             first_needed: h.first_needed_task,
             end: h.window_end_task,
         };
-        let Some(chunk) = plan.chunk_window(window).next_for_slot(next, slot, slots) else {
-            node.tick(Duration::from_millis(1));
+        let Some(chunk) = plan
+            .chunk_window(window)
+            .next_for_slot(next, slot as u64, slots)
+        else {
+            node.tick(IDLE);
             continue;
         };
         next = chunk;
@@ -142,14 +174,14 @@ fn run() -> anyhow::Result<ExitCode> {
             .iter()
             .map(|(task, s)| (RecordShape::of(s, task.rollouts), task.index))
             .collect();
-        let sent = sender.sent();
-        sender.send_chunk(&shapes, h.version, |records| {
+        let sent = transport.sent();
+        transport.send_chunk(&shapes, h.version, |records| {
             play_chunk_into(&policy, &plan.train, &tasks, records, &mut || {
                 beats.maybe(sent, version)
             })
         })?;
         next += slots;
     }
-    beats.now(sender.sent(), current.map_or(0, |h| h.version), true);
+    beats.now(transport.sent(), current.map_or(0, |h| h.version), true);
     Ok(ExitCode::SUCCESS)
 }

@@ -51,7 +51,7 @@ pub fn checksum(words: &[u64]) -> u64 {
 }
 
 /// [`checksum`] over any sequence of words.
-pub(crate) fn checksum_of(words: impl Iterator<Item = u64>) -> u64 {
+pub fn checksum_of(words: impl Iterator<Item = u64>) -> u64 {
     words.enumerate().fold(0u64, |acc, (i, w)| {
         acc.wrapping_add(w.rotate_left((i % 64) as u32))
     })

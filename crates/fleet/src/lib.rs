@@ -24,6 +24,7 @@ mod weights;
 
 pub use episode::{
     EpisodeHeader, EpisodeQueue, EpisodeReceiver, EpisodeSender, ReceivedEpisode, checksum,
+    checksum_of,
 };
 pub use heartbeat::{Heartbeat, HeartbeatReceiver, HeartbeatSender, Role};
 pub use names::ServiceNames;

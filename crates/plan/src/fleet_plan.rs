@@ -25,6 +25,28 @@ pub struct FleetPlan {
     pub resume_from: Option<PathBuf>,
     /// libtorch threads of the learner (workers use one each).
     pub learner_threads: usize,
+    /// Slots played by workers on other hosts, over Zenoh (`orchestrator train --listen`).
+    #[serde(default)]
+    pub remote: Option<RemotePlan>,
+}
+
+/// Where the learner listens for remote workers, and which slots they play.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RemotePlan {
+    /// The one Zenoh endpoint the learner binds, e.g. `tcp/10.0.0.1:7447`.
+    pub listen: String,
+    /// The run's secret (mode 600), which a remote worker must present.
+    pub secret_file: PathBuf,
+    /// The last `slots` of the plan's `workers` slots are remote.
+    pub slots: usize,
+}
+
+impl RemotePlan {
+    /// The remote slots of a fleet of `workers` slots.
+    pub fn slot_range(&self, workers: usize) -> std::ops::Range<usize> {
+        workers.saturating_sub(self.slots)..workers
+    }
 }
 
 impl FleetPlan {

@@ -15,7 +15,7 @@ pub mod window;
 
 pub use config::{Advantage, Baseline, Keep, NetworkConfig, TrainConfig, TrainPrecision};
 pub use curve::{CURVE_HEADER, CurveError, CurvePoint, open_curve, read_curve};
-pub use fleet_plan::FleetPlan;
+pub use fleet_plan::{FleetPlan, RemotePlan};
 pub use run_folder::RunFolder;
 pub use task::{
     Task, chunk_tasks, chunks_before, chunks_per_update, episodes_per_update, max_record_words,

@@ -58,6 +58,16 @@ impl RunFolder {
         self.dir.join("workers.json")
     }
 
+    /// The run's secret for remote workers (mode 600), when none was given.
+    pub fn remote_secret(&self) -> PathBuf {
+        self.dir.join("remote.secret")
+    }
+
+    /// The learner's user-password dictionary for remote workers (mode 600).
+    pub fn remote_users(&self) -> PathBuf {
+        self.dir.join("remote.users")
+    }
+
     /// The learner's counters of the whole run.
     pub fn learner_summary(&self) -> PathBuf {
         self.dir.join("learner-summary.json")

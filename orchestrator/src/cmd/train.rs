@@ -12,7 +12,7 @@ use uav_plan::{RunFolder, read_curve};
 
 use crate::device::Choice;
 use crate::export::{Export, export, may_replace};
-use crate::training::{Ended, Runner, TrainFile, cores, train};
+use crate::training::{Ended, RemoteWorkers, Runner, TrainFile, cores, train};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -62,9 +62,21 @@ pub struct Args {
     /// available cores, minus the workers').
     #[arg(long)]
     threads: Option<usize>,
-    /// A worker silent for this long, s, is killed and restarted.
+    /// A worker silent for this long, s, is killed and restarted; a remote worker is
+    /// dropped and its slot's tasks go to a local worker.
     #[arg(long, default_value_t = 30.0)]
     hang_timeout: f64,
+    /// Let rollout workers on other hosts join over Zenoh: the learner binds this endpoint
+    /// only (e.g. tcp/10.0.0.1:7447) and admits workers that hold the run's secret.
+    #[arg(long, value_name = "ENDPOINT")]
+    listen: Option<String>,
+    /// With --listen: slots for remote workers, beside the --workers local ones.
+    #[arg(long, default_value_t = 1, requires = "listen")]
+    remote_workers: usize,
+    /// With --listen: the run's secret (one line, 16 characters or more); default: a new
+    /// one in OUT/remote.secret (mode 600).
+    #[arg(long, value_name = "FILE", requires = "listen")]
+    secret_file: Option<PathBuf>,
 }
 
 /// The best validation of a curve, in words.
@@ -107,6 +119,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     runner.hang_timeout = std::time::Duration::from_secs_f64(args.hang_timeout);
     runner.device = args.device;
+    if let Some(listen) = &args.listen {
+        if args.remote_workers == 0 {
+            anyhow::bail!("--remote-workers 0: --listen needs at least one remote slot");
+        }
+        runner.remote = Some(RemoteWorkers {
+            listen: listen.clone(),
+            slots: args.remote_workers,
+            secret_file: args.secret_file.clone(),
+        });
+    }
     let out = args.out.clone().or(file.out.clone()).with_context(|| {
         format!(
             "{}: no `out` folder: set it in the file or pass --out",

@@ -8,6 +8,8 @@
 //!   memory, or in the producer's memory for the socket) and the consumer touching one
 //!   word per page; `with-checksum`, the producer writing the whole record and its
 //!   checksum and the consumer verifying it, as the fleet does.
+//!   Zenoh TCP rows (the remote workers' path, `over_zenoh.rs`) come with the checksum mode: on
+//!   loopback, and with `--namespaces` between two network namespaces.
 //! - `bench train`: training throughput of `orchestrator train` with 0 (single process), 1,
 //!   2, ... workers, and the scaling efficiency.
 //!
@@ -21,6 +23,7 @@
 
 mod csv;
 mod decode;
+mod over_zenoh;
 mod update;
 
 use std::io::{Read, Write};
@@ -44,8 +47,11 @@ pub struct Args {
 
 #[derive(clap::Subcommand)]
 enum Which {
-    /// iceoryx2 against a serialize-and-pipe path, episodes/s and GB/s.
+    /// iceoryx2 against a serialize-and-pipe path and Zenoh TCP, episodes/s and GB/s.
     Transport(TransportArgs),
+    /// One end of `transport --namespaces` (run by it inside a namespace).
+    #[command(hide = true)]
+    ZenohPeer(over_zenoh::PeerArgs),
     /// Training episodes/s with 0, 1, 2, ... workers.
     Train(TrainArgs),
     /// RL decoding latency, single and batched, and whether both give the same plans.
@@ -66,6 +72,10 @@ struct TransportArgs {
     /// Also write the table here as CSV.
     #[arg(long)]
     csv: Option<PathBuf>,
+    /// Also between two network namespaces joined by a veth pair (root; made and removed
+    /// by the bench), a Zenoh receiver process in one and a sender in the other.
+    #[arg(long)]
+    namespaces: bool,
 }
 
 #[derive(clap::Args)]
@@ -91,6 +101,7 @@ struct TrainArgs {
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     match args.which {
         Which::Transport(a) => transport(a),
+        Which::ZenohPeer(a) => over_zenoh::peer(a),
         Which::Train(a) => train(a),
         Which::Decode(a) => decode::decode_bench(a),
         Which::Update(a) => update::update_bench(a),
@@ -126,9 +137,13 @@ fn episode(u: usize, v: usize, seed: u64) -> RecordBuf {
     buf
 }
 
-struct Measured {
-    seconds: f64,
-    bytes: u64,
+/// What one path measured: wall time (for Zenoh, from the first message to the last),
+/// bytes of records moved in that time, and the CPU time the receiving side spent (its
+/// thread; for the namespaces, its whole process).
+pub struct Measured {
+    pub seconds: f64,
+    pub bytes: u64,
+    pub receiver_cpu: f64,
 }
 
 /// Reads one word in every 4 KiB page: the consumer has the record in its hands.
@@ -155,12 +170,13 @@ fn over_iceoryx2(
     // task window keeps workers, so iceoryx2's retry-until-delivered path (slow when a
     // queue is full) is not what is measured.
     let consumed = std::sync::atomic::AtomicUsize::new(0);
-    let start = std::thread::scope(|scope| -> anyhow::Result<Instant> {
-        let receiver = scope.spawn(|| -> anyhow::Result<Instant> {
+    let (start, cpu) = std::thread::scope(|scope| -> anyhow::Result<(Instant, f64)> {
+        let receiver = scope.spawn(|| -> anyhow::Result<(Instant, f64)> {
             let node = FleetNode::without_signals("bench-receiver")?;
             let rx = EpisodeReceiver::new(&node, &names, queue)?;
             ready.wait();
             let start = Instant::now();
+            let cpu0 = over_zenoh::thread_cpu();
             let mut got = 0;
             while got < n {
                 match rx.receive()? {
@@ -173,7 +189,7 @@ fn over_iceoryx2(
                     None => std::thread::yield_now(),
                 }
             }
-            Ok(start)
+            Ok((start, over_zenoh::thread_cpu() - cpu0))
         });
         let node = FleetNode::without_signals("bench-sender")?;
         let mut tx = EpisodeSender::new(&node, &names, queue, 0, 0)?;
@@ -196,6 +212,7 @@ fn over_iceoryx2(
     Ok(Measured {
         seconds: start.elapsed().as_secs_f64(),
         bytes,
+        receiver_cpu: cpu,
     })
 }
 
@@ -206,12 +223,13 @@ fn over_socket(rec: &RecordBuf, n: usize, integrity: bool) -> anyhow::Result<Mea
     let words = rec.shape.words();
     let bytes = (words * 8) as u64 * n as u64;
     let ready = std::sync::Barrier::new(2);
-    let start = std::thread::scope(|scope| -> anyhow::Result<Instant> {
-        let receiver = scope.spawn(|| -> anyhow::Result<Instant> {
+    let (start, cpu) = std::thread::scope(|scope| -> anyhow::Result<(Instant, f64)> {
+        let receiver = scope.spawn(|| -> anyhow::Result<(Instant, f64)> {
             let mut header = [0u8; HEADER_BYTES];
             let mut payload = Vec::new();
             ready.wait();
             let start = Instant::now();
+            let cpu0 = over_zenoh::thread_cpu();
             for _ in 0..n {
                 b.read_exact(&mut header)?;
                 let len = u64::from_le_bytes(header[0..8].try_into()?) as usize;
@@ -228,7 +246,7 @@ fn over_socket(rec: &RecordBuf, n: usize, integrity: bool) -> anyhow::Result<Mea
                 }
                 std::hint::black_box(touch(&decoded));
             }
-            Ok(start)
+            Ok((start, over_zenoh::thread_cpu() - cpu0))
         });
         let mut message = Vec::with_capacity(HEADER_BYTES + words * 8);
         ready.wait();
@@ -249,35 +267,53 @@ fn over_socket(rec: &RecordBuf, n: usize, integrity: bool) -> anyhow::Result<Mea
     Ok(Measured {
         seconds: start.elapsed().as_secs_f64(),
         bytes,
+        receiver_cpu: cpu,
     })
 }
 
 fn transport(a: TransportArgs) -> anyhow::Result<()> {
     let mut rows = vec![
-        "scale,bytes_per_episode,mode,path,episodes,seconds,episodes_per_s,gb_per_s".to_string(),
+        "scale,bytes_per_episode,mode,path,episodes,seconds,episodes_per_s,gb_per_s,receiver_us_per_episode"
+            .to_string(),
     ];
-    println!("| scale | MB / episode | mode | path | episodes/s | GB/s | speed-up |");
-    println!("|---|---|---|---|---|---|---|");
+    println!(
+        "| scale | MB / episode | mode | path | episodes/s | GB/s | receiver µs / episode | speed-up |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
     for s in &a.scales {
         let (u, v) =
             parse_scale(s).with_context(|| format!("--scales: `{s}` is not a scale like 10x3"))?;
         let rec = episode(u, v, 1);
+        let record_bytes = (rec.shape.words() * 8) as f64;
         // Large records: fewer of them, so each path runs a second or more.
         let n = (a.episodes * 30_000 / (rec.shape.words() * 8).max(1)).clamp(500, a.episodes);
-        let mb = (rec.shape.words() * 8) as f64 / 1e6;
+        let mb = record_bytes / 1e6;
         for (mode, integrity) in [("transport", false), ("with-checksum", true)] {
-            let zero = over_iceoryx2(&rec, n, s, integrity)?;
-            let pipe = over_socket(&rec, n, integrity)?;
-            for (path, m) in [("iceoryx2", &zero), ("unix-socket", &pipe)] {
-                let eps = n as f64 / m.seconds;
+            let mut paths = vec![
+                ("iceoryx2", over_iceoryx2(&rec, n, s, integrity)?),
+                ("unix-socket", over_socket(&rec, n, integrity)?),
+            ];
+            // Zenoh's episodes always carry their checksum, as the remote workers send them.
+            if integrity {
+                paths.push(("zenoh-tcp-loopback", over_zenoh::loopback(&rec, n)?));
+                if a.namespaces {
+                    paths.push(("zenoh-tcp-namespaces", over_zenoh::across_namespaces(s, n)?));
+                }
+            }
+            let socket_seconds = paths[1].1.seconds / paths[1].1.bytes as f64;
+            for (path, m) in &paths {
+                let episodes = m.bytes as f64 / record_bytes;
+                let eps = episodes / m.seconds;
                 let gbs = m.bytes as f64 / m.seconds / 1e9;
-                let speedup = pipe.seconds / m.seconds;
+                let cpu_us = m.receiver_cpu / episodes * 1e6;
+                let speedup = socket_seconds / (m.seconds / m.bytes as f64);
                 println!(
-                    "| {s} | {mb:.3} | {mode} | {path} | {eps:.0} | {gbs:.2} | {speedup:.1}x |"
+                    "| {s} | {mb:.3} | {mode} | {path} | {eps:.0} | {gbs:.2} | {cpu_us:.1} | {speedup:.1}x |"
                 );
                 rows.push(format!(
-                    "{s},{},{mode},{path},{n},{:.6},{eps:.1},{gbs:.3}",
+                    "{s},{},{mode},{path},{},{:.6},{eps:.1},{gbs:.3},{cpu_us:.2}",
                     rec.shape.words() * 8,
+                    episodes.round(),
                     m.seconds
                 ));
             }

@@ -1,0 +1,311 @@
+//! The bytes of each message over Zenoh: little-endian 64-bit words, a fixed header of one
+//! word per field (tagged with a message kind), then the payload. Decoding checks every
+//! length and range and the episode's checksum, so a malformed message is an error, never
+//! a panic or a record of the wrong shape.
+
+use uav_fleet::{EpisodeHeader, Heartbeat, WeightsHeader, checksum, checksum_of, weights_checksum};
+
+use crate::Malformed;
+
+/// The first word of each message: what it is, and the wire format's version.
+const EPISODE: u64 = 0x5541_5645_5049_0001; // "UAVEPI" 1
+const WEIGHTS: u64 = 0x5541_5657_4754_0001; // "UAVWGT" 1
+const HEARTBEAT: u64 = 0x5541_5648_4254_0001; // "UAVHBT" 1
+
+const EPISODE_WORDS: usize = 13;
+const WEIGHTS_WORDS: usize = 8;
+const HEARTBEAT_WORDS: usize = 18;
+
+fn bytes_of(words: &[u64]) -> Vec<u8> {
+    words.iter().flat_map(|w| w.to_le_bytes()).collect()
+}
+
+/// The message's words, once its length is a whole number of them.
+fn words_of(bytes: &[u8], what: &str) -> Result<Vec<u64>, Malformed> {
+    if !bytes.len().is_multiple_of(8) {
+        return Err(Malformed(format!(
+            "{what}: {} bytes, not whole words",
+            bytes.len()
+        )));
+    }
+    Ok(bytes
+        .chunks_exact(8)
+        .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .collect())
+}
+
+fn u32_of(word: u64, field: &str) -> Result<u32, Malformed> {
+    u32::try_from(word).map_err(|_| Malformed(format!("{field} = {word} is out of range")))
+}
+
+/// Splits a message into its header words and payload, checking the kind tag.
+fn split<'a>(
+    words: &'a [u64],
+    tag: u64,
+    header: usize,
+    what: &str,
+) -> Result<(&'a [u64], &'a [u64]), Malformed> {
+    if words.len() < header || words[0] != tag {
+        return Err(Malformed(format!("{what}: no {what} header")));
+    }
+    Ok(words.split_at(header))
+}
+
+/// An episode: its header and its record's words. The checksum is always set.
+pub fn encode_episode(h: &EpisodeHeader, record: &[u64]) -> Vec<u8> {
+    let head = [
+        EPISODE,
+        h.worker as u64,
+        h.incarnation as u64,
+        h.seq,
+        h.task,
+        h.weight_version,
+        h.steps as u64,
+        h.steps_cap as u64,
+        h.rollouts as u64,
+        h.n_uavs as u64,
+        h.n_targets as u64,
+        1,
+        checksum(record),
+    ];
+    let mut out = bytes_of(&head);
+    out.extend(bytes_of(record));
+    out
+}
+
+/// An episode's header and record, checked: the record has its shape's length, the steps
+/// fit the cap, and the checksum matches.
+pub fn decode_episode(bytes: &[u8]) -> Result<(EpisodeHeader, Vec<u64>), Malformed> {
+    let head_bytes = EPISODE_WORDS * 8;
+    if bytes.len() < head_bytes {
+        return Err(Malformed("episode: no episode header".into()));
+    }
+    let words = words_of(&bytes[..head_bytes], "episode")?;
+    let (w, _) = split(&words, EPISODE, EPISODE_WORDS, "episode")?;
+    let h = EpisodeHeader {
+        worker: u32_of(w[1], "worker")?,
+        incarnation: u32_of(w[2], "incarnation")?,
+        seq: w[3],
+        task: w[4],
+        weight_version: w[5],
+        steps: u32_of(w[6], "steps")?,
+        steps_cap: u32_of(w[7], "steps_cap")?,
+        rollouts: u32_of(w[8], "rollouts")?,
+        n_uavs: u32_of(w[9], "n_uavs")?,
+        n_targets: u32_of(w[10], "n_targets")?,
+        checked: u32_of(w[11], "checked")?,
+        checksum: w[12],
+    };
+    let shape = h.shape();
+    // The shape's size, computed without overflow from untrusted numbers.
+    let fits = [shape.rollouts, shape.n_uavs, shape.n_targets]
+        .iter()
+        .fold(shape.steps_cap as u128, |n, &k| n * k as u128)
+        <= 1 << 32;
+    let payload = &bytes[head_bytes..];
+    if !fits || payload.len() != shape.words() * 8 {
+        return Err(Malformed(format!(
+            "episode of task {}: {} bytes for a shape of {:?}",
+            h.task,
+            payload.len(),
+            shape
+        )));
+    }
+    if h.steps > h.steps_cap {
+        return Err(Malformed(format!(
+            "episode of task {}: {} steps over a cap of {}",
+            h.task, h.steps, h.steps_cap
+        )));
+    }
+    // One pass: the words copied out and their checksum.
+    let mut record = Vec::with_capacity(shape.words());
+    let sum = checksum_of(
+        payload
+            .chunks_exact(8)
+            .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .inspect(|&w| record.push(w)),
+    );
+    if h.checked != 1 || sum != h.checksum {
+        return Err(Malformed(format!(
+            "episode of task {}: the checksum does not match",
+            h.task
+        )));
+    }
+    Ok((h, record))
+}
+
+/// A weight version and its floats.
+pub fn encode_weights(h: &WeightsHeader, weights: &[f32]) -> Vec<u8> {
+    let head = [
+        WEIGHTS,
+        h.version,
+        h.first_needed_task,
+        h.window_end_task,
+        h.total_tasks,
+        h.finished,
+        weights.len() as u64,
+        weights_checksum(weights),
+    ];
+    let mut out = bytes_of(&head);
+    out.extend(weights.iter().flat_map(|x| x.to_le_bytes()));
+    if weights.len() % 2 == 1 {
+        out.extend([0u8; 4]);
+    }
+    out
+}
+
+/// A weight version, checked against its length and checksum.
+pub fn decode_weights(bytes: &[u8]) -> Result<(WeightsHeader, Vec<f32>), Malformed> {
+    let words = words_of(bytes, "weights")?;
+    let (w, _) = split(&words, WEIGHTS, WEIGHTS_WORDS, "weights")?;
+    let n = w[6] as usize;
+    let body = &bytes[WEIGHTS_WORDS * 8..];
+    if body.len() != n.div_ceil(2) * 8 {
+        return Err(Malformed(format!(
+            "weights: {} bytes for {n} floats",
+            body.len()
+        )));
+    }
+    let floats: Vec<f32> = body[..n * 4]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
+        .collect();
+    if weights_checksum(&floats) != w[7] {
+        return Err(Malformed("weights: the checksum does not match".into()));
+    }
+    let h = WeightsHeader {
+        version: w[1],
+        first_needed_task: w[2],
+        window_end_task: w[3],
+        total_tasks: w[4],
+        finished: w[5],
+        n_floats: n as u64,
+        checksum: w[7],
+    };
+    Ok((h, floats))
+}
+
+pub fn encode_heartbeat(b: &Heartbeat) -> Vec<u8> {
+    bytes_of(&[
+        HEARTBEAT,
+        b.role as u64,
+        b.slot as u64,
+        b.incarnation as u64,
+        b.pid as u64,
+        b.time_ms,
+        b.episodes,
+        b.updates,
+        b.weight_version,
+        b.queue_depth,
+        b.dropped_stale,
+        b.dropped_repeat,
+        b.torn,
+        b.mean_lag.to_bits(),
+        b.finished as u64,
+        b.reserved as u64,
+        0,
+        0,
+    ])
+}
+
+pub fn decode_heartbeat(bytes: &[u8]) -> Result<Heartbeat, Malformed> {
+    let words = words_of(bytes, "heartbeat")?;
+    let (w, rest) = split(&words, HEARTBEAT, HEARTBEAT_WORDS, "heartbeat")?;
+    if !rest.is_empty() {
+        return Err(Malformed("heartbeat: trailing words".into()));
+    }
+    Ok(Heartbeat {
+        role: u32_of(w[1], "role")?,
+        slot: u32_of(w[2], "slot")?,
+        incarnation: u32_of(w[3], "incarnation")?,
+        pid: u32_of(w[4], "pid")?,
+        time_ms: w[5],
+        episodes: w[6],
+        updates: w[7],
+        weight_version: w[8],
+        queue_depth: w[9],
+        dropped_stale: w[10],
+        dropped_repeat: w[11],
+        torn: w[12],
+        mean_lag: f64::from_bits(w[13]),
+        finished: u32_of(w[14], "finished")?,
+        reserved: u32_of(w[15], "reserved")?,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn episode() -> (EpisodeHeader, Vec<u64>) {
+        let h = EpisodeHeader {
+            worker: 2,
+            incarnation: 1,
+            seq: 7,
+            task: 40,
+            weight_version: 3,
+            steps: 2,
+            steps_cap: 3,
+            rollouts: 2,
+            n_uavs: 3,
+            n_targets: 2,
+            checked: 1,
+            checksum: 0,
+        };
+        let words = (0..h.shape().words() as u64).map(|i| i * 31 + 5).collect();
+        (h, words)
+    }
+
+    #[test]
+    fn an_episode_round_trips_and_every_corruption_is_caught() {
+        let (h, words) = episode();
+        let bytes = encode_episode(&h, &words);
+        let (got, record) = decode_episode(&bytes).unwrap();
+        assert_eq!(record, words);
+        assert_eq!((got.task, got.seq, got.shape()), (h.task, h.seq, h.shape()));
+        // A flipped payload bit, a cut, a wrong tag, an inflated shape: all refused.
+        let mut flipped = bytes.clone();
+        *flipped.last_mut().unwrap() ^= 1;
+        let mut tag = bytes.clone();
+        tag[0] ^= 1;
+        let mut shape = bytes.clone();
+        shape[9 * 8] = 200;
+        for bad in [
+            flipped,
+            bytes[..bytes.len() - 8].to_vec(),
+            bytes[..5].to_vec(),
+            tag,
+            shape,
+            Vec::new(),
+        ] {
+            assert!(decode_episode(&bad).is_err());
+        }
+    }
+
+    #[test]
+    fn weights_and_heartbeats_round_trip() {
+        let h = WeightsHeader {
+            version: 4,
+            first_needed_task: 8,
+            window_end_task: 16,
+            total_tasks: 64,
+            ..WeightsHeader::default()
+        };
+        let w = [0.5f32, -1.25, 3.0];
+        let (got, floats) = decode_weights(&encode_weights(&h, &w)).unwrap();
+        assert_eq!(floats, w);
+        assert_eq!((got.version, got.window_end_task), (4, 16));
+        let mut bad = encode_weights(&h, &w);
+        bad[WEIGHTS_WORDS * 8] ^= 1;
+        assert!(decode_weights(&bad).is_err());
+        let beat = Heartbeat {
+            role: 1,
+            slot: 3,
+            episodes: 99,
+            mean_lag: 0.25,
+            ..Heartbeat::default()
+        };
+        assert_eq!(decode_heartbeat(&encode_heartbeat(&beat)).unwrap(), beat);
+        assert!(decode_heartbeat(&encode_episode(&episode().0, &episode().1)).is_err());
+    }
+}
