@@ -259,3 +259,82 @@ fn a_malformed_experiment_names_the_key_and_line_and_writes_nothing() {
     let o = run(&["report", p(dir.path())]);
     assert!(!o.status.success() && text(&o.stderr).contains("manifest.json"));
 }
+
+#[test]
+fn shards_run_by_hand_give_the_local_frames_and_each_job_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = resumable(dir.path());
+    let whole = dir.path().join("whole");
+    let o = run(&["run", p(&config), "--out", p(&whole)]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let expected = frames(&run_dir(&whole, "resumable"));
+
+    // Three shards into one folder: the two training jobs get one each, the solves the third.
+    let sharded = dir.path().join("sharded");
+    for k in 0..3 {
+        let shard = format!("{k}/3");
+        let o = run(&["run", p(&config), "--dir", p(&sharded), "--shard", &shard]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        assert!(
+            !sharded.join("results.csv").exists(),
+            "a shard draws no report"
+        );
+    }
+    let lines = |f: &str| read(&sharded.join(f)).lines().count();
+    assert_eq!(lines("jobs-shard0of3.jsonl"), 1);
+    assert_eq!(lines("jobs-shard1of3.jsonl"), 1);
+    assert_eq!(lines("jobs-shard2of3.jsonl"), 2 * 4 * 3);
+    // A run on the folder finds every job done and draws the reports.
+    let o = run(&["run", p(&config), "--dir", p(&sharded)]);
+    let err = text(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        !err.contains("training job 1/") && !err.contains("solving "),
+        "{err}"
+    );
+    same_frames(&frames(&sharded), &expected);
+
+    // Bad shards and Slurm options without Slurm are refused before anything runs.
+    for (args, want) in [
+        (&["--shard", "3/3", "--dir", "x"][..], "expected K/N"),
+        (&["--shard", "0/2"][..], "--dir"),
+        (
+            &["--partition", "cpu"][..],
+            "--partition is an option of --executor slurm",
+        ),
+        (
+            &["--executor", "slurm", "--shard", "0/2", "--dir", "x"][..],
+            "drop --executor slurm",
+        ),
+    ] {
+        let mut all = vec!["run", p(&config)];
+        all.extend_from_slice(args);
+        let o = run(&all);
+        assert!(!o.status.success(), "{args:?}");
+        assert!(
+            text(&o.stderr).contains(want),
+            "{args:?}: {}",
+            text(&o.stderr)
+        );
+    }
+}
+
+#[test]
+fn a_shard_never_trains_a_named_policy_it_lacks() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = run(&[
+        "run",
+        "experiments/quick.toml",
+        "--dir",
+        p(&out),
+        "--shard",
+        "4/5",
+    ]);
+    assert!(!o.status.success());
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("policy `quick` is not trained yet") && err.contains("--policies-only"),
+        "{err}"
+    );
+}
