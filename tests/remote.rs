@@ -176,6 +176,10 @@ fn a_remote_worker_on_loopback_learns_like_a_local_one_and_bad_peers_change_noth
     let summary = json(&out.join("learner-summary.json"));
     assert_eq!(summary["remote_joined"], 1, "{summary}");
     assert_eq!(summary["malformed"], 3, "{summary}");
+    assert!(
+        summary["remote_auth_refused"].as_u64().unwrap() >= 1,
+        "the wrong secret's sessions are counted: {summary}"
+    );
     let remote = summary["incarnations"]
         .as_array()
         .unwrap()

@@ -83,10 +83,12 @@ pub struct Summary {
     pub dropped_repeat: u64,
     pub torn: u64,
     pub updates: u64,
-    /// Remote workers (`--listen`): joined, joins refused (no free slot), and messages
-    /// dropped as malformed (not decoding, or a task or shape that does not fit the run).
+    /// Remote workers (`--listen`): joined, joins refused (no free slot), sessions refused
+    /// for a wrong secret, and messages dropped as malformed (not decoding, or a task or
+    /// shape that does not fit the run).
     pub remote_joined: u64,
-    pub remote_refused: u64,
+    pub remote_joins_refused: u64,
+    pub remote_auth_refused: u64,
     pub malformed: u64,
     pub incarnations: Vec<IncarnationLog>,
 }
@@ -184,8 +186,9 @@ impl FleetRollouts {
     pub fn summary(&self) -> Summary {
         let mut s = self.summary.clone();
         if let Some(hub) = &self.remote {
-            (s.remote_joined, s.remote_refused, s.malformed) =
+            (s.remote_joined, s.remote_joins_refused, s.malformed) =
                 (hub.joined, hub.refused, hub.malformed);
+            s.remote_auth_refused = crate::refusals::refused();
         }
         s.incarnations = self.logs.values().cloned().collect();
         s.incarnations.sort_by_key(|l| (l.worker, l.incarnation));

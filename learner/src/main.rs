@@ -8,6 +8,7 @@
 //! when stopped (SIGINT, SIGTERM), and `OUT/learner-summary.json` at the end.
 
 mod gather;
+mod refusals;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -43,13 +44,17 @@ fn main() -> ExitCode {
 }
 
 fn run() -> anyhow::Result<ExitCode> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "info,zenoh=error".into()),
-        )
+    use tracing_subscriber::prelude::*;
+    let log = tracing_subscriber::fmt::layer()
         .with_ansi(false)
         .with_writer(std::io::stderr)
+        .with_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "info,zenoh=error".into()),
+        );
+    tracing_subscriber::registry()
+        .with(log)
+        .with(refusals::layer())
         .init();
     let args = Args::parse();
     let plan = FleetPlan::read(&args.plan).map_err(anyhow::Error::msg)?;
