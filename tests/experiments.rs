@@ -130,14 +130,19 @@ method = ["rsa", "greedy", "ga"]
     config
 }
 
+/// The frames of `config` run whole, into `dir/whole`.
+fn uninterrupted_frames(config: &Path, dir: &Path) -> [String; 3] {
+    let whole = dir.join("whole");
+    let o = run(&["run", p(config), "--out", p(&whole)]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    frames(&run_dir(&whole, "resumable"))
+}
+
 #[test]
 fn an_interrupted_grid_resumes_to_the_same_frames() {
     let dir = tempfile::tempdir().unwrap();
     let config = resumable(dir.path());
-    let whole = dir.path().join("whole");
-    let o = run(&["run", p(&config), "--out", p(&whole)]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let expected = frames(&run_dir(&whole, "resumable"));
+    let expected = uninterrupted_frames(&config, dir.path());
 
     // Ctrl-C in the middle of the first training job: the run stops with 130 and keeps
     // the job's checkpoint; --resume continues it and runs the rest.
@@ -264,10 +269,7 @@ fn a_malformed_experiment_names_the_key_and_line_and_writes_nothing() {
 fn shards_run_by_hand_give_the_local_frames_and_each_job_once() {
     let dir = tempfile::tempdir().unwrap();
     let config = resumable(dir.path());
-    let whole = dir.path().join("whole");
-    let o = run(&["run", p(&config), "--out", p(&whole)]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let expected = frames(&run_dir(&whole, "resumable"));
+    let expected = uninterrupted_frames(&config, dir.path());
 
     // Three shards into one folder: the two training jobs get one each, the solves the third.
     let sharded = dir.path().join("sharded");

@@ -87,6 +87,37 @@ fn finish(child: Child) -> String {
     err
 }
 
+/// The run's secret in `out`, once the learner has written it.
+fn secret_of(out: &Path) -> PathBuf {
+    let secret = out.join("remote.secret");
+    wait_until("the run's secret", Duration::from_secs(120), || {
+        secret.exists()
+    });
+    secret
+}
+
+/// Waits for the run and its remote worker; the run's curve must be `expected`, and one
+/// remote worker must have joined and sent episodes. The learner's summary.
+fn joined_run(train: Child, mut worker: Child, out: &Path, expected: &str) -> serde_json::Value {
+    finish(train);
+    assert!(worker.wait().unwrap().success());
+    assert_eq!(
+        std::fs::read_to_string(out.join("curve.csv")).unwrap(),
+        expected
+    );
+    let summary = json(&out.join("learner-summary.json"));
+    assert_eq!(summary["remote_joined"], 1, "{summary}");
+    let remote: u64 = summary["incarnations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|l| l["worker"] == 1 && l["incarnation"] == 0)
+        .map(|l| l["received"].as_u64().unwrap())
+        .sum();
+    assert!(remote > 0, "no episodes of the remote slot: {summary}");
+    summary
+}
+
 /// Puts `bytes` on the episodes key as a peer holding the secret.
 fn put_raw(endpoint: &str, secret: &Path, messages: &[Vec<u8>]) {
     let mut c = zenoh::Config::default();
@@ -138,10 +169,7 @@ fn a_remote_worker_on_loopback_learns_like_a_local_one_and_bad_peers_change_noth
     let out = dir.path().join("remote");
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let train = listening_train(&[], &config, &out, &endpoint, "60");
-    let secret = out.join("remote.secret");
-    wait_until("the run's secret", Duration::from_secs(120), || {
-        secret.exists()
-    });
+    let secret = secret_of(&out);
     let mode =
         std::os::unix::fs::PermissionsExt::mode(&std::fs::metadata(&secret).unwrap().permissions());
     assert_eq!(mode & 0o777, 0o600);
@@ -166,28 +194,12 @@ fn a_remote_worker_on_loopback_learns_like_a_local_one_and_bad_peers_change_noth
     // A peer with the secret sends malformed episodes; then the real worker joins.
     put_raw(&endpoint, &secret, &malformed());
     let worker = remote_worker(&[], &endpoint, &secret, &dir.path().join("worker.log"));
-    finish(train);
-    let mut worker = worker;
-    assert!(worker.wait().unwrap().success());
-    assert_eq!(
-        std::fs::read_to_string(out.join("curve.csv")).unwrap(),
-        expected
-    );
-    let summary = json(&out.join("learner-summary.json"));
-    assert_eq!(summary["remote_joined"], 1, "{summary}");
+    let summary = joined_run(train, worker, &out, &expected);
     assert_eq!(summary["malformed"], 3, "{summary}");
     assert!(
         summary["remote_auth_refused"].as_u64().unwrap() >= 1,
         "the wrong secret's sessions are counted: {summary}"
     );
-    let remote = summary["incarnations"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|l| l["worker"] == 1)
-        .unwrap_or_else(|| panic!("no episodes of the remote slot: {summary}"))
-        .clone();
-    assert!(remote["received"].as_u64().unwrap() > 0, "{summary}");
     assert_eq!(curve_rows(&out), 48);
 }
 
@@ -255,36 +267,15 @@ fn across_two_hosts_a_remote_worker_counts_and_a_cut_link_is_replayed_locally() 
     // The whole run with the remote worker in the other namespace.
     let out = dir.path().join("across");
     let train = listening_train(&in_ns(A), &config, &out, endpoint, "60");
-    let secret = out.join("remote.secret");
-    wait_until("the run's secret", Duration::from_secs(120), || {
-        secret.exists()
-    });
-    let mut worker = remote_worker(&in_ns(B), endpoint, &secret, &dir.path().join("w1.log"));
-    finish(train);
-    assert!(worker.wait().unwrap().success());
-    assert_eq!(
-        std::fs::read_to_string(out.join("curve.csv")).unwrap(),
-        expected
-    );
-    let summary = json(&out.join("learner-summary.json"));
-    assert_eq!(summary["remote_joined"], 1, "{summary}");
-    let remote_received: u64 = summary["incarnations"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|l| l["worker"] == 1 && l["incarnation"] == 0)
-        .map(|l| l["received"].as_u64().unwrap())
-        .sum();
-    assert!(remote_received > 0, "{summary}");
+    let secret = secret_of(&out);
+    let worker = remote_worker(&in_ns(B), endpoint, &secret, &dir.path().join("w1.log"));
+    joined_run(train, worker, &out, &expected);
 
     // The link cut once the remote worker has played some tasks: after the hang timeout
     // its slot goes to a local worker, and the curve is still the single-process one.
     let out = dir.path().join("cut");
     let train = listening_train(&in_ns(A), &config, &out, endpoint, "4");
-    let secret = out.join("remote.secret");
-    wait_until("the run's secret", Duration::from_secs(120), || {
-        secret.exists()
-    });
+    let secret = secret_of(&out);
     let mut worker = remote_worker(&in_ns(B), endpoint, &secret, &dir.path().join("w2.log"));
     wait_until("the first updates", Duration::from_secs(300), || {
         curve_rows(&out) >= 16

@@ -52,6 +52,24 @@ impl Cluster {
             .unwrap()
     }
 
+    /// `orchestrator run experiments/quick.toml --out OUT --executor slurm EXTRA...`; its
+    /// stderr, once it succeeded.
+    fn run_quick(&self, out: &Path, extra: &[&str]) -> String {
+        let mut args = vec![
+            "run",
+            "experiments/quick.toml",
+            "--out",
+            p(out),
+            "--executor",
+            "slurm",
+        ];
+        args.extend_from_slice(extra);
+        let o = self.orchestrator(&args);
+        let err = text(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        err
+    }
+
     /// Waits until none of job `id`'s tasks is pending or running.
     fn wait_idle(&self, id: &str) {
         let started = Instant::now();
@@ -122,18 +140,7 @@ fn quick_on_slurm_gives_the_local_frames_and_a_cancelled_task_resumes() {
 
     // The whole grid as one array of four shards, after the job that trains the policy.
     let slurm = dir.path().join("slurm");
-    let o = cluster.orchestrator(&[
-        "run",
-        "experiments/quick.toml",
-        "--out",
-        p(&slurm),
-        "--executor",
-        "slurm",
-        "--shards",
-        "4",
-    ]);
-    let err = text(&o.stderr);
-    assert!(o.status.success(), "{err}");
+    let err = cluster.run_quick(&slurm, &["--shards", "4"]);
     assert!(err.contains("submitted 4 of 4 shards"), "{err}");
     let run = run_dir(&slurm, "quick");
     same_frames(&frames(&run), &expected);
@@ -146,18 +153,7 @@ fn quick_on_slurm_gives_the_local_frames_and_a_cancelled_task_resumes() {
     // Detached; one array task cancelled mid-run, once its training job has started: the
     // run is then incomplete, says which task, and a resume submits only that shard.
     let cut = dir.path().join("cut");
-    let o = cluster.orchestrator(&[
-        "run",
-        "experiments/quick.toml",
-        "--out",
-        p(&cut),
-        "--executor",
-        "slurm",
-        "--shards",
-        "4",
-        "--detach",
-    ]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
+    cluster.run_quick(&cut, &["--shards", "4", "--detach"]);
     let run = run_dir(&cut, "quick");
     let submitted: serde_json::Value =
         serde_json::from_str(&read(&run.join("slurm/slurm.json"))).unwrap();
@@ -191,17 +187,7 @@ fn quick_on_slurm_gives_the_local_frames_and_a_cancelled_task_resumes() {
         "{status}"
     );
     assert!(status.contains(&format!("slurm/{array}_0.log")), "{status}");
-    let o = cluster.orchestrator(&[
-        "run",
-        "experiments/quick.toml",
-        "--out",
-        p(&cut),
-        "--executor",
-        "slurm",
-        "--resume",
-    ]);
-    let err = text(&o.stderr);
-    assert!(o.status.success(), "{err}");
+    let err = cluster.run_quick(&cut, &["--resume"]);
     assert!(err.contains("submitted 1 of 4 shards"), "{err}");
     assert!(
         !err.contains("named policies"),

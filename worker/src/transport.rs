@@ -124,20 +124,14 @@ impl Transport {
                     .collect();
                 let steps = fill(records);
                 for ((buffer, &(shape, task)), steps) in buffers.iter().zip(tasks).zip(steps) {
-                    let header = EpisodeHeader {
-                        worker: *worker,
-                        incarnation: *incarnation,
-                        seq: *seq,
+                    // The checksum is set as the episode is encoded.
+                    let header = EpisodeHeader::of(
+                        (*worker, *incarnation, *seq),
                         task,
                         weight_version,
-                        steps: steps as u32,
-                        steps_cap: shape.steps_cap as u32,
-                        rollouts: shape.rollouts as u32,
-                        n_uavs: shape.n_uavs as u32,
-                        n_targets: shape.n_targets as u32,
-                        checked: 1,
-                        checksum: 0,
-                    };
+                        shape,
+                        steps,
+                    );
                     link.send_episode(&header, buffer)?;
                     *seq += 1;
                 }

@@ -34,6 +34,31 @@ pub struct EpisodeHeader {
 }
 
 impl EpisodeHeader {
+    /// The header of a record of `shape` with `steps` played, from `(worker, incarnation,
+    /// seq)`, without a checksum.
+    pub fn of(
+        (worker, incarnation, seq): (u32, u32, u64),
+        task: u64,
+        weight_version: u64,
+        shape: RecordShape,
+        steps: usize,
+    ) -> EpisodeHeader {
+        EpisodeHeader {
+            worker,
+            incarnation,
+            seq,
+            task,
+            weight_version,
+            steps: steps as u32,
+            steps_cap: shape.steps_cap as u32,
+            rollouts: shape.rollouts as u32,
+            n_uavs: shape.n_uavs as u32,
+            n_targets: shape.n_targets as u32,
+            checked: 0,
+            checksum: 0,
+        }
+    }
+
     pub fn shape(&self) -> RecordShape {
         RecordShape {
             steps_cap: self.steps_cap as usize,
@@ -224,22 +249,19 @@ impl EpisodeSender {
         checked: bool,
     ) -> Result<EpisodeHeader> {
         let header = EpisodeHeader {
-            worker: self.worker,
-            incarnation: self.incarnation,
-            seq: self.seq,
-            task,
-            weight_version,
-            steps: steps as u32,
-            steps_cap: shape.steps_cap as u32,
-            rollouts: shape.rollouts as u32,
-            n_uavs: shape.n_uavs as u32,
-            n_targets: shape.n_targets as u32,
             checked: checked as u32,
             checksum: if checked {
                 checksum(sample.payload())
             } else {
                 0
             },
+            ..EpisodeHeader::of(
+                (self.worker, self.incarnation, self.seq),
+                task,
+                weight_version,
+                shape,
+                steps,
+            )
         };
         *sample.user_header_mut() = header;
         sample

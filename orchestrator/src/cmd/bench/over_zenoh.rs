@@ -39,17 +39,7 @@ fn cpu_clock(clock: libc::clockid_t) -> f64 {
 }
 
 fn header(rec: &RecordBuf, k: u64) -> EpisodeHeader {
-    EpisodeHeader {
-        seq: k,
-        task: k,
-        steps: rec.steps as u32,
-        steps_cap: rec.shape.steps_cap as u32,
-        rollouts: rec.shape.rollouts as u32,
-        n_uavs: rec.shape.n_uavs as u32,
-        n_targets: rec.shape.n_targets as u32,
-        checked: 1,
-        ..EpisodeHeader::default()
-    }
+    EpisodeHeader::of((0, 0, k), k, 0, rec.shape, rec.steps)
 }
 
 /// A secret and its dictionary in `dir`.
