@@ -11,6 +11,7 @@ mod fleet;
 mod jobs;
 mod manifest;
 mod progress;
+mod remote_workers;
 mod shard;
 mod slurm;
 mod training;

@@ -11,17 +11,18 @@ use serde::{Deserialize, Serialize};
 use uav_model::DistanceModel;
 use uav_model::generator::{Layout, PMode};
 use uav_plan::{
-    Advantage, Baseline, FleetPlan, Keep, NetworkConfig, RemotePlan, RunFolder, TrainConfig,
-    TrainPrecision, episodes_per_update, open_curve,
+    Advantage, Baseline, FleetPlan, Keep, NetworkConfig, RunFolder, TrainConfig, TrainPrecision,
+    episodes_per_update, open_curve,
 };
 use uav_policy::TrainState;
 use uav_policy::state::episodes_done;
 use uav_policy::train::{PlayHere, train_checkpointed};
-use uav_remote::Secret;
 
 use crate::device::Choice;
 use crate::fleet::run_fleet;
 use crate::progress::Progress;
+pub use crate::remote_workers::RemoteWorkers;
+use crate::remote_workers::remote_plan;
 
 /// The `[fleet]` section of a training file.
 #[derive(Debug, Clone, Default, Deserialize, Serialize)]
@@ -274,15 +275,6 @@ pub struct Runner {
     pub remote: Option<RemoteWorkers>,
 }
 
-/// `orchestrator train --listen`: where the learner listens, for how many remote workers,
-/// with which secret (None: one generated into the run folder).
-#[derive(Debug, Clone)]
-pub struct RemoteWorkers {
-    pub listen: String,
-    pub slots: usize,
-    pub secret_file: Option<PathBuf>,
-}
-
 impl Runner {
     /// The default: the file's `[fleet]` section, else, lag 0, the cores minus one
     /// workers, or training in this process on fewer than 4 cores: there the fleet's one
@@ -418,34 +410,6 @@ pub fn train(
         outcome.last.dropped_repeat
     );
     Ok(Ended::Finished { episodes })
-}
-
-/// The remote slots' plan: the secret given, or a fresh one in the run folder (mode 600).
-fn remote_plan(r: &RemoteWorkers, folder: &RunFolder) -> anyhow::Result<RemotePlan> {
-    let secret_file = match &r.secret_file {
-        Some(path) => {
-            Secret::read(path)?;
-            path.clone()
-        }
-        None => {
-            let path = folder.remote_secret();
-            Secret::generate()?.write(&path)?;
-            path
-        }
-    };
-    eprintln!(
-        "listening on {} for {} remote worker(s): on each host, `worker --connect {} \
-         --secret-file FILE` with a copy of {}",
-        r.listen,
-        r.slots,
-        r.listen,
-        secret_file.display()
-    );
-    Ok(RemotePlan {
-        listen: r.listen.clone(),
-        secret_file: std::path::absolute(secret_file)?,
-        slots: r.slots,
-    })
 }
 
 /// Trains `config.episodes` episodes in all into `out`: from scratch, or, when `out`

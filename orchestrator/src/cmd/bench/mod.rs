@@ -23,6 +23,7 @@
 
 mod csv;
 mod decode;
+mod measure;
 mod over_zenoh;
 mod update;
 
@@ -33,11 +34,11 @@ use std::process::{Command, ExitCode};
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use uav_fleet::{EpisodeQueue, EpisodeReceiver, EpisodeSender, FleetNode, ServiceNames, checksum};
-use uav_model::generator::{GeneratorConfig, generate, parse_scale};
-use uav_model::sim::{EnvBatch, Pair, RecordBuf, RecordShape};
+use uav_model::generator::parse_scale;
+use uav_model::sim::RecordBuf;
+
+use measure::{Measured, episode, tempfile_dir, thread_cpu};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -109,43 +110,6 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     .map(|_| ExitCode::SUCCESS)
 }
 
-/// A real episode's record: one rollout of a random feasible policy on a paper instance.
-fn episode(u: usize, v: usize, seed: u64) -> RecordBuf {
-    let s = generate(&GeneratorConfig::paper(u, v), seed);
-    let mut buf = RecordBuf::new(RecordShape::of(&s, 1));
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut batch = EnvBatch::repeat(&s, 1);
-    let mut rec = buf.writer();
-    let mut t = 0;
-    let mut reward = [0.0];
-    while !batch.all_done() {
-        rec.write_state(t, &batch);
-        let env = &batch.envs()[0];
-        let feasible: Vec<usize> = (0..u * v).filter(|&k| env.mask()[k]).collect();
-        let k = feasible[rng.random_range(0..feasible.len())];
-        let pair = Pair {
-            uav: k / v,
-            target: k % v,
-        };
-        batch.step(&[pair], &mut reward).expect("a feasible pair");
-        let (a, r, l) = rec.step_mut(t);
-        (a[0], r[0], l[0]) = (k as i32, reward[0] as f32, -(feasible.len() as f32).ln());
-        t += 1;
-    }
-    rec.effectiveness_mut()[0] = batch.envs()[0].effectiveness();
-    buf.steps = t;
-    buf
-}
-
-/// What one path measured: wall time (for Zenoh, from the first message to the last),
-/// bytes of records moved in that time, and the CPU time the receiving side spent (its
-/// thread; for the namespaces, its whole process).
-pub struct Measured {
-    pub seconds: f64,
-    pub bytes: u64,
-    pub receiver_cpu: f64,
-}
-
 /// Reads one word in every 4 KiB page: the consumer has the record in its hands.
 fn touch(words: &[u64]) -> u64 {
     words.iter().step_by(512).fold(0, |a, &w| a ^ w)
@@ -176,7 +140,7 @@ fn over_iceoryx2(
             let rx = EpisodeReceiver::new(&node, &names, queue)?;
             ready.wait();
             let start = Instant::now();
-            let cpu0 = over_zenoh::thread_cpu();
+            let cpu0 = thread_cpu();
             let mut got = 0;
             while got < n {
                 match rx.receive()? {
@@ -189,7 +153,7 @@ fn over_iceoryx2(
                     None => std::thread::yield_now(),
                 }
             }
-            Ok((start, over_zenoh::thread_cpu() - cpu0))
+            Ok((start, thread_cpu() - cpu0))
         });
         let node = FleetNode::without_signals("bench-sender")?;
         let mut tx = EpisodeSender::new(&node, &names, queue, 0, 0)?;
@@ -229,7 +193,7 @@ fn over_socket(rec: &RecordBuf, n: usize, integrity: bool) -> anyhow::Result<Mea
             let mut payload = Vec::new();
             ready.wait();
             let start = Instant::now();
-            let cpu0 = over_zenoh::thread_cpu();
+            let cpu0 = thread_cpu();
             for _ in 0..n {
                 b.read_exact(&mut header)?;
                 let len = u64::from_le_bytes(header[0..8].try_into()?) as usize;
@@ -246,7 +210,7 @@ fn over_socket(rec: &RecordBuf, n: usize, integrity: bool) -> anyhow::Result<Mea
                 }
                 std::hint::black_box(touch(&decoded));
             }
-            Ok((start, over_zenoh::thread_cpu() - cpu0))
+            Ok((start, thread_cpu() - cpu0))
         });
         let mut message = Vec::with_capacity(HEADER_BYTES + words * 8);
         ready.wait();
@@ -405,10 +369,4 @@ fn train(a: TrainArgs) -> anyhow::Result<()> {
     csv::write_csv(a.csv.as_deref(), &rows)?;
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())
-}
-
-fn tempfile_dir() -> anyhow::Result<PathBuf> {
-    let dir = std::env::temp_dir().join(format!("uav-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    Ok(dir)
 }

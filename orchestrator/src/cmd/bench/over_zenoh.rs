@@ -14,29 +14,9 @@ use uav_model::sim::RecordBuf;
 use uav_remote::wire::{decode_episode, encode_episode};
 use uav_remote::{Secret, keys, session};
 
-use super::Measured;
+use super::measure::{Measured, episode, process_cpu, tempfile_dir, thread_cpu};
 use zenoh::Wait as _;
 use zenoh::qos::CongestionControl;
-
-/// CPU seconds of the calling thread.
-pub fn thread_cpu() -> f64 {
-    cpu_clock(libc::CLOCK_THREAD_CPUTIME_ID)
-}
-
-/// CPU seconds of this process, all threads.
-fn process_cpu() -> f64 {
-    cpu_clock(libc::CLOCK_PROCESS_CPUTIME_ID)
-}
-
-fn cpu_clock(clock: libc::clockid_t) -> f64 {
-    let mut t = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes the timespec it is given.
-    unsafe { libc::clock_gettime(clock, &mut t) };
-    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
-}
 
 fn header(rec: &RecordBuf, k: u64) -> EpisodeHeader {
     EpisodeHeader::of((0, 0, k), k, 0, rec.shape, rec.steps)
@@ -119,7 +99,7 @@ fn free_port() -> anyhow::Result<u16> {
 
 /// Sender and receiver threads in this process, over loopback TCP.
 pub fn loopback(rec: &RecordBuf, n: usize) -> anyhow::Result<Measured> {
-    let dir = super::tempfile_dir()?;
+    let dir = tempfile_dir()?;
     let (secret, _, users) = secret_in(&dir)?;
     let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
     let (tx, rx) = std::sync::mpsc::channel();
@@ -173,7 +153,7 @@ pub fn peer(a: PeerArgs) -> anyhow::Result<()> {
         }
         "send" => {
             let (u, v) = uav_model::generator::parse_scale(&a.scale).context("--scale")?;
-            send(&a.endpoint, &secret, &super::episode(u, v, 1), a.episodes)?;
+            send(&a.endpoint, &secret, &episode(u, v, 1), a.episodes)?;
         }
         other => bail!("--role {other}: receive or send"),
     }
@@ -230,7 +210,7 @@ impl Drop for Namespaces {
 
 /// A receiver process in one namespace, a sender process in the other.
 pub fn across_namespaces(scale: &str, n: usize) -> anyhow::Result<Measured> {
-    let dir = super::tempfile_dir()?;
+    let dir = tempfile_dir()?;
     let (_, secret_path, _) = secret_in(&dir)?;
     let _ns = Namespaces::make()?;
     let exe = std::env::current_exe()?;
