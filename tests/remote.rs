@@ -38,7 +38,14 @@ fn command_in(prefix: &[&str], program: &Path) -> Command {
 }
 
 /// `orchestrator train` with one local and one remote slot, lag 0, one learner thread.
-fn listening_train(prefix: &[&str], config: &Path, out: &Path, listen: &str, hang: &str) -> Child {
+fn listening_train(
+    prefix: &[&str],
+    config: &Path,
+    out: &Path,
+    listen: &str,
+    hang: &str,
+    extra: &[&str],
+) -> Child {
     let program = PathBuf::from(orchestrator().get_program());
     command_in(prefix, &program)
         .args(["train", p(config), "--out", p(out), "--device", "cpu"])
@@ -51,6 +58,7 @@ fn listening_train(prefix: &[&str], config: &Path, out: &Path, listen: &str, han
             "--hang-timeout",
             hang,
         ])
+        .args(extra)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -107,15 +115,22 @@ fn joined_run(train: Child, mut worker: Child, out: &Path, expected: &str) -> se
     );
     let summary = json(&out.join("learner-summary.json"));
     assert_eq!(summary["remote_joined"], 1, "{summary}");
-    let remote: u64 = summary["incarnations"]
+    assert!(
+        remote_received(&summary) > 0,
+        "no episodes of the remote slot: {summary}"
+    );
+    summary
+}
+
+/// Episodes the learner received from the remote slot (slot 1, its first incarnation).
+fn remote_received(summary: &serde_json::Value) -> u64 {
+    summary["incarnations"]
         .as_array()
         .unwrap()
         .iter()
         .filter(|l| l["worker"] == 1 && l["incarnation"] == 0)
         .map(|l| l["received"].as_u64().unwrap())
-        .sum();
-    assert!(remote > 0, "no episodes of the remote slot: {summary}");
-    summary
+        .sum()
 }
 
 /// Puts `bytes` on the episodes key as a peer holding the secret.
@@ -168,7 +183,7 @@ fn a_remote_worker_on_loopback_learns_like_a_local_one_and_bad_peers_change_noth
     let expected = single_process_curve(&config, dir.path());
     let out = dir.path().join("remote");
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let train = listening_train(&[], &config, &out, &endpoint, "60");
+    let train = listening_train(&[], &config, &out, &endpoint, "60", &[]);
     let secret = secret_of(&out);
     let mode =
         std::os::unix::fs::PermissionsExt::mode(&std::fs::metadata(&secret).unwrap().permissions());
@@ -264,17 +279,30 @@ fn across_two_hosts_a_remote_worker_counts_and_a_cut_link_is_replayed_locally() 
     let _hosts = Hosts::make();
     let endpoint = "tcp/10.77.0.1:7447";
 
-    // The whole run with the remote worker in the other namespace.
+    // The whole run with the remote worker in the other namespace, started by the
+    // orchestrator itself (`--remote-launch`, as with `ssh HOST`).
     let out = dir.path().join("across");
-    let train = listening_train(&in_ns(A), &config, &out, endpoint, "60");
-    let secret = secret_of(&out);
-    let worker = remote_worker(&in_ns(B), endpoint, &secret, &dir.path().join("w1.log"));
-    joined_run(train, worker, &out, &expected);
+    let train = listening_train(
+        &in_ns(A),
+        &config,
+        &out,
+        endpoint,
+        "60",
+        &["--remote-launch", &format!("ip netns exec {B}")],
+    );
+    finish(train);
+    assert_eq!(
+        std::fs::read_to_string(out.join("curve.csv")).unwrap(),
+        expected
+    );
+    let summary = json(&out.join("learner-summary.json"));
+    assert_eq!(summary["remote_joined"], 1, "{summary}");
+    assert!(remote_received(&summary) > 0, "{summary}");
 
     // The link cut once the remote worker has played some tasks: after the hang timeout
     // its slot goes to a local worker, and the curve is still the single-process one.
     let out = dir.path().join("cut");
-    let train = listening_train(&in_ns(A), &config, &out, endpoint, "4");
+    let train = listening_train(&in_ns(A), &config, &out, endpoint, "4", &[]);
     let secret = secret_of(&out);
     let mut worker = remote_worker(&in_ns(B), endpoint, &secret, &dir.path().join("w2.log"));
     wait_until("the first updates", Duration::from_secs(300), || {

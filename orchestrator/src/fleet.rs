@@ -120,6 +120,11 @@ fn absorb(beats: Vec<Heartbeat>, last: &mut Heartbeat, workers: &mut [WorkerProc
     }
 }
 
+/// A word for `sh -c`, single-quoted.
+fn quote(word: &str) -> String {
+    format!("'{}'", word.replace('\'', r"'\''"))
+}
+
 fn signal(child: &Child, sig: i32) {
     // SAFETY: kill with a child's pid and a valid signal number.
     unsafe {
@@ -146,6 +151,27 @@ pub fn run_fleet(
     let plan_arg = plan_path.display().to_string();
     let log = RunFolder::new(&plan.out).fleet_log();
     let mut learner = spawn(&learner_bin, &["--plan".into(), plan_arg.clone()], &log)?;
+    // Remote workers this run starts itself: `PREFIX worker --connect ...` each (ssh, srun).
+    let mut launched: Vec<Child> = match &plan.remote {
+        Some(r) => r
+            .launch
+            .iter()
+            .map(|prefix| {
+                let command = format!(
+                    "{prefix} {} --connect {} --secret-file {}",
+                    quote(&worker_bin.to_string_lossy()),
+                    quote(&r.listen),
+                    quote(&r.secret_file.to_string_lossy())
+                );
+                spawn(
+                    Path::new("/bin/sh"),
+                    &["-c".into(), format!("exec {command}")],
+                    &log,
+                )
+            })
+            .collect::<anyhow::Result<_>>()?,
+        None => Vec::new(),
+    };
     let start_worker = |slot: usize, incarnation: u32| -> anyhow::Result<WorkerProc> {
         let child = spawn(
             &worker_bin,
@@ -299,6 +325,15 @@ pub fn run_fleet(
     };
     // The learner is done: the workers got its last weights (finished) or a SIGINT.
     let deadline = Instant::now() + Duration::from_secs(2);
+    for child in &mut launched {
+        while child.try_wait()?.is_none() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        if child.try_wait()?.is_none() {
+            let _ = child.kill();
+        }
+        let _ = child.wait();
+    }
     for w in &mut workers {
         let Some(child) = w.child.as_mut() else {
             continue;

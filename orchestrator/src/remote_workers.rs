@@ -13,6 +13,8 @@ pub struct RemoteWorkers {
     pub listen: String,
     pub slots: usize,
     pub secret_file: Option<PathBuf>,
+    /// Command prefixes that start a remote worker each (`--remote-launch`).
+    pub launch: Vec<String>,
 }
 
 /// The remote slots' plan: the secret given, or a fresh one in the run folder (mode 600).
@@ -40,5 +42,6 @@ pub fn remote_plan(r: &RemoteWorkers, folder: &RunFolder) -> anyhow::Result<Remo
         listen: r.listen.clone(),
         secret_file: std::path::absolute(secret_file)?,
         slots: r.slots,
+        launch: r.launch.clone(),
     })
 }

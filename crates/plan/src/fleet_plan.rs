@@ -40,6 +40,10 @@ pub struct RemotePlan {
     pub secret_file: PathBuf,
     /// The last `slots` of the plan's `workers` slots are remote.
     pub slots: usize,
+    /// Remote workers the orchestrator starts itself, a command prefix each (`ssh HOST`,
+    /// `srun -N1`): `PREFIX worker --connect LISTEN --secret-file SECRET`.
+    #[serde(default)]
+    pub launch: Vec<String>,
 }
 
 impl RemotePlan {

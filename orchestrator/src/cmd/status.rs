@@ -19,8 +19,13 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let dir = &args.dir;
+    let dir = &std::path::absolute(&args.dir)?;
     let slurm_run = SlurmRun::read(dir)?;
+    if let Some(run) = &slurm_run {
+        // The experiment file's paths start where the run was submitted.
+        std::env::set_current_dir(&run.cwd)
+            .with_context(|| format!("entering {}", run.cwd.display()))?;
+    }
     let manifest = crate::manifest::read(dir).ok();
     let exp = match (&slurm_run, &manifest) {
         (Some(run), _) => {

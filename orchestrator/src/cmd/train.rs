@@ -70,13 +70,20 @@ pub struct Args {
     /// only (e.g. tcp/10.0.0.1:7447) and admits workers that hold the run's secret.
     #[arg(long, value_name = "ENDPOINT")]
     listen: Option<String>,
-    /// With --listen: slots for remote workers, beside the --workers local ones.
+    /// With --listen: slots for remote workers, beside the --workers local ones (at least
+    /// one per --remote-launch).
     #[arg(long, default_value_t = 1, requires = "listen")]
     remote_workers: usize,
     /// With --listen: the run's secret (one line, 16 characters or more); default: a new
     /// one in OUT/remote.secret (mode 600).
     #[arg(long, value_name = "FILE", requires = "listen")]
     secret_file: Option<PathBuf>,
+    /// With --listen: start a remote worker with this command prefix (repeatable, one
+    /// worker each), e.g. `--remote-launch "ssh node7"`: it runs `PREFIX WORKER --connect
+    /// LISTEN --secret-file SECRET`, with this build's worker and the secret's path, so the
+    /// other host must see both (a shared filesystem).
+    #[arg(long = "remote-launch", value_name = "PREFIX", requires = "listen")]
+    remote_launch: Vec<String>,
 }
 
 /// The best validation of a curve, in words.
@@ -125,8 +132,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         runner.remote = Some(RemoteWorkers {
             listen: listen.clone(),
-            slots: args.remote_workers,
+            slots: args.remote_workers.max(args.remote_launch.len()),
             secret_file: args.secret_file.clone(),
+            launch: args.remote_launch.clone(),
         });
     }
     let out = args.out.clone().or(file.out.clone()).with_context(|| {
