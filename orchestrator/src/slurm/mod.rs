@@ -227,7 +227,15 @@ fn wait(exp: &Experiment, dir: &Path, run: &SlurmRun, stop: &AtomicBool) -> anyh
         let done = Done::read(dir)?;
         let (train, solve) = done.missing(exp);
         bar.set(total - (train + solve) as u64);
-        let states = queue::states(&ids)?;
+        let states = match queue::states(&ids) {
+            Ok(states) => states,
+            Err(e) => {
+                // The queue is the one word on whether tasks are left: ask again.
+                bar.set_message(format!("{e:#}; asking again"));
+                std::thread::sleep(POLL);
+                continue;
+            }
+        };
         let pending = states.values().filter(|s| s.as_str() == "PENDING").count();
         let running = states.values().filter(|s| !ended(s)).count() - pending;
         bar.set_message(format!("{running} tasks running, {pending} pending"));

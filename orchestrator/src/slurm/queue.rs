@@ -33,9 +33,15 @@ pub fn states(ids: &[String]) -> anyhow::Result<BTreeMap<String, String>> {
             .args(["-h", "-r", "--states=all", "-o", "%i|%T", "-j", id])
             .output()
             .context("running squeue (is Slurm installed here?)")?;
-        // An id the controller has forgotten is an error of squeue's: nothing known.
         if o.status.success() {
             out.extend(parse(&String::from_utf8_lossy(&o.stdout)));
+            continue;
+        }
+        // An id the controller has forgotten is an error of squeue's: nothing known. Any
+        // other failure (the controller unreachable a moment) says nothing of the jobs.
+        let err = String::from_utf8_lossy(&o.stderr);
+        if !err.contains("Invalid job id") {
+            anyhow::bail!("squeue -j {id}: {}", err.trim());
         }
     }
     Ok(out)
