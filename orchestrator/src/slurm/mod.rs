@@ -25,6 +25,17 @@ use crate::shard::shards_with;
 pub use queue::ended;
 pub use state::SlurmRun;
 
+/// The shards of `count` with jobs `done` does not hold.
+fn missing_shards(exp: &Experiment, batch: usize, count: usize, done: &Done) -> Vec<usize> {
+    shards_with(
+        exp,
+        batch,
+        count,
+        |id| !done.train.contains_key(id),
+        |id| !done.solve.contains_key(id),
+    )
+}
+
 /// How often the waiting process looks at the jobs files and the queue.
 const POLL: Duration = Duration::from_millis(500);
 
@@ -112,13 +123,7 @@ pub fn submit_and_wait(plan: &Plan, args: &SlurmArgs, stop: &AtomicBool) -> anyh
     }
     let done = Done::read(&dir)?;
     let policies = !done.missing_policies(plan.exp).is_empty();
-    let shards = shards_with(
-        plan.exp,
-        run.batch,
-        run.shards,
-        |id| !done.train.contains_key(id),
-        |id| !done.solve.contains_key(id),
-    );
+    let shards = missing_shards(plan.exp, run.batch, run.shards, &done);
     let exe = std::env::current_exe().context("finding the orchestrator binary")?;
     let mut command = vec![
         sbatch::quote(&exe.to_string_lossy()),
@@ -222,7 +227,7 @@ fn write_script(path: &Path, text: &str) -> anyhow::Result<()> {
 fn wait(exp: &Experiment, dir: &Path, run: &SlurmRun, stop: &AtomicBool) -> anyhow::Result<Waited> {
     let total = (exp.train.len() + exp.solve.len()) as u64;
     let bar = crate::progress::Progress::new("slurm", "jobs", total);
-    let ids: Vec<String> = run.submissions.iter().map(|s| s.job.clone()).collect();
+    let ids = run.job_ids();
     loop {
         let done = Done::read(dir)?;
         let (train, solve) = done.missing(exp);
@@ -269,7 +274,7 @@ fn wait(exp: &Experiment, dir: &Path, run: &SlurmRun, stop: &AtomicBool) -> anyh
 /// its last known state and its log.
 pub fn unfinished(exp: &Experiment, dir: &Path, run: &SlurmRun) -> anyhow::Result<Vec<String>> {
     let done = Done::read(dir)?;
-    let ids: Vec<String> = run.submissions.iter().map(|s| s.job.clone()).collect();
+    let ids = run.job_ids();
     let states = queue::states(&ids)?;
     let mut lines = Vec::new();
     let describe = |what: String, k: Option<usize>| -> Option<String> {
@@ -293,13 +298,7 @@ pub fn unfinished(exp: &Experiment, dir: &Path, run: &SlurmRun) -> anyhow::Resul
             None,
         ));
     }
-    for k in shards_with(
-        exp,
-        run.batch,
-        run.shards,
-        |id| !done.train.contains_key(id),
-        |id| !done.solve.contains_key(id),
-    ) {
+    for k in missing_shards(exp, run.batch, run.shards, &done) {
         lines.push(
             describe(
                 format!("shard {k}/{} has jobs missing", run.shards),
@@ -315,7 +314,7 @@ pub fn unfinished(exp: &Experiment, dir: &Path, run: &SlurmRun) -> anyhow::Resul
 
 /// What `orchestrator status` prints of the run's Slurm jobs.
 pub fn queue_lines(run: &SlurmRun) -> anyhow::Result<Vec<String>> {
-    let ids: Vec<String> = run.submissions.iter().map(|s| s.job.clone()).collect();
+    let ids = run.job_ids();
     let states = queue::states(&ids)?;
     let mut lines = Vec::new();
     for s in &run.submissions {

@@ -68,6 +68,11 @@ impl SlurmRun {
             .with_context(|| format!("writing {}", path.display()))
     }
 
+    /// Every submission's Slurm job id.
+    pub fn job_ids(&self) -> Vec<String> {
+        self.submissions.iter().map(|s| s.job.clone()).collect()
+    }
+
     /// The newest submission of shard `k` (None: of the named policies).
     pub fn newest(&self, k: Option<usize>) -> Option<&Submission> {
         self.submissions.iter().rev().find(|s| match k {
