@@ -17,8 +17,8 @@
 //! z_j below tangents of the concave 1 - e^L. The MILP's dual bound is an upper bound UB on
 //! the optimum; the true E of its assignment a lower bound LB. Tangents are added at each
 //! MILP solution's L_j and the MILP re-solved (from the incumbent) until
-//! (UB - LB) / LB <= `rel_gap` or the time limit. The greedy solution, polished by the
-//! local search, warm-starts it and places the first tangents.
+//! (UB - LB) / LB <= `rel_gap` or the time limit. The greedy solution, improved by the
+//! neighbourhood search of [`crate::vlsn`], warm-starts it and places the first tangents.
 //!
 //! Known limit: instances where many targets look alike to every UAV (p_mode `uav`, where a
 //! UAV's p is the same on every target) leave HiGHS a near-flat search tree; at 15x10 such
@@ -32,7 +32,7 @@ use uav_model::geometry::{after_leg, leg};
 use uav_model::sim::Env;
 use uav_model::{BUDGET_TOLERANCE_KM, DistanceModel, Scenario, Solution, effectiveness};
 
-use crate::{Bounds, ProofStatus, SolveError, Solver, greedy_episode, polish};
+use crate::{Bounds, ProofStatus, SolveError, Solver, greedy_episode};
 
 /// Settings of the exact solver.
 #[derive(Debug, Clone, PartialEq)]
@@ -493,8 +493,10 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     let started = Instant::now();
     let mut env = Env::new(s);
     greedy_episode(&mut env);
-    // The polished greedy solution is the incumbent the MILP starts from.
-    let mut best = polish(s, &env.solution(), std::time::Duration::from_secs(1));
+    // Greedy improved by the neighbourhood search (a tenth of the time limit, at most 10 s)
+    // is the incumbent the MILP starts from.
+    let warm = std::time::Duration::from_secs_f64((0.1 * config.time_limit_s).clamp(0.0, 10.0));
+    let mut best = crate::vlsn::search(s, &env.solution(), warm, 0);
     let mut lower = effectiveness(s, &best);
     let total_value: f64 = s.targets.iter().map(|t| t.value).sum();
     let mut upper = total_value;

@@ -7,6 +7,8 @@
 //! - [`Ga`]: a genetic algorithm over attack-slot encodings (see [`ga`]);
 //! - [`Exact`]: proven optima with bounds, a MILP over task patterns solved by HiGHS (see
 //!   [`exact`]);
+//! - [`Vlsn`]: greedy, then a very large-scale neighbourhood search (cyclic transfers and
+//!   ejection chains as negative cycles of an improvement graph), iterated (see [`vlsn`]);
 //! - `{method}+polish`: any method followed by the local search of [`polish`].
 //!
 //! Every method name is parsed once into a [`Method`] ([`method`]): the registry of
@@ -21,6 +23,7 @@ pub mod method;
 mod multistart;
 pub mod polish;
 mod rsa;
+pub mod vlsn;
 
 use uav_model::{Scenario, Solution};
 
@@ -33,6 +36,7 @@ pub use method::{
 pub use multistart::MultiStartGreedy;
 pub use polish::{Polished, polish};
 pub use rsa::{Rsa, random_episode};
+pub use vlsn::Vlsn;
 
 /// A method that turns a scenario into a feasible solution.
 pub trait Solver: Send + Sync {
@@ -121,7 +125,7 @@ pub struct SolveError {
 pub struct SolverOptions {
     pub ga: GaConfig,
     pub exact: ExactConfig,
-    /// Time budget of the local search of `+polish` methods.
+    /// Time budget of the local search of `+polish` methods and of `vlsn`.
     pub polish_budget: std::time::Duration,
 }
 

@@ -12,7 +12,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use crate::{Exact, Ga, Greedy, MultiStartGreedy, Polished, Rsa, Solver, SolverOptions};
+use crate::{Exact, Ga, Greedy, MultiStartGreedy, Polished, Rsa, Solver, SolverOptions, Vlsn};
 
 /// A parameter of the solve grid that some methods read. A job's identity holds the values
 /// of the parameters its method reads, and only those: a parameter a method ignores never
@@ -81,6 +81,16 @@ pub const REGISTRY: &[Classical] = &[
         reads: &[Param::Generations, Param::Population],
         proves_optimum: false,
         build: |o| Box::new(Ga::new(o.ga.clone())),
+    },
+    Classical {
+        name: "vlsn",
+        reads: &[],
+        proves_optimum: false,
+        build: |o| {
+            Box::new(Vlsn {
+                budget: o.polish_budget,
+            })
+        },
     },
     Classical {
         name: "exact",

@@ -349,7 +349,7 @@ impl Walk<'_, '_> {
 
 /// The plan in its own order if it fits, else the first order that does (plans of up to
 /// six tasks), else `None`.
-fn arrange(s: &Scenario, i: usize, mut plan: Vec<usize>) -> Option<Vec<usize>> {
+pub(crate) fn arrange(s: &Scenario, i: usize, mut plan: Vec<usize>) -> Option<Vec<usize>> {
     if plan_fits(s, i, &plan) {
         return Some(plan);
     }

@@ -1,5 +1,5 @@
 //! The exact solver against brute force, the independent optima and the other methods; the
-//! local search's guarantees.
+//! guarantees of the local search and of the neighbourhood search.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -9,7 +9,7 @@ use uav_model::generator::{Formation, GeneratorConfig, PMode, generate};
 use uav_model::io::read_instance;
 use uav_model::{DistanceModel, Scenario, Solution, Target, Uav, check, effectiveness};
 use uav_solvers::{
-    Exact, ExactConfig, ProofStatus, Solver, SolverOptions, by_name, classical_names, polish,
+    Exact, ExactConfig, ProofStatus, Solver, SolverOptions, by_name, classical_names, polish, vlsn,
 };
 
 /// Every feasible plan of UAV i, by brute force over task sequences, as distinct multisets.
@@ -157,6 +157,17 @@ proptest! {
         }
     }
 
+    /// From any start, under both distance models and every p mode.
+    #[test]
+    fn vlsn_never_lowers_e_and_stays_feasible(s in small(), seed in any::<u64>()) {
+        for method in ["rsa", "greedy", "ga"] {
+            let start = by_name(method, &SolverOptions::default()).unwrap().solve(&s, seed).unwrap();
+            let found = vlsn::search(&s, &start, Duration::from_secs(5), seed);
+            prop_assert!(check(&s, &found).is_ok(), "{:?}", check(&s, &found));
+            prop_assert!(effectiveness(&s, &found) >= effectiveness(&s, &start) - 1e-12);
+        }
+    }
+
     #[test]
     fn polish_never_lowers_e_and_stays_feasible(s in small(), seed in any::<u64>()) {
         for method in ["rsa", "greedy", "ga"] {
@@ -166,6 +177,40 @@ proptest! {
             prop_assert!(effectiveness(&s, &polished) >= effectiveness(&s, &start) - 1e-12);
         }
     }
+}
+
+/// The search is a heuristic: it must find the optimum on most tiny instances, not all.
+#[test]
+fn vlsn_reaches_the_brute_force_optimum_in_most_cases() {
+    let (mut hits, cases) = (0, 60);
+    for seed in 0..cases {
+        let s = generate(
+            &GeneratorConfig {
+                n_uavs: 2 + seed as usize % 3,
+                formation: Formation::Uniform {
+                    count: 2 + seed as usize % 3,
+                },
+                time_limit_h: 0.04 + 0.01 * (seed % 8) as f64,
+                distance_model: model(seed % 2 == 1),
+                p_mode: [PMode::Pair, PMode::Uav, PMode::Constant][seed as usize % 3],
+                ..GeneratorConfig::default()
+            },
+            seed,
+        );
+        let found = by_name("vlsn", &SolverOptions::default())
+            .unwrap()
+            .solve(&s, seed)
+            .unwrap();
+        assert!(check(&s, &found).is_ok());
+        let truth = brute_force(&s);
+        let e = effectiveness(&s, &found);
+        assert!(e <= truth + 1e-9, "vlsn {e} above the optimum {truth}");
+        hits += usize::from(e >= truth - 1e-9 * truth.max(1.0));
+    }
+    assert!(
+        hits * 10 >= cases as usize * 9,
+        "optimal on {hits} of {cases}"
+    );
 }
 
 /// Two targets on a line: only the order near-then-far fits the budget.

@@ -1,0 +1,55 @@
+//! Runs `vlsn` on WTA files and prints greedy's and the search's surviving value and time:
+//! `cargo run --release -p uav-solvers --example wta_search -- SECONDS FILE...`. A FILE
+//! written `random:W:MU:SEED` is a random instance like the public ones (W weapons, 2W
+//! targets, values uniform in 1..=100, p uniform in [0, 1)): the instances to tune on, so
+//! the public ones stay a test.
+
+use std::time::{Duration, Instant};
+
+use uav_model::io::read_wta;
+use uav_solvers::{Greedy, Solver, vlsn};
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let seconds: f64 = args
+        .next()
+        .and_then(|s| s.parse().ok())
+        .expect("SECONDS FILE...");
+    for file in args {
+        let s = match file.strip_prefix("random:") {
+            Some(spec) => random(spec),
+            None => read_wta(&file).expect("a WTA file"),
+        };
+        let total: f64 = s.targets.iter().map(|t| t.value).sum();
+        let start = Greedy.solve(&s, 0).unwrap();
+        let t = Instant::now();
+        let found = vlsn::search(&s, &start, Duration::from_secs_f64(seconds), 0);
+        let secs = t.elapsed().as_secs_f64();
+        assert!(uav_model::check(&s, &found).is_ok());
+        println!(
+            "{file}: greedy {:.4}  vlsn {:.4} in {secs:.2} s",
+            total - uav_model::effectiveness(&s, &start),
+            total - uav_model::effectiveness(&s, &found),
+        );
+    }
+}
+
+fn random(spec: &str) -> uav_model::Scenario {
+    use rand::{Rng, SeedableRng};
+    let f: Vec<u64> = spec
+        .split(':')
+        .map(|x| x.parse().expect("W:MU:SEED"))
+        .collect();
+    let (w, mu, seed) = (f[0] as usize, f[1] as u32, f[2]);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut text = format!("{w} {} {mu}\n", 2 * w);
+    for _ in 0..2 * w {
+        text += &format!("{}\n", rng.random_range(1..=100));
+    }
+    for i in 0..w {
+        for j in 0..2 * w {
+            text += &format!("{i} {j} {}\n", rng.random::<f64>());
+        }
+    }
+    uav_model::io::wta_from_str(std::path::Path::new(spec), spec, &text).unwrap()
+}

@@ -1,0 +1,347 @@
+//! Very large-scale neighbourhoods (Ahuja, Kumar, Jha and Orlin, 2007): cyclic transfers and
+//! ejection chains of tasks among UAVs, found as negative cycles of an improvement graph.
+//!
+//! **The graph.** A node per attack slot of each UAV (a task, or a spare attack) and one
+//! dummy node D. An arc u -> w means "u's attack goes to w's target, and w's attack leaves
+//! it" (to go on along w's own arc). Its cost is the change of the surviving value of w's
+//! target alone: w_b (q_ib / q_kb - 1) for u of UAV i and w of UAV k on target b; 0 where w
+//! is a spare (u's attack is dropped, w's UAV gains the next one's target). D -> w is w
+//! leaving its target with no replacement, w_b (1 / q_kb - 1); u -> D is u's attack going
+//! to a target outside the cycle, its best such one. An arc exists where the UAV's changed
+//! plan still flies.
+//!
+//! A cycle whose nodes have distinct UAVs and distinct targets changes each touched target
+//! once, so its cost is exactly the change of the surviving value: a negative cycle is an
+//! improving move. Through D it is an ejection chain (a path), otherwise a cyclic transfer.
+//! Swaps are the 2-cycles, relocations the chains D -> u -> D.
+//!
+//! **The search** is the label-correcting one of the paper: paths grow one arc at a time up
+//! to [`MAX_NODES`] nodes, each node keeping the cheapest path of each length that ends
+//! there; only paths whose cost stays negative grow (every negative cycle has a rotation
+//! whose partial sums are all negative), and only disjoint ones (no UAV, target or node
+//! twice). Each closing arc gives a candidate; the best candidates are re-evaluated exactly
+//! (the sink target, order-dependent budgets) and the first that improves is applied.
+
+use std::cell::OnceCell;
+
+use super::state::State;
+
+/// The most nodes in a cycle.
+pub(crate) const MAX_NODES: usize = 6;
+
+/// Candidate cycles re-evaluated exactly after a search.
+const CANDIDATES: usize = 16;
+
+/// Arcs kept per node, its cheapest: the paths grow only along these (a candidate list), so a
+/// level of the search costs O(nodes x OUT_ARCS) instead of O(nodes^2).
+const OUT_ARCS: usize = 32;
+
+/// Sink targets kept per node, best first.
+const SINKS: usize = 4;
+
+#[derive(Clone, Copy)]
+struct Node {
+    uav: usize,
+    k: usize,
+    target: Option<usize>,
+}
+
+#[derive(Clone, Copy)]
+struct Path {
+    cost: f64,
+    nodes: [u32; MAX_NODES],
+    len: usize,
+}
+
+impl Path {
+    fn nodes(&self) -> &[u32] {
+        &self.nodes[..self.len]
+    }
+}
+
+/// The improvement graph of a state. What each node needs (where its attack may go, its
+/// sinks, its cheapest arcs) is computed when the search first reaches it, so a search that
+/// starts near a few targets pays for the nodes it visits only.
+struct Graph<'s, 'a> {
+    st: &'s State<'a>,
+    nodes: Vec<Node>,
+    /// Per node and target: whether the node's UAV can fly its plan with that slot on the
+    /// target (`None` for UAVs that fly anything).
+    moves_to: Vec<OnceCell<Option<Vec<bool>>>>,
+    /// Per node: whether its UAV flies its plan without that slot.
+    drops: Vec<OnceCell<bool>>,
+    /// Per node: its best sink targets and their costs.
+    sinks: Vec<OnceCell<Vec<(f64, usize)>>>,
+    /// Per node (the dummy last): its [`OUT_ARCS`] cheapest arcs, cheapest first.
+    out: Vec<OnceCell<Vec<(f64, u32)>>>,
+}
+
+impl<'s, 'a> Graph<'s, 'a> {
+    fn new(st: &'s State<'a>) -> Self {
+        let mut nodes = Vec::new();
+        for i in 0..st.n_uavs() {
+            for k in 0..st.attacks(i) {
+                nodes.push(Node {
+                    uav: i,
+                    k,
+                    target: st.plans[i].get(k).copied(),
+                });
+            }
+        }
+        let n = nodes.len();
+        Graph {
+            st,
+            nodes,
+            moves_to: (0..n).map(|_| OnceCell::new()).collect(),
+            drops: (0..n).map(|_| OnceCell::new()).collect(),
+            sinks: (0..n).map(|_| OnceCell::new()).collect(),
+            out: (0..=n).map(|_| OnceCell::new()).collect(),
+        }
+    }
+
+    fn moves_to(&self, x: usize, b: usize) -> bool {
+        let st = self.st;
+        let n = self.nodes[x];
+        if st.free(n.uav) {
+            return true;
+        }
+        self.moves_to[x]
+            .get_or_init(|| {
+                (!st.free(n.uav)).then(|| {
+                    (0..st.n_targets())
+                        .map(|b| st.changed(n.uav, n.k, Some(b)).is_some())
+                        .collect()
+                })
+            })
+            .as_ref()
+            .is_none_or(|m| m[b])
+    }
+
+    fn drops(&self, x: usize) -> bool {
+        let n = self.nodes[x];
+        if self.st.free(n.uav) {
+            return true;
+        }
+        *self.drops[x]
+            .get_or_init(|| self.st.free(n.uav) || self.st.changed(n.uav, n.k, None).is_some())
+    }
+
+    /// The [`SINKS`] best targets for node x's attack, by insertion into a short sorted
+    /// list: O(targets).
+    fn sinks(&self, x: usize) -> &[(f64, usize)] {
+        self.sinks[x].get_or_init(|| {
+            let st = self.st;
+            let n = self.nodes[x];
+            let mut best: Vec<(f64, usize)> = Vec::with_capacity(SINKS + 1);
+            for b in 0..st.n_targets() {
+                if Some(b) == n.target {
+                    continue;
+                }
+                let c = st.w[b] * (st.q(n.uav, b) - 1.0);
+                if best.len() == SINKS && c >= best[SINKS - 1].0 || !self.moves_to(x, b) {
+                    continue;
+                }
+                let at = best.partition_point(|e| e.0 <= c);
+                best.insert(at, (c, b));
+                best.truncate(SINKS);
+            }
+            best
+        })
+    }
+
+    /// Node u's cheapest arcs, cheapest first.
+    fn out(&self, u: usize) -> &[(f64, u32)] {
+        self.out[u].get_or_init(|| {
+            let n = self.nodes.len() + 1;
+            let mut arcs: Vec<(f64, u32)> = (0..n)
+                .filter_map(|w| self.arc(u, w).map(|c| (c, w as u32)))
+                .collect();
+            if arcs.len() > OUT_ARCS {
+                arcs.select_nth_unstable_by(OUT_ARCS, |a, b| a.0.total_cmp(&b.0));
+                arcs.truncate(OUT_ARCS);
+            }
+            arcs.sort_by(|a, b| a.0.total_cmp(&b.0));
+            arcs
+        })
+    }
+
+    fn dummy(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// The cost of arc u -> w, `None` where there is none.
+    fn arc(&self, u: usize, w: usize) -> Option<f64> {
+        let st = self.st;
+        let d = self.dummy();
+        if u == w {
+            return None;
+        }
+        if u == d {
+            let n = self.nodes[w];
+            return n
+                .target
+                .map(|b| st.w[b] * (st.inv_q(n.uav, b) - 1.0))
+                .filter(|_| self.drops(w));
+        }
+        let nu = self.nodes[u];
+        if w == d {
+            // A spare going nowhere changes nothing.
+            let best = self.sinks(u).first().map_or(0.0, |s| s.0.min(0.0));
+            return (nu.target.is_some() || best < 0.0).then_some(best);
+        }
+        let nw = self.nodes[w];
+        if nu.uav == nw.uav {
+            return None;
+        }
+        match nw.target {
+            None if nu.target.is_some() && self.drops(u) => Some(0.0),
+            None => None,
+            Some(b) => {
+                if !self.moves_to(u, b) {
+                    return None;
+                }
+                Some(st.w[b] * (st.q(nu.uav, b) * st.inv_q(nw.uav, b) - 1.0))
+            }
+        }
+    }
+
+    /// Whether node x can extend `path` (no node, UAV or target twice).
+    fn disjoint(&self, path: &Path, x: usize) -> bool {
+        let d = self.dummy();
+        path.nodes().iter().all(|&y| {
+            let y = y as usize;
+            if y == x {
+                return false;
+            }
+            if y == d || x == d {
+                return true;
+            }
+            let (a, b) = (self.nodes[y], self.nodes[x]);
+            a.uav != b.uav && (a.target.is_none() || a.target != b.target)
+        })
+    }
+
+    /// The cheapest closed cycles found, best first; with `near`, only paths that start at
+    /// a node on one of those targets (or a spare attack of a UAV with a task on one).
+    fn negative_cycles(&self, min_gain: f64, near: Option<&[bool]>) -> Vec<Path> {
+        let n = self.nodes.len() + 1;
+        let starts = |u: usize| match near {
+            None => true,
+            Some(near) => self.nodes.get(u).is_some_and(|node| {
+                node.target.map_or_else(
+                    || self.st.plans[node.uav].iter().any(|&t| near[t]),
+                    |t| near[t],
+                )
+            }),
+        };
+        let mut level: Vec<Option<Path>> = (0..n)
+            .map(|u| {
+                if !starts(u) {
+                    return None;
+                }
+                let mut nodes = [0; MAX_NODES];
+                nodes[0] = u as u32;
+                Some(Path {
+                    cost: 0.0,
+                    nodes,
+                    len: 1,
+                })
+            })
+            .collect();
+        let mut found: Vec<Path> = Vec::new();
+        for len in 1..=MAX_NODES {
+            let mut next: Vec<Option<Path>> = vec![None; n];
+            for path in level.iter().flatten() {
+                let last = path.nodes[path.len - 1] as usize;
+                let first = path.nodes[0] as usize;
+                let closed = self.arc(last, first).map(|c| path.cost + c);
+                if let Some(cost) = closed.filter(|&c| len > 1 && c < -min_gain) {
+                    found.push(Path { cost, ..*path });
+                }
+                if len == MAX_NODES {
+                    continue;
+                }
+                for &(c, x) in self.out(last) {
+                    let (cost, x) = (path.cost + c, x as usize);
+                    if cost >= -min_gain {
+                        // The list is sorted: no later arc keeps the path negative.
+                        break;
+                    }
+                    if next[x].is_some_and(|p| p.cost <= cost) || !self.disjoint(path, x) {
+                        continue;
+                    }
+                    let mut grown = *path;
+                    grown.nodes[len] = x as u32;
+                    grown.len = len + 1;
+                    grown.cost = cost;
+                    next[x] = Some(grown);
+                }
+            }
+            level = next;
+        }
+        found.sort_by(|a, b| a.cost.total_cmp(&b.cost));
+        found.truncate(CANDIDATES);
+        found
+    }
+
+    /// The new plans of a cycle's UAVs, if each flies.
+    fn plans_of(&self, cycle: &[u32]) -> Option<Vec<(usize, Vec<usize>)>> {
+        let st = self.st;
+        let d = self.dummy();
+        let targets: Vec<usize> = cycle
+            .iter()
+            .filter(|&&x| x as usize != d)
+            .filter_map(|&x| self.nodes[x as usize].target)
+            .collect();
+        let mut changes = Vec::new();
+        for (pos, &x) in cycle.iter().enumerate() {
+            let x = x as usize;
+            if x == d {
+                continue;
+            }
+            let next = cycle[(pos + 1) % cycle.len()] as usize;
+            let node = self.nodes[x];
+            let to = if next == d {
+                self.sinks(x)
+                    .iter()
+                    .find(|(c, b)| *c < 0.0 && !targets.contains(b))
+                    .map(|&(_, b)| b)
+            } else {
+                self.nodes[next].target
+            };
+            if node.target.is_none() && to.is_none() {
+                continue;
+            }
+            changes.push((node.uav, st.changed(node.uav, node.k, to)?));
+        }
+        Some(changes)
+    }
+}
+
+/// Finds and applies one improving cyclic transfer or ejection chain, and returns the
+/// targets it touched; `None` when the best candidates of the search all fail the exact
+/// check. With `near` (a flag per target), only cycles through those targets are sought.
+pub(crate) fn improve_by_cycle(
+    st: &mut State,
+    min_gain: f64,
+    near: Option<&[bool]>,
+) -> Option<Vec<usize>> {
+    let moves: Vec<Vec<(usize, Vec<usize>)>> = {
+        let graph = Graph::new(st);
+        graph
+            .negative_cycles(min_gain, near)
+            .iter()
+            .filter_map(|c| graph.plans_of(c.nodes()))
+            .collect()
+    };
+    for changes in moves {
+        let touched: Vec<usize> = changes
+            .iter()
+            .flat_map(|(i, plan)| st.plans[*i].iter().chain(plan).copied())
+            .collect();
+        if st.try_plans(changes, min_gain).is_some() {
+            return Some(touched);
+        }
+    }
+    None
+}

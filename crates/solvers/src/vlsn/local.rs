@@ -1,0 +1,242 @@
+//! The cheap moves, each evaluated in O(1) from the surviving values: **relocate** one task
+//! (or fill a spare attack) to the target where it lowers the surviving value most, and
+//! **swap** two tasks of two UAVs. A pass applies every improving move it meets.
+
+use super::state::State;
+
+/// Moves each task (and each spare attack) to its best target where that helps; says
+/// whether anything moved.
+pub(crate) fn relocate_pass(st: &mut State, min_gain: f64) -> bool {
+    let nv = st.n_targets();
+    let mut moved = false;
+    let mut candidates: Vec<(f64, usize)> = Vec::new();
+    for i in 0..st.n_uavs() {
+        for k in 0..st.attacks(i) {
+            let a = st.plans[i].get(k).copied();
+            let leave = a.map_or(0.0, |a| st.w[a] * (st.inv_q(i, a) - 1.0));
+            candidates.clear();
+            for b in (0..nv).filter(|&b| Some(b) != a) {
+                let d = leave + st.w[b] * (st.q(i, b) - 1.0);
+                if d < -min_gain {
+                    candidates.push((d, b));
+                }
+            }
+            if candidates.is_empty() {
+                continue;
+            }
+            candidates.sort_by(|x, y| x.0.total_cmp(&y.0));
+            // A free UAV flies its best candidate; others try them in order.
+            let tries = if st.free(i) { 1 } else { candidates.len() };
+            for &(_, b) in &candidates[..tries] {
+                let plan = st.changed(i, k, Some(b));
+                if plan.is_some_and(|plan| st.try_plans(vec![(i, plan)], min_gain).is_some()) {
+                    moved = true;
+                    break;
+                }
+            }
+        }
+    }
+    moved
+}
+
+/// A task: its UAV, its position in the plan, its target.
+#[derive(Clone, Copy)]
+struct Task {
+    uav: usize,
+    k: usize,
+    target: usize,
+}
+
+fn tasks(st: &State) -> Vec<Task> {
+    st.plans
+        .iter()
+        .enumerate()
+        .flat_map(|(uav, plan)| {
+            plan.iter()
+                .enumerate()
+                .map(move |(k, &target)| Task { uav, k, target })
+        })
+        .collect()
+}
+
+/// Exchanges the targets of two tasks of different UAVs where that helps; says whether
+/// anything moved.
+pub(crate) fn swap_pass(st: &mut State, min_gain: f64) -> bool {
+    let mut list = tasks(st);
+    let mut moved = false;
+    for x in 0..list.len() {
+        for y in x + 1..list.len() {
+            let (u, v) = (list[x], list[y]);
+            let (a, b) = (u.target, v.target);
+            if u.uav == v.uav || a == b {
+                continue;
+            }
+            let d = st.w[a] * (st.q(v.uav, a) * st.inv_q(u.uav, a) - 1.0)
+                + st.w[b] * (st.q(u.uav, b) * st.inv_q(v.uav, b) - 1.0);
+            if d >= -min_gain {
+                continue;
+            }
+            let (Some(pu), Some(pv)) = (
+                st.changed(u.uav, u.k, Some(b)),
+                st.changed(v.uav, v.k, Some(a)),
+            ) else {
+                continue;
+            };
+            if st
+                .try_plans(vec![(u.uav, pu), (v.uav, pv)], min_gain)
+                .is_some()
+            {
+                moved = true;
+                // Plans may have been reordered: the list follows them.
+                list = tasks(st);
+            }
+        }
+    }
+    moved
+}
+
+/// Candidate moves kept per target by [`settle`], best first; more than one because a
+/// budget-bound UAV's best move may not fly.
+const TRIES: usize = 8;
+
+/// The descent after a small change: only moves that touch a *dirty* target (one whose
+/// surviving value changed) are examined, and a move applied makes its targets dirty in
+/// turn, until no dirty target is left. At each dirty target j: the best attack to move onto
+/// j, the best new target for each attack on j, and the best swap of an attack on j with one
+/// elsewhere; O(attacks + targets) per target, where a full pass is O(attacks x targets).
+///
+/// Every target it made dirty is flagged in `touched`.
+pub(crate) fn settle(st: &mut State, dirty: &mut Vec<usize>, touched: &mut [bool], min_gain: f64) {
+    let mut queued = vec![false; st.n_targets()];
+    for &j in dirty.iter() {
+        queued[j] = true;
+        touched[j] = true;
+    }
+    let mut candidates: Vec<(f64, Move)> = Vec::new();
+    while let Some(j) = dirty.pop() {
+        queued[j] = false;
+        candidates.clear();
+        moves_at(st, j, min_gain, &mut candidates);
+        candidates.sort_by(|x, y| x.0.total_cmp(&y.0));
+        for &(_, m) in candidates.iter().take(TRIES) {
+            let Some(changes) = m.plans(st) else { continue };
+            let moved: Vec<usize> = changes
+                .iter()
+                .flat_map(|(i, plan)| st.plans[*i].iter().chain(plan).copied())
+                .collect();
+            if st.try_plans(changes, min_gain).is_some() {
+                for t in moved {
+                    touched[t] = true;
+                    if !queued[t] {
+                        queued[t] = true;
+                        dirty.push(t);
+                    }
+                }
+                break;
+            }
+        }
+    }
+}
+
+/// A move of [`settle`]: attack `k` of `uav` to `target`, or two attacks exchanged.
+#[derive(Clone, Copy)]
+enum Move {
+    To {
+        uav: usize,
+        k: usize,
+        target: usize,
+    },
+    Swap {
+        a: (usize, usize),
+        b: (usize, usize),
+    },
+}
+
+impl Move {
+    fn plans(self, st: &State) -> Option<Vec<(usize, Vec<usize>)>> {
+        match self {
+            Move::To { uav, k, target } => Some(vec![(uav, st.changed(uav, k, Some(target))?)]),
+            Move::Swap { a, b } => {
+                let (ta, tb) = (st.plans[a.0][a.1], st.plans[b.0][b.1]);
+                Some(vec![
+                    (a.0, st.changed(a.0, a.1, Some(tb))?),
+                    (b.0, st.changed(b.0, b.1, Some(ta))?),
+                ])
+            }
+        }
+    }
+}
+
+/// Improving moves that touch target j, with their changes of the surviving value.
+fn moves_at(st: &State, j: usize, min_gain: f64, out: &mut Vec<(f64, Move)>) {
+    let nv = st.n_targets();
+    let wj = st.w[j];
+    // Onto j: a task from elsewhere, or a spare attack (one per UAV is enough).
+    for i in 0..st.n_uavs() {
+        let plan = &st.plans[i];
+        let arrive = wj * (st.q(i, j) - 1.0);
+        if plan.len() < st.attacks(i) && arrive < -min_gain {
+            out.push((
+                arrive,
+                Move::To {
+                    uav: i,
+                    k: plan.len(),
+                    target: j,
+                },
+            ));
+        }
+        for (k, &a) in plan.iter().enumerate() {
+            if a == j {
+                continue;
+            }
+            let d = st.w[a] * (st.inv_q(i, a) - 1.0) + arrive;
+            if d < -min_gain {
+                out.push((
+                    d,
+                    Move::To {
+                        uav: i,
+                        k,
+                        target: j,
+                    },
+                ));
+            }
+        }
+    }
+    // Off j: each task on j to its best target, or swapped with a task elsewhere.
+    for i in 0..st.n_uavs() {
+        for (k, _) in st.plans[i].iter().enumerate().filter(|&(_, &a)| a == j) {
+            let leave = wj * (st.inv_q(i, j) - 1.0);
+            for b in (0..nv).filter(|&b| b != j) {
+                let d = leave + st.w[b] * (st.q(i, b) - 1.0);
+                if d < -min_gain {
+                    out.push((
+                        d,
+                        Move::To {
+                            uav: i,
+                            k,
+                            target: b,
+                        },
+                    ));
+                }
+            }
+            for i2 in (0..st.n_uavs()).filter(|&i2| i2 != i) {
+                let stay = wj * st.q(i2, j) * st.inv_q(i, j) - wj;
+                for (k2, &b) in st.plans[i2].iter().enumerate() {
+                    if b == j {
+                        continue;
+                    }
+                    let d = stay + st.w[b] * (st.q(i, b) * st.inv_q(i2, b) - 1.0);
+                    if d < -min_gain {
+                        out.push((
+                            d,
+                            Move::Swap {
+                                a: (i, k),
+                                b: (i2, k2),
+                            },
+                        ));
+                    }
+                }
+            }
+        }
+    }
+}

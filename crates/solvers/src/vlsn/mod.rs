@@ -1,0 +1,145 @@
+//! `vlsn`: greedy, then a very large-scale neighbourhood search, iterated.
+//!
+//! The descent applies the cheap moves of [`local`] (relocate, swap; O(1) each from the
+//! targets' surviving values, [`state`]) until none helps, then the cyclic transfers and
+//! ejection chains of [`cycles`] (negative cycles of the improvement graph), each followed by
+//! the cheap moves around what it touched, until neither finds anything: a local optimum for
+//! every move of up to [`cycles::MAX_NODES`] attacks. Then it iterates: a few attacks of the
+//! best solution are sent to random targets (a *kick*), the cheap moves settle the targets
+//! that changed, and the better of the two is kept (a better one goes through the cycles
+//! too), until [`STALE_KICKS_PER_SLOT`] kicks per attack slot in a row found nothing better or the time budget is
+//! spent.
+//!
+//! Every move is checked against the UAV model before it is applied (attacks, and the flight
+//! budget in an order that fits, [`crate::polish`]'s `arrange`), and applied only if it
+//! lowers the surviving value, so E never falls and every intermediate solution is feasible.
+//! The kicks come from a ChaCha8 stream of the seed: the same seed gives the same solution
+//! whenever the search stops on its kick count rather than on its clock.
+
+mod cycles;
+mod local;
+mod state;
+
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use uav_model::{Scenario, Solution};
+
+use crate::{Greedy, SolveError, Solver};
+use state::{State, Tables};
+
+/// Kicks in a row without a better solution after which the search stops, per attack slot
+/// of the swarm (at least [`MIN_STALE_KICKS`]): a larger swarm has more to try.
+pub const STALE_KICKS_PER_SLOT: usize = 25;
+pub const MIN_STALE_KICKS: usize = 200;
+
+/// One kick in this many looks for cycles anywhere in the improvement graph, the others only
+/// through the targets the kick changed (a search of the whole graph costs O(attacks^2)).
+const FULL_EVERY: usize = 8;
+
+/// The search from greedy's solution; `budget` bounds its time.
+#[derive(Debug, Clone)]
+pub struct Vlsn {
+    pub budget: Duration,
+}
+
+impl Solver for Vlsn {
+    fn name(&self) -> String {
+        "vlsn".into()
+    }
+
+    fn solve(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError> {
+        let start = Greedy.solve(scenario, seed)?;
+        Ok(search(scenario, &start, self.budget, seed))
+    }
+}
+
+/// Improves a feasible solution within `budget`; an infeasible one comes back unchanged.
+pub fn search(s: &Scenario, start: &Solution, budget: Duration, seed: u64) -> Solution {
+    if uav_model::check(s, start).is_err() {
+        return start.clone();
+    }
+    let deadline = Instant::now() + budget;
+    let tables = Tables::new(s);
+    let total: f64 = s.targets.iter().map(|t| t.value).sum();
+    let min_gain = 1e-12 * total.max(1.0);
+    let mut best = State::new(s, &tables, start);
+    while Instant::now() < deadline
+        && (local::relocate_pass(&mut best, min_gain) | local::swap_pass(&mut best, min_gain))
+    {}
+    let mut touched = vec![false; s.n_targets()];
+    by_cycles(&mut best, None, &mut touched, min_gain, deadline);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let slots: usize = s.uavs.iter().map(|u| u.attacks as usize).sum();
+    let stale_limit = (STALE_KICKS_PER_SLOT * slots).max(MIN_STALE_KICKS);
+    let (mut stale, mut kicks) = (0, 0);
+    while stale < stale_limit && Instant::now() < deadline {
+        let mut trial = best.clone();
+        let mut dirty = kick(&mut trial, &mut rng);
+        touched.iter_mut().for_each(|t| *t = false);
+        local::settle(&mut trial, &mut dirty, &mut touched, min_gain);
+        // Every FULL_EVERY-th kick, cycles anywhere; otherwise through what the kick changed.
+        kicks += 1;
+        let near = (kicks % FULL_EVERY != 0).then(|| touched.clone());
+        by_cycles(
+            &mut trial,
+            near.as_deref(),
+            &mut touched,
+            min_gain,
+            deadline,
+        );
+        if trial.surviving() < best.surviving() - min_gain {
+            by_cycles(&mut trial, None, &mut touched, min_gain, deadline);
+            best = trial;
+            stale = 0;
+        } else {
+            stale += 1;
+        }
+    }
+    best.solution()
+}
+
+/// Cyclic transfers and ejection chains (through the `near` targets, where given), each
+/// followed by the cheap moves around the targets it touched, until the improvement graph
+/// has no such negative cycle left.
+fn by_cycles(
+    st: &mut State,
+    near: Option<&[bool]>,
+    touched: &mut [bool],
+    min_gain: f64,
+    deadline: Instant,
+) {
+    while Instant::now() < deadline {
+        let Some(mut dirty) = cycles::improve_by_cycle(st, min_gain, near) else {
+            break;
+        };
+        local::settle(st, &mut dirty, touched, min_gain);
+    }
+}
+
+/// Sends two to five attacks (tasks or spare attacks) to random targets, where the plan
+/// still flies; returns the targets whose surviving value changed.
+fn kick(st: &mut State, rng: &mut ChaCha8Rng) -> Vec<usize> {
+    let slots: Vec<(usize, usize)> = (0..st.n_uavs())
+        .flat_map(|i| (0..st.attacks(i)).map(move |k| (i, k)))
+        .collect();
+    let mut dirty = Vec::new();
+    if slots.is_empty() || st.n_targets() < 2 {
+        return dirty;
+    }
+    for _ in 0..rng.random_range(2..=5) {
+        let (i, k) = slots[rng.random_range(0..slots.len())];
+        let b = rng.random_range(0..st.n_targets());
+        if let Some(plan) = st.changed(i, k, Some(b)) {
+            dirty.extend(st.plans[i].iter().chain(&plan).copied());
+            st.set_plan(i, plan);
+        }
+    }
+    dirty.sort_unstable();
+    dirty.dedup();
+    dirty
+}
+
+#[cfg(test)]
+mod tests;
