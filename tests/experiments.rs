@@ -340,3 +340,65 @@ fn a_shard_never_trains_a_named_policy_it_lacks() {
         "{err}"
     );
 }
+
+/// A small WTA file and a published table beside it, as in the public repository.
+fn wta_folder(dir: &Path) -> PathBuf {
+    let mut text = String::from("3 6 2\n");
+    for j in 0..6 {
+        text += &format!("{}\n", 10 + 7 * j);
+    }
+    for i in 0..3 {
+        for j in 0..6 {
+            text += &format!("{i} {j} {}\n", 0.2 + 0.1 * ((i * 5 + j * 3) % 7) as f64);
+        }
+    }
+    std::fs::write(dir.join("wta_3x6x2.txt"), text).unwrap();
+    std::fs::write(
+        dir.join("results.csv"),
+        "Approach: probchain\n\n,|W|,|T|,\\mi,delta,LB,UB,Gap,Time(s)\n,3,6,2,,1.0,99.0,99%,7200.0\n",
+    )
+    .unwrap();
+    dir.join("wta_3x6x2.txt")
+}
+
+#[test]
+fn a_grid_over_instance_files_reports_them_beside_the_published_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = wta_folder(dir.path());
+    let config = dir.path().join("wta.toml");
+    let grid = |extra: &str| {
+        format!(
+            "name = \"wta\"\nreports = [\"wta\"]\n[solve]\nrepeats = 1\nexact_seconds = 30\n\
+             search_seconds = 1\n{extra}[solve.grid]\nfile = [\"{}\"]\n\
+             method = [\"greedy\", \"vlsn\", \"exact\"]\n",
+            p(&file)
+        )
+    };
+    std::fs::write(&config, grid("")).unwrap();
+    let results = dir.path().join("results");
+    let out = run(&["run", p(&config), "--out", p(&results)]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let md = read(&run_dir(&results, "wta").join("wta.md"));
+    let row = md
+        .lines()
+        .find(|l| l.starts_with("| wta_3x6x2 "))
+        .expect(&md);
+    let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+    // instance, best known, best LB, fastest proof, exact value, exact LB, gap, status, time,
+    // then (value, vs best known, time) for greedy and for vlsn.
+    assert_eq!(&cells[2..5], ["99.0000", "1.0000", "not proven"], "{row}");
+    assert_eq!(cells[8], "optimal", "{row}");
+    let value = |k: usize| cells[k].parse::<f64>().unwrap();
+    let (exact, lower, greedy, vlsn) = (value(5), value(6), value(10), value(13));
+    assert!(
+        lower <= exact + 1e-9 && exact <= vlsn + 1e-9 && vlsn <= greedy + 1e-9,
+        "{row}"
+    );
+
+    // A file brings its own instance: a generator key beside it is an error naming it.
+    std::fs::write(&config, grid("scale = \"10x3\"\n")).unwrap();
+    let out = run(&["run", p(&config), "--out", p(&results)]);
+    assert!(!out.status.success());
+    let err = text(&out.stderr);
+    assert!(err.contains("solve.scale") && err.contains("file"), "{err}");
+}

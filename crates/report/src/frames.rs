@@ -54,6 +54,15 @@ pub struct SolveRow {
     /// From a method that proves bounds (the exact solver).
     pub upper_bound: Option<f64>,
     pub status: Option<String>,
+    /// MILP solves of the exact solver.
+    #[serde(default)]
+    pub iterations: Option<u32>,
+    /// The instance file, for instances read from one (`None`: generated).
+    #[serde(default)]
+    pub file: Option<String>,
+    /// sum_j v_j: E plus the expected surviving value (the WTA objective).
+    #[serde(default)]
+    pub total_value: Option<f64>,
 }
 
 fn all_steps() -> f64 {
@@ -149,6 +158,12 @@ pub fn solve_frame(rows: &[SolveRow]) -> Result<DataFrame> {
             "status".into(),
             rows.iter().map(|r| r.status.as_deref()).collect::<Vec<_>>(),
         ),
+        col("iterations", rows, |r| r.iterations),
+        Column::new(
+            "file".into(),
+            rows.iter().map(|r| r.file.as_deref()).collect::<Vec<_>>(),
+        ),
+        col("total_value", rows, |r| r.total_value),
     ])?)
 }
 
@@ -258,6 +273,9 @@ pub(crate) mod tests {
             feasible: method != "bad",
             upper_bound: (method == "exact").then_some(e),
             status: (method == "exact").then(|| "optimal".into()),
+            iterations: (method == "exact").then_some(2),
+            file: None,
+            total_value: Some(300.0),
         }
     }
 

@@ -51,6 +51,9 @@ fn solve_row(
         feasible: true,
         upper_bound: (method == "exact").then_some(e),
         status: (method == "exact").then(|| "optimal".into()),
+        iterations: (method == "exact").then_some(3),
+        file: None,
+        total_value: Some(500.0),
     }
 }
 

@@ -25,10 +25,20 @@ pub enum Param {
     Population,
     /// The named policy of an RL decoder.
     Policy,
+    /// The exact solver's time limit, s.
+    ExactSeconds,
+    /// The time budget of the neighbourhood search (`vlsn`) and of `+polish`, s.
+    SearchSeconds,
 }
 
 impl Param {
-    pub const ALL: [Param; 3] = [Param::Generations, Param::Population, Param::Policy];
+    pub const ALL: [Param; 5] = [
+        Param::Generations,
+        Param::Population,
+        Param::Policy,
+        Param::ExactSeconds,
+        Param::SearchSeconds,
+    ];
 
     /// The key in experiment files.
     pub fn key(self) -> &'static str {
@@ -36,6 +46,8 @@ impl Param {
             Param::Generations => "generations",
             Param::Population => "population",
             Param::Policy => "policy",
+            Param::ExactSeconds => "exact_seconds",
+            Param::SearchSeconds => "search_seconds",
         }
     }
 }
@@ -84,7 +96,7 @@ pub const REGISTRY: &[Classical] = &[
     },
     Classical {
         name: "vlsn",
-        reads: &[],
+        reads: &[Param::SearchSeconds],
         proves_optimum: false,
         build: |o| {
             Box::new(Vlsn {
@@ -94,7 +106,7 @@ pub const REGISTRY: &[Classical] = &[
     },
     Classical {
         name: "exact",
-        reads: &[],
+        reads: &[Param::ExactSeconds],
         proves_optimum: true,
         build: |o| {
             Box::new(Exact {
@@ -268,12 +280,17 @@ impl Method {
         matches!(self.base, Base::Rl(_))
     }
 
-    /// The grid parameters it reads.
-    pub fn reads(&self) -> &'static [Param] {
-        match self.base {
-            Base::Classical(c) => c.reads,
-            Base::Rl(_) => &[Param::Policy],
+    /// The grid parameters it reads: its base method's, and the search budget with
+    /// `+polish`.
+    pub fn reads(&self) -> Vec<Param> {
+        let mut reads = match self.base {
+            Base::Classical(c) => c.reads.to_vec(),
+            Base::Rl(_) => vec![Param::Policy],
+        };
+        if self.polish && !reads.contains(&Param::SearchSeconds) {
+            reads.push(Param::SearchSeconds);
         }
+        reads
     }
 
     /// Whether its E is the proven optimum (or its bound) the others are measured against.
@@ -393,10 +410,12 @@ mod tests {
         let m = |s: &str| s.parse::<Method>().unwrap();
         assert_eq!(
             m("ga+polish").reads(),
-            [Param::Generations, Param::Population]
+            [Param::Generations, Param::Population, Param::SearchSeconds]
         );
         assert!(m("greedy").reads().is_empty());
         assert_eq!(m("rl-greedy").reads(), [Param::Policy]);
+        assert_eq!(m("exact").reads(), [Param::ExactSeconds]);
+        assert_eq!(m("vlsn+polish").reads(), [Param::SearchSeconds]);
         assert!(m("rl-sample-3+polish").needs_policy() && !m("ga").needs_policy());
         assert!(m("exact").proves_optimum() && !m("exact+polish").proves_optimum());
         assert_eq!(m("exact").polished(), m("exact"));

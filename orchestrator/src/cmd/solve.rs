@@ -17,7 +17,7 @@ use uav_report::summary::{format_seconds, mean_std};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Method(s): rsa, greedy, ga, exact, rl-greedy, rl-sample (K = --samples) or
+    /// Method(s): rsa, greedy, ga, vlsn, exact, rl-greedy, rl-sample (K = --samples) or
     /// rl-sample-K, or any of them with `+polish`. Repeat the flag or separate with commas.
     #[arg(long = "method", required = true, value_delimiter = ',')]
     methods: Vec<String>,
@@ -62,7 +62,7 @@ pub struct Args {
     /// `batch`, and its `seconds` is the batch's wall time divided by its instances.
     #[arg(long, default_value_t = 0)]
     batch: usize,
-    /// Local search: time budget per solve, s.
+    /// Local search (`+polish`) and `vlsn`: time budget per solve, s.
     #[arg(long, default_value_t = 10.0)]
     polish_seconds: f64,
     /// Instance files.

@@ -10,9 +10,13 @@ use std::collections::{BTreeMap, HashSet};
 
 use anyhow::bail;
 use serde::{Deserialize, Serialize};
-use uav_model::DistanceModel;
-use uav_model::generator::{GeneratorConfig, Layout, PMode};
-use uav_solvers::{GaConfig, Method, Param, SolverOptions};
+use std::path::Path;
+use std::time::Duration;
+
+use uav_model::generator::{GeneratorConfig, Layout, PMode, generate};
+use uav_model::io::{read_instance, read_wta};
+use uav_model::{DistanceModel, Scenario};
+use uav_solvers::{ExactConfig, GaConfig, Method, Param, SolverOptions};
 
 use super::grid::{Reader, Section};
 use super::policies::PolicySource;
@@ -48,6 +52,17 @@ pub struct SolvePoint {
     pub population: usize,
     #[serde(default)]
     pub policy: Option<String>,
+    /// An instance file instead of a generated instance: a public WTA file (`.txt`) or an
+    /// instance file (`.json`). Its size comes from the file; the generator's keys are not
+    /// allowed beside it.
+    #[serde(default)]
+    pub file: Option<String>,
+    /// The exact solver's time limit, s (default: the solver's own).
+    #[serde(default)]
+    pub exact_seconds: Option<f64>,
+    /// The time budget of `vlsn` and `+polish`, s (default: 10).
+    #[serde(default)]
+    pub search_seconds: Option<f64>,
 }
 
 fn default_seed() -> u64 {
@@ -145,13 +160,32 @@ impl SolveJob {
     }
 
     pub fn solver_options(&self) -> SolverOptions {
+        let defaults = SolverOptions::default();
         SolverOptions {
             ga: GaConfig {
                 generations: self.point.generations,
                 population: self.point.population,
                 ..GaConfig::default()
             },
-            ..SolverOptions::default()
+            exact: ExactConfig {
+                time_limit_s: self
+                    .point
+                    .exact_seconds
+                    .unwrap_or(defaults.exact.time_limit_s),
+                ..defaults.exact.clone()
+            },
+            polish_budget: self
+                .point
+                .search_seconds
+                .map_or(defaults.polish_budget, Duration::from_secs_f64),
+        }
+    }
+
+    /// The job's instance: read from its file, or generated from its seed.
+    pub fn scenario(&self) -> anyhow::Result<Scenario> {
+        match &self.point.file {
+            Some(file) => read_instance_file(Path::new(file)),
+            None => Ok(generate(&self.generator(), self.point.seed)),
         }
     }
 }
@@ -195,8 +229,33 @@ pub fn solve_jobs(
     for raw in section.points() {
         let mut p: SolvePoint = r.typed(section, &raw)?;
         let at = |key: &str| section.line_of(key).unwrap_or(0);
+        let from_file = match &p.file {
+            Some(file) => {
+                let generator_keys = [
+                    "scale",
+                    "uavs",
+                    "targets",
+                    "layout",
+                    "p_mode",
+                    "distance_model",
+                    "time_limit_h",
+                ];
+                if let Some(key) = generator_keys.iter().find(|k| section.line_of(k).is_some()) {
+                    return Err(r.fail(
+                        at(key),
+                        &format!("solve.{key}"),
+                        "an instance `file` brings its own instance: leave out the generator's keys",
+                    ));
+                }
+                let s = read_instance_file(Path::new(file))
+                    .map_err(|e| r.fail(at("file"), "solve.file", format!("{e:#}")))?;
+                Some((s.n_uavs(), s.n_targets()))
+            }
+            None => None,
+        };
         let (uavs, targets) =
             match (&p.scale, p.uavs, p.targets) {
+                _ if from_file.is_some() => from_file.expect("checked"),
                 (Some(s), None, None) => p.layout.parse_scale(s).ok_or_else(|| {
                     r.fail(
                     at("scale"),
@@ -233,6 +292,17 @@ pub fn solve_jobs(
                 "must be a non-negative number of hours",
             ),
             (p.population == 0, "population", "must be at least 1"),
+            (
+                p.exact_seconds.is_some_and(|t| !(t.is_finite() && t > 0.0)),
+                "exact_seconds",
+                "must be a positive number of seconds",
+            ),
+            (
+                p.search_seconds
+                    .is_some_and(|t| !(t.is_finite() && t >= 0.0)),
+                "search_seconds",
+                "must be a non-negative number of seconds",
+            ),
         ];
         if let Some((_, key, why)) = checks.iter().find(|c| c.0) {
             return Err(r.fail(at(key), &format!("solve.{key}"), why));
@@ -280,6 +350,14 @@ pub fn solve_jobs(
         points.push(p);
     }
     Ok((points, jobs))
+}
+
+/// An instance file: a public WTA file (`.txt`) or an instance file (`.json`).
+pub fn read_instance_file(path: &Path) -> anyhow::Result<Scenario> {
+    Ok(match path.extension().and_then(|e| e.to_str()) {
+        Some("txt") => read_wta(path)?,
+        _ => read_instance(path)?,
+    })
 }
 
 pub fn p_mode_name(p: PMode) -> &'static str {

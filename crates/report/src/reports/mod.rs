@@ -15,6 +15,7 @@ pub mod fig5;
 pub mod heatmap;
 pub mod summary;
 pub mod table5;
+pub mod wta;
 
 /// Every report, one line each.
 pub const REGISTRY: &[&dyn Report] = &[
@@ -24,6 +25,7 @@ pub const REGISTRY: &[&dyn Report] = &[
     &fig5::Fig5,
     &heatmap::Heatmap,
     &summary::SummaryTable,
+    &wta::Wta,
 ];
 
 /// A report of the registry, as experiment files and manifests name it.

@@ -11,7 +11,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, bail};
 use rayon::prelude::*;
 use uav_model::Scenario;
-use uav_model::generator::generate;
 use uav_model::swarm_cost;
 use uav_plan::{RunFolder, read_curve};
 use uav_policy::PolicyCheckpoint;
@@ -290,8 +289,8 @@ fn solve_item(
     let solver = solvers[&first.solver].as_ref();
     let scenarios: Vec<Scenario> = item
         .iter()
-        .map(|j| generate(&j.generator(), j.point.seed))
-        .collect();
+        .map(|j| j.scenario())
+        .collect::<anyhow::Result<_>>()?;
     let refs: Vec<&Scenario> = scenarios.iter().collect();
     let seeds: Vec<u64> = item.iter().map(|j| j.point.seed).collect();
     let solved = solve_timed_batch(solver, &refs, &seeds)?;
@@ -329,6 +328,9 @@ fn row(job: &SolveJob, scenario: &Scenario, solved: Solved) -> SolveRow {
         tasks: solved.solution.n_tasks() as u32,
         feasible: solved.feasible(),
         upper_bound: solved.bounds.as_ref().map(|b| b.upper),
+        iterations: solved.bounds.as_ref().map(|b| b.iterations as u32),
+        file: p.file.clone(),
+        total_value: Some(scenario.targets.iter().map(|t| t.value).sum()),
         status: solved
             .bounds
             .as_ref()
