@@ -72,8 +72,16 @@ struct Graph<'s, 'a> {
     drops: Vec<OnceCell<bool>>,
     /// Per node: its best sink targets and their costs.
     sinks: Vec<OnceCell<Vec<(f64, usize)>>>,
-    /// Per node (the dummy last): its [`OUT_ARCS`] cheapest arcs, cheapest first.
+    /// Per node (the dummy last): its [`OUT_ARCS`] cheapest arcs, cheapest first; for the
+    /// nodes of UAVs that fly anything, the arcs but the one to D (see [`Graph::shared`]).
     out: Vec<OnceCell<Vec<(f64, u32)>>>,
+    /// The arcs of free UAVs, which are the same for all their tasks (and for all their
+    /// spare attacks): per UAV, tasks then spares.
+    shared: Vec<OnceCell<Vec<(f64, u32)>>>,
+    /// Per node: w_b / q_kb and w_b for a task of UAV k on b (0 for spares), so an arc into
+    /// it costs one multiply.
+    w_over_q: Vec<f64>,
+    w_at: Vec<f64>,
 }
 
 impl<'s, 'a> Graph<'s, 'a> {
@@ -89,14 +97,56 @@ impl<'s, 'a> Graph<'s, 'a> {
             }
         }
         let n = nodes.len();
+        let w_over_q = nodes
+            .iter()
+            .map(|x| x.target.map_or(0.0, |b| st.w[b] * st.inv_q(x.uav, b)))
+            .collect();
+        let w_at = nodes
+            .iter()
+            .map(|x| x.target.map_or(0.0, |b| st.w[b]))
+            .collect();
         Graph {
             st,
             nodes,
             moves_to: (0..n).map(|_| OnceCell::new()).collect(),
             drops: (0..n).map(|_| OnceCell::new()).collect(),
-            sinks: (0..n).map(|_| OnceCell::new()).collect(),
+            sinks: (0..n + st.n_uavs()).map(|_| OnceCell::new()).collect(),
             out: (0..=n).map(|_| OnceCell::new()).collect(),
+            shared: (0..2 * st.n_uavs()).map(|_| OnceCell::new()).collect(),
+            w_over_q,
+            w_at,
         }
+    }
+
+    /// Whether node u's arcs are those of [`Graph::shared`] plus its arc to D.
+    fn is_shared(&self, u: usize) -> bool {
+        u < self.nodes.len() && self.st.free(self.nodes[u].uav)
+    }
+
+    /// The cheapest arcs, but the one to D, of any task (or any spare attack) of a free
+    /// UAV: one tight pass over the nodes.
+    fn shared(&self, u: usize) -> &[(f64, u32)] {
+        let node = self.nodes[u];
+        let spare = node.target.is_none();
+        self.shared[2 * node.uav + usize::from(spare)].get_or_init(|| {
+            let st = self.st;
+            let i = node.uav;
+            let nv = st.n_targets();
+            let q = &st.q_row(i)[..nv];
+            let mut arcs: Vec<(f64, u32)> = Vec::with_capacity(self.nodes.len());
+            for (x, other) in self.nodes.iter().enumerate() {
+                if other.uav == i {
+                    continue;
+                }
+                match other.target {
+                    Some(b) => arcs.push((self.w_over_q[x] * q[b] - self.w_at[x], x as u32)),
+                    // A task of a free UAV can always be dropped.
+                    None if !spare => arcs.push((0.0, x as u32)),
+                    None => {}
+                }
+            }
+            cheapest(arcs)
+        })
     }
 
     fn moves_to(&self, x: usize, b: usize) -> bool {
@@ -126,24 +176,28 @@ impl<'s, 'a> Graph<'s, 'a> {
             .get_or_init(|| self.st.free(n.uav) || self.st.changed(n.uav, n.k, None).is_some())
     }
 
-    /// The [`SINKS`] best targets for node x's attack, by insertion into a short sorted
-    /// list: O(targets).
+    /// The best targets for node x's attack, by insertion into a short sorted list:
+    /// O(targets). For a free UAV the list is its UAV's, shared by its nodes, and may hold the
+    /// node's own target: callers skip it.
     fn sinks(&self, x: usize) -> &[(f64, usize)] {
-        self.sinks[x].get_or_init(|| {
+        let n = self.nodes[x];
+        let free = self.st.free(n.uav);
+        let key = if free { self.nodes.len() + n.uav } else { x };
+        self.sinks[key].get_or_init(|| {
             let st = self.st;
-            let n = self.nodes[x];
-            let mut best: Vec<(f64, usize)> = Vec::with_capacity(SINKS + 1);
-            for b in 0..st.n_targets() {
-                if Some(b) == n.target {
+            let keep = SINKS + usize::from(free);
+            let mut best: Vec<(f64, usize)> = Vec::with_capacity(keep + 1);
+            for (b, q) in st.q_row(n.uav).iter().enumerate() {
+                if !free && Some(b) == n.target {
                     continue;
                 }
-                let c = st.w[b] * (st.q(n.uav, b) - 1.0);
-                if best.len() == SINKS && c >= best[SINKS - 1].0 || !self.moves_to(x, b) {
+                let c = st.w[b] * (q - 1.0);
+                if best.len() == keep && c >= best[keep - 1].0 || !self.moves_to(x, b) {
                     continue;
                 }
                 let at = best.partition_point(|e| e.0 <= c);
                 best.insert(at, (c, b));
-                best.truncate(SINKS);
+                best.truncate(keep);
             }
             best
         })
@@ -151,17 +205,16 @@ impl<'s, 'a> Graph<'s, 'a> {
 
     /// Node u's cheapest arcs, cheapest first.
     fn out(&self, u: usize) -> &[(f64, u32)] {
+        if self.is_shared(u) {
+            return self.shared(u);
+        }
         self.out[u].get_or_init(|| {
             let n = self.nodes.len() + 1;
-            let mut arcs: Vec<(f64, u32)> = (0..n)
-                .filter_map(|w| self.arc(u, w).map(|c| (c, w as u32)))
-                .collect();
-            if arcs.len() > OUT_ARCS {
-                arcs.select_nth_unstable_by(OUT_ARCS, |a, b| a.0.total_cmp(&b.0));
-                arcs.truncate(OUT_ARCS);
-            }
-            arcs.sort_by(|a, b| a.0.total_cmp(&b.0));
-            arcs
+            cheapest(
+                (0..n)
+                    .filter_map(|w| self.arc(u, w).map(|c| (c, w as u32)))
+                    .collect(),
+            )
         })
     }
 
@@ -186,7 +239,11 @@ impl<'s, 'a> Graph<'s, 'a> {
         let nu = self.nodes[u];
         if w == d {
             // A spare going nowhere changes nothing.
-            let best = self.sinks(u).first().map_or(0.0, |s| s.0.min(0.0));
+            let best = self
+                .sinks(u)
+                .iter()
+                .find(|s| Some(s.1) != nu.target)
+                .map_or(0.0, |s| s.0.min(0.0));
             return (nu.target.is_some() || best < 0.0).then_some(best);
         }
         let nw = self.nodes[w];
@@ -262,19 +319,16 @@ impl<'s, 'a> Graph<'s, 'a> {
                     continue;
                 }
                 for &(c, x) in self.out(last) {
-                    let (cost, x) = (path.cost + c, x as usize);
-                    if cost >= -min_gain {
+                    if path.cost + c >= -min_gain {
                         // The list is sorted: no later arc keeps the path negative.
                         break;
                     }
-                    if next[x].is_some_and(|p| p.cost <= cost) || !self.disjoint(path, x) {
-                        continue;
-                    }
-                    let mut grown = *path;
-                    grown.nodes[len] = x as u32;
-                    grown.len = len + 1;
-                    grown.cost = cost;
-                    next[x] = Some(grown);
+                    self.grow(path, x as usize, c, min_gain, &mut next);
+                }
+                // A shared list leaves out the arc to D.
+                let to_dummy = self.is_shared(last).then(|| self.arc(last, n - 1));
+                if let Some(c) = to_dummy.flatten() {
+                    self.grow(path, n - 1, c, min_gain, &mut next);
                 }
             }
             level = next;
@@ -282,6 +336,20 @@ impl<'s, 'a> Graph<'s, 'a> {
         found.sort_by(|a, b| a.cost.total_cmp(&b.cost));
         found.truncate(CANDIDATES);
         found
+    }
+
+    /// Grows `path` by the arc to x, into `next` where it is the cheapest path of its length
+    /// ending at x, negative and disjoint.
+    fn grow(&self, path: &Path, x: usize, c: f64, min_gain: f64, next: &mut [Option<Path>]) {
+        let cost = path.cost + c;
+        if cost >= -min_gain || next[x].is_some_and(|p| p.cost <= cost) || !self.disjoint(path, x) {
+            return;
+        }
+        let mut grown = *path;
+        grown.nodes[path.len] = x as u32;
+        grown.len = path.len + 1;
+        grown.cost = cost;
+        next[x] = Some(grown);
     }
 
     /// The new plans of a cycle's UAVs, if each flies.
@@ -316,6 +384,16 @@ impl<'s, 'a> Graph<'s, 'a> {
         }
         Some(changes)
     }
+}
+
+/// The [`OUT_ARCS`] cheapest of `arcs`, cheapest first.
+fn cheapest(mut arcs: Vec<(f64, u32)>) -> Vec<(f64, u32)> {
+    if arcs.len() > OUT_ARCS {
+        arcs.select_nth_unstable_by(OUT_ARCS, |a, b| a.0.total_cmp(&b.0));
+        arcs.truncate(OUT_ARCS);
+    }
+    arcs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    arcs
 }
 
 /// Finds and applies one improving cyclic transfer or ejection chain, and returns the

@@ -5,10 +5,11 @@
 //! ejection chains of [`cycles`] (negative cycles of the improvement graph), each followed by
 //! the cheap moves around what it touched, until neither finds anything: a local optimum for
 //! every move of up to [`cycles::MAX_NODES`] attacks. Then it iterates: a few attacks of the
-//! best solution are sent to random targets (a *kick*), the cheap moves settle the targets
-//! that changed, and the better of the two is kept (a better one goes through the cycles
-//! too), until [`STALE_KICKS_PER_SLOT`] kicks per attack slot in a row found nothing better or the time budget is
-//! spent.
+//! best solution are sent to other good targets (a *kick*), the cheap moves settle the targets
+//! that changed, the cycles through those targets follow (every [`FULL_EVERY`]-th kick: cycles
+//! anywhere), and the better of the two solutions is kept (a better one goes through the whole
+//! graph's cycles too), until [`STALE_KICKS_PER_SLOT`] kicks per attack slot in a row found
+//! nothing better or the time budget is spent.
 //!
 //! Every move is checked against the UAV model before it is applied (attacks, and the flight
 //! budget in an order that fits, [`crate::polish`]'s `arrange`), and applied only if it
@@ -118,8 +119,12 @@ fn by_cycles(
     }
 }
 
-/// Sends two to five attacks (tasks or spare attacks) to random targets, where the plan
-/// still flies; returns the targets whose surviving value changed.
+/// Targets a kicked attack chooses among: those where it would lower the surviving value most.
+const KICK_TARGETS: usize = 8;
+
+/// Sends two to five random attacks (tasks or spare attacks) to targets drawn among their
+/// [`KICK_TARGETS`] best, where the plan still flies; returns the targets whose surviving
+/// value changed.
 fn kick(st: &mut State, rng: &mut ChaCha8Rng) -> Vec<usize> {
     let slots: Vec<(usize, usize)> = (0..st.n_uavs())
         .flat_map(|i| (0..st.attacks(i)).map(move |k| (i, k)))
@@ -128,9 +133,21 @@ fn kick(st: &mut State, rng: &mut ChaCha8Rng) -> Vec<usize> {
     if slots.is_empty() || st.n_targets() < 2 {
         return dirty;
     }
+    let mut gains: Vec<(f64, usize)> = Vec::with_capacity(st.n_targets());
     for _ in 0..rng.random_range(2..=5) {
         let (i, k) = slots[rng.random_range(0..slots.len())];
-        let b = rng.random_range(0..st.n_targets());
+        // One of the KICK_TARGETS targets where an attack of UAV i would do the most now: a
+        // uniformly random target is mostly one the search at once undoes.
+        gains.clear();
+        gains.extend(
+            st.q_row(i)
+                .iter()
+                .enumerate()
+                .map(|(b, q)| (st.w[b] * (q - 1.0), b)),
+        );
+        let top = KICK_TARGETS.min(gains.len());
+        gains.select_nth_unstable_by(top - 1, |a, b| a.0.total_cmp(&b.0));
+        let b = gains[rng.random_range(0..top)].1;
         if let Some(plan) = st.changed(i, k, Some(b)) {
             dirty.extend(st.plans[i].iter().chain(&plan).copied());
             st.set_plan(i, plan);

@@ -120,6 +120,13 @@ impl<'a> State<'a> {
         self.t.q[i * self.s.n_targets() + j]
     }
 
+    /// q_ij for every target j.
+    #[inline]
+    pub fn q_row(&self, i: usize) -> &[f64] {
+        let nv = self.s.n_targets();
+        &self.t.q[i * nv..(i + 1) * nv]
+    }
+
     #[inline]
     pub fn inv_q(&self, i: usize, j: usize) -> f64 {
         self.t.inv_q[i * self.s.n_targets() + j]
