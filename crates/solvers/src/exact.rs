@@ -39,8 +39,13 @@ use crate::{Bounds, ProofStatus, SolveError, Solver, greedy_episode};
 pub struct ExactConfig {
     /// Wall-clock limit of the whole solve, s.
     pub time_limit_s: f64,
-    /// Stop when (UB - LB) / LB is at most this.
+    /// Stop when (UB - LB) / LB is at most this (with `gap_on_surviving`, when
+    /// (UB - LB) / (sum_j v_j - LB) is).
     pub rel_gap: f64,
+    /// Measure the gap on the surviving value sum_j v_j - E (the WTA convention) instead of
+    /// on E: where the surviving value is a small share of E, a gap of 1e-6 in E can be a
+    /// percent of it.
+    pub gap_on_surviving: bool,
     /// Refuse instances whose pattern enumeration visits more task sequences than this.
     pub max_sequences: usize,
 }
@@ -50,6 +55,7 @@ impl Default for ExactConfig {
         ExactConfig {
             time_limit_s: 60.0,
             rel_gap: 1e-6,
+            gap_on_surviving: false,
             max_sequences: 5_000_000,
         }
     }
@@ -501,11 +507,27 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     let total_value: f64 = s.targets.iter().map(|t| t.value).sum();
     let mut upper = total_value;
 
+    // Whether the bounds are close enough, and the absolute gap HiGHS may stop at.
+    let closed = |upper: f64, lower: f64| match config.gap_on_surviving {
+        false => lower > 0.0 && upper - lower <= config.rel_gap * lower,
+        true => upper - lower <= config.rel_gap * (total_value - lower),
+    };
+    let highs_gap = |lower: f64| match config.gap_on_surviving {
+        false => 1e-9,
+        true => (0.1 * config.rel_gap * (total_value - lower)).max(1e-9),
+    };
+
     let (pb, milp) = build(s, config)?;
     let mut model = pb.optimise(Sense::Maximise);
     model.make_quiet();
-    model.set_option("mip_rel_gap", config.rel_gap * 0.1);
-    model.set_option("mip_abs_gap", 1e-9);
+    model.set_option(
+        "mip_rel_gap",
+        if config.gap_on_surviving {
+            0.0
+        } else {
+            config.rel_gap * 0.1
+        },
+    );
     model.set_option("random_seed", 0);
     // The points each target's tangents touch, so a cut is never added twice.
     let mut tangents: Vec<Vec<f64>> = vec![Vec::new(); s.n_targets()];
@@ -518,7 +540,7 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
 
     let mut iterations = 0;
     let status = loop {
-        if lower > 0.0 && upper - lower <= config.rel_gap * lower || upper <= lower {
+        if closed(upper, lower) || upper <= lower {
             break ProofStatus::Optimal;
         }
         let left = config.time_limit_s - started.elapsed().as_secs_f64();
@@ -526,6 +548,7 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
             break ProofStatus::TimeLimit;
         }
         model.set_option("time_limit", left);
+        model.set_option("mip_abs_gap", highs_gap(lower));
         if let Some(start) = columns_of(s, &milp, &best) {
             // A warm start HiGHS rejects only costs it the hint.
             let _ = model.try_set_solution(Some(&start), None, None, None);
@@ -552,7 +575,7 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
             best = candidate.clone();
         }
         if status == HighsModelStatus::ReachedTimeLimit {
-            break if upper - lower <= config.rel_gap * lower {
+            break if closed(upper, lower) {
                 ProofStatus::Optimal
             } else {
                 ProofStatus::TimeLimit

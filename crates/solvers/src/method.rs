@@ -27,16 +27,19 @@ pub enum Param {
     Policy,
     /// The exact solver's time limit, s.
     ExactSeconds,
+    /// The exact solver's gap on the surviving value (the WTA convention).
+    ExactSurvivingGap,
     /// The time budget of the neighbourhood search (`vlsn`) and of `+polish`, s.
     SearchSeconds,
 }
 
 impl Param {
-    pub const ALL: [Param; 5] = [
+    pub const ALL: [Param; 6] = [
         Param::Generations,
         Param::Population,
         Param::Policy,
         Param::ExactSeconds,
+        Param::ExactSurvivingGap,
         Param::SearchSeconds,
     ];
 
@@ -47,6 +50,7 @@ impl Param {
             Param::Population => "population",
             Param::Policy => "policy",
             Param::ExactSeconds => "exact_seconds",
+            Param::ExactSurvivingGap => "exact_surviving_gap",
             Param::SearchSeconds => "search_seconds",
         }
     }
@@ -106,7 +110,7 @@ pub const REGISTRY: &[Classical] = &[
     },
     Classical {
         name: "exact",
-        reads: &[Param::ExactSeconds],
+        reads: &[Param::ExactSeconds, Param::ExactSurvivingGap],
         proves_optimum: true,
         build: |o| {
             Box::new(Exact {
@@ -414,7 +418,10 @@ mod tests {
         );
         assert!(m("greedy").reads().is_empty());
         assert_eq!(m("rl-greedy").reads(), [Param::Policy]);
-        assert_eq!(m("exact").reads(), [Param::ExactSeconds]);
+        assert_eq!(
+            m("exact").reads(),
+            [Param::ExactSeconds, Param::ExactSurvivingGap]
+        );
         assert_eq!(m("vlsn+polish").reads(), [Param::SearchSeconds]);
         assert!(m("rl-sample-3+polish").needs_policy() && !m("ga").needs_policy());
         assert!(m("exact").proves_optimum() && !m("exact+polish").proves_optimum());

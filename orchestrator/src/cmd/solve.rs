@@ -44,6 +44,10 @@ pub struct Args {
     /// Exact: time limit per instance, s (past it: the best solution and an upper bound).
     #[arg(long, default_value_t = ExactConfig::default().time_limit_s)]
     exact_time_limit: f64,
+    /// Exact: stop when the bounds on the surviving value sum_j v_j - E are this close,
+    /// relative to it (the WTA convention), instead of at (UB - LB) / LB of E = 1e-6.
+    #[arg(long)]
+    exact_surviving_gap: Option<f64>,
     /// The policy checkpoint of the RL methods.
     #[arg(long, default_value = DEFAULT_CHECKPOINT)]
     checkpoint: PathBuf,
@@ -94,6 +98,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         },
         exact: ExactConfig {
             time_limit_s: args.exact_time_limit,
+            rel_gap: args
+                .exact_surviving_gap
+                .unwrap_or(ExactConfig::default().rel_gap),
+            gap_on_surviving: args.exact_surviving_gap.is_some(),
             ..ExactConfig::default()
         },
         polish_budget: Duration::from_secs_f64(args.polish_seconds),

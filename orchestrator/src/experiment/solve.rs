@@ -60,6 +60,12 @@ pub struct SolvePoint {
     /// The exact solver's time limit, s (default: the solver's own).
     #[serde(default)]
     pub exact_seconds: Option<f64>,
+    /// The exact solver stops when its bounds on the surviving value sum_j v_j - E are this
+    /// close, relative to it (the WTA convention); unset, when (UB - LB) / LB of E is 1e-6.
+    /// On WTA instances, whose surviving value is a small share of E, a gap in E of 1e-6 can
+    /// be a percent of the surviving value.
+    #[serde(default)]
+    pub exact_surviving_gap: Option<f64>,
     /// The time budget of `vlsn` and `+polish`, s (default: 10).
     #[serde(default)]
     pub search_seconds: Option<f64>,
@@ -84,6 +90,17 @@ fn default_population() -> usize {
 /// Keys of a point that are not parameters of a job: how many instances, and the scale's
 /// short form (resolved into `uavs` and `targets`).
 const NOT_PARAMETERS: &[&str] = &["repeats", "scale", "method"];
+
+/// Keys that only describe a generated instance: an instance `file` brings its own.
+const GENERATOR_KEYS: &[&str] = &[
+    "scale",
+    "uavs",
+    "targets",
+    "layout",
+    "p_mode",
+    "distance_model",
+    "time_limit_h",
+];
 
 /// One solve: one generated instance, one method.
 #[derive(Debug, Clone, Serialize)]
@@ -172,6 +189,11 @@ impl SolveJob {
                     .point
                     .exact_seconds
                     .unwrap_or(defaults.exact.time_limit_s),
+                rel_gap: self
+                    .point
+                    .exact_surviving_gap
+                    .unwrap_or(defaults.exact.rel_gap),
+                gap_on_surviving: self.point.exact_surviving_gap.is_some(),
                 ..defaults.exact.clone()
             },
             polish_budget: self
@@ -205,7 +227,8 @@ fn identity(point: &SolvePoint) -> (String, String) {
     let mut instance = Vec::new();
     let mut job = vec![format!("method={}", point.method)];
     for (k, v) in &map {
-        if NOT_PARAMETERS.contains(&k.as_str()) || v.is_null() {
+        let generated = point.file.is_some() && GENERATOR_KEYS.contains(&k.as_str());
+        if NOT_PARAMETERS.contains(&k.as_str()) || v.is_null() || generated {
             continue;
         }
         match param(k) {

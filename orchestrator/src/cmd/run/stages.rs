@@ -310,10 +310,21 @@ fn row(job: &SolveJob, scenario: &Scenario, solved: Solved) -> SolveRow {
         job: job.id.clone(),
         uavs: job.uavs() as u32,
         targets: job.targets() as u32,
-        layout: p.layout.as_str().into(),
-        p_mode: p_mode_name(p.p_mode).into(),
-        distance_model: p.distance_model.as_str().into(),
-        time_limit_h: p.time_limit_h,
+        // An instance file's own rules, not the generator's defaults.
+        layout: if p.file.is_some() {
+            "file"
+        } else {
+            p.layout.as_str()
+        }
+        .into(),
+        p_mode: if p.file.is_some() {
+            "-"
+        } else {
+            p_mode_name(p.p_mode)
+        }
+        .into(),
+        distance_model: scenario.distance_model.as_str().into(),
+        time_limit_h: scenario.time_limit_h,
         seed: p.seed,
         instance: job.instance.clone(),
         method: job.method().name(),
