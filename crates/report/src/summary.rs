@@ -11,17 +11,22 @@ use crate::frames::{f64_values, str_values};
 /// The frame with `optimum` and `gap` ((optimum - E) / optimum, in percent) columns added.
 /// The optimum of an instance is the E of the row that proves bounds on it (a `status`, from
 /// the exact solver), where there is one: the reference every other method is measured
-/// against, found by what the row holds, not by its method's name.
+/// against, found by what the row holds, not by its method's name. Where that row stopped
+/// at its time limit, the reference is its upper bound, so gaps are to the best bound.
 pub fn with_gap(frame: &DataFrame) -> Result<DataFrame> {
     let instances = str_values(frame, "instance")?;
     let proven = str_values(frame, "status")?;
     let e = f64_values(frame, "effectiveness")?;
+    let upper = f64_values(frame, "upper_bound")?;
     let optimum: HashMap<&str, f64> = instances
         .iter()
         .zip(&proven)
-        .zip(&e)
+        .zip(e.iter().zip(&upper))
         .filter(|((_, s), _)| !s.is_empty())
-        .filter_map(|((i, _), e)| e.map(|e| (i.as_str(), e)))
+        .filter_map(|((i, s), (e, u))| {
+            let reference = if s == "time_limit" { u.or(*e) } else { *e };
+            reference.map(|r| (i.as_str(), r))
+        })
         .collect();
     let opt: Vec<Option<f64>> = instances
         .iter()
@@ -253,6 +258,16 @@ mod tests {
         assert_eq!(s[0].gap_mean, Some(0.0));
         assert_eq!(s[2].infeasible, 1);
         assert_eq!(s[2].gap_mean, Some(-50.0));
+    }
+
+    #[test]
+    fn past_its_time_limit_the_exact_row_gives_its_bound() {
+        let mut exact = row("exact", 1, 100.0);
+        exact.status = Some("time_limit".into());
+        exact.upper_bound = Some(125.0);
+        let frame = with_gap(&solve_frame(&[exact, row("greedy", 1, 100.0)]).unwrap()).unwrap();
+        let gap = f64_values(&frame, "gap").unwrap();
+        assert_eq!(gap, [Some(20.0), Some(20.0)]);
     }
 
     #[test]

@@ -85,6 +85,21 @@ fn write_frames(dir: &Path) {
             }
         }
     }
+    // Two public WTA instances, read from files beside their published table.
+    std::fs::create_dir_all(dir.join("wta")).unwrap();
+    std::fs::write(
+        dir.join("wta/results.csv"),
+        "Approach: a\n,|W|,|T|,\\mi,delta,LB,UB,Gap,Time(s)\n,5,10,1,,480.0,490.0,2%,7200.0\n",
+    )
+    .unwrap();
+    for (k, method) in ["exact", "vlsn", "exact", "greedy"].into_iter().enumerate() {
+        let mut row = solve_row(method, None, 5, 10, k as u64 / 2, "pair");
+        let stem = ["wta_5x10x1", "wta_5x10x2"][k / 2];
+        row.file = Some(dir.join(format!("wta/{stem}.txt")).display().to_string());
+        row.instance = format!("file={stem}");
+        row.total_value = Some(row.effectiveness + 500.0 - 10.0 * k as f64);
+        rows.push(row);
+    }
     write_parquet(&mut solve_frame(&rows).unwrap(), &dir.join(RESULTS)).unwrap();
     let mut curves = Vec::new();
     for scale in ["10x10", "50x10"] {
@@ -156,9 +171,18 @@ fn every_report_is_drawn_and_redrawn_identically() {
         "heatmap.svg",
         "summary.md",
         "summary.csv",
+        "wta.md",
+        "wta.csv",
     ] {
         assert!(dir.join(f).exists(), "{f} is missing");
     }
+    // The WTA table: ours in surviving value beside the published best.
+    let wta = std::fs::read_to_string(dir.join("wta.md")).unwrap();
+    assert!(
+        wta.contains("| wta_5x10x1 | 490.0000 | 480.0000 | not proven | 500.0000 |"),
+        "{wta}"
+    );
+    assert!(wta.contains("| wta_5x10x2 | - | - | not proven |"), "{wta}");
     // The heatmap's section says where each policy generalizes.
     let readme = std::fs::read_to_string(dir.join("README.md")).unwrap();
     assert!(
