@@ -385,11 +385,12 @@ fn a_grid_over_instance_files_reports_them_beside_the_published_table() {
         .expect(&md);
     let cells: Vec<&str> = row.split('|').map(str::trim).collect();
     // instance, best known, best LB, fastest proof, exact value, exact LB, gap, status, time,
-    // then (value, vs best known, time) for greedy and for vlsn.
+    // memory, then (value, vs best known, time) for greedy and for vlsn.
     assert_eq!(&cells[2..5], ["99.0000", "1.0000", "not proven"], "{row}");
     assert_eq!(cells[8], "optimal", "{row}");
     let value = |k: usize| cells[k].parse::<f64>().unwrap();
-    let (exact, lower, greedy, vlsn) = (value(5), value(6), value(10), value(13));
+    assert!(cells[10].ends_with(" MiB"), "{row}");
+    let (exact, lower, greedy, vlsn) = (value(5), value(6), value(11), value(14));
     assert!(
         lower <= exact + 1e-9 && exact <= vlsn + 1e-9 && vlsn <= greedy + 1e-9,
         "{row}"

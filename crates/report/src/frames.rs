@@ -63,6 +63,10 @@ pub struct SolveRow {
     /// sum_j v_j: E plus the expected surviving value (the WTA objective).
     #[serde(default)]
     pub total_value: Option<f64>,
+    /// The solving process's peak resident memory when the solve ended, MiB: an upper bound
+    /// on the solve's own (jobs that ran before or beside it count too).
+    #[serde(default)]
+    pub peak_rss_mib: Option<f64>,
 }
 
 fn all_steps() -> f64 {
@@ -164,6 +168,7 @@ pub fn solve_frame(rows: &[SolveRow]) -> Result<DataFrame> {
             rows.iter().map(|r| r.file.as_deref()).collect::<Vec<_>>(),
         ),
         col("total_value", rows, |r| r.total_value),
+        col("peak_rss_mib", rows, |r| r.peak_rss_mib),
     ])?)
 }
 
@@ -276,6 +281,7 @@ pub(crate) mod tests {
             iterations: (method == "exact").then_some(2),
             file: None,
             total_value: Some(300.0),
+            peak_rss_mib: None,
         }
     }
 

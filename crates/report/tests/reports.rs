@@ -54,6 +54,7 @@ fn solve_row(
         iterations: (method == "exact").then_some(3),
         file: None,
         total_value: Some(500.0),
+        peak_rss_mib: Some(40.0),
     }
 }
 

@@ -3,7 +3,8 @@
 //! expected surviving value sum_j v_j - E, lower is better.
 //!
 //! Per instance: the exact solver's bounds on the surviving value (its solution's value
-//! above, its dual bound below), status and time, every other method's value, its gap to the
+//! above, its dual bound below), status, time and the process's peak memory when it ended
+//! (an upper bound on its own), every other method's value, its gap to the
 //! best known value and its time; and, from the `results.csv` beside the instance files
 //! (their table: one block per approach), the best known value (the least UB of any
 //! approach), the best lower bound and the fastest proof with its approach.
@@ -66,8 +67,9 @@ pub fn parse_published(text: &str) -> BTreeMap<String, Published> {
 #[derive(Default)]
 struct Instance {
     published: Option<Published>,
-    /// Exact: surviving value of its solution, its lower bound, status, seconds.
-    exact: Option<(f64, Option<f64>, String, f64)>,
+    /// Exact: surviving value of its solution, its lower bound, status, seconds, the
+    /// process's peak memory (MiB) when it ended.
+    exact: Option<(f64, Option<f64>, String, f64, Option<f64>)>,
     /// Every other method: surviving value and seconds.
     others: BTreeMap<String, (f64, f64)>,
 }
@@ -96,6 +98,10 @@ impl Report for Wta {
         let upper = f64_values(frame, "upper_bound")?;
         let status = str_values(frame, "status")?;
         let seconds = f64_values(frame, "seconds")?;
+        let memory = match frame.column("peak_rss_mib") {
+            Ok(_) => f64_values(frame, "peak_rss_mib")?,
+            Err(_) => vec![None; files.len()],
+        };
         let mut instances: BTreeMap<String, Instance> = BTreeMap::new();
         let mut tables: BTreeMap<String, BTreeMap<String, Published>> = BTreeMap::new();
         for r in 0..files.len() {
@@ -119,7 +125,7 @@ impl Report for Wta {
             };
             if methods[r] == "exact" {
                 let lower = upper[r].map(|u| total - u);
-                inst.exact = Some((total - e, lower, status[r].clone(), secs));
+                inst.exact = Some((total - e, lower, status[r].clone(), secs, memory[r]));
             } else {
                 inst.others.insert(methods[r].clone(), (total - e, secs));
             }
@@ -139,9 +145,9 @@ impl Report for Wta {
             m
         };
         let mut md = String::from(
-            "| instance | best known | best LB | fastest proof | exact: value | exact: LB | gap | status | time |",
+            "| instance | best known | best LB | fastest proof | exact: value | exact: LB | gap | status | time | peak memory |",
         );
-        let mut sep = String::from("|---|---|---|---|---|---|---|---|---|");
+        let mut sep = String::from("|---|---|---|---|---|---|---|---|---|---|");
         for m in &others {
             write!(md, " {m} | vs best known | time |").expect("string");
             sep.push_str("---|---|---|");
@@ -166,14 +172,15 @@ impl Report for Wta {
             )
             .expect("string");
             match &inst.exact {
-                Some((value, lower, status, secs)) => {
+                Some((value, lower, status, secs, mib)) => {
                     let gap = lower.map(|l| (value - l) / value.max(1e-12) * 100.0);
                     write!(
                         md,
-                        " {value:.4} | {} | {} | {status} | {} |",
+                        " {value:.4} | {} | {} | {status} | {} | {} |",
                         cell(*lower),
                         gap.map_or("-".into(), |g| format!("{g:.3}%")),
-                        format_seconds(*secs)
+                        format_seconds(*secs),
+                        mib.map_or("-".into(), |m| format!("{m:.0} MiB"))
                     )
                     .expect("string");
                     csv_rows.push((
@@ -185,7 +192,7 @@ impl Report for Wta {
                         status.clone(),
                     ));
                 }
-                None => md.push_str(" - | - | - | - | - |"),
+                None => md.push_str(" - | - | - | - | - | - |"),
             }
             for m in &others {
                 match inst.others.get(m) {
@@ -223,7 +230,8 @@ impl Report for Wta {
             "# The public WTA instances\n\n{}\n\nSurviving value sum_j v_j - E (lower is \
              better). Best known, best LB and fastest proof: the best of every approach in \
              the published `results.csv` beside the instance files (CPLEX 12.10, one thread, \
-             7200 s).\n\n{md}",
+             7200 s). Peak memory: the solving process's when the exact solve ended, an \
+             upper bound on the solve's own.\n\n{md}",
             canvas.source
         );
         std::fs::write(&path, text).map_err(ReportError::io(&path))?;

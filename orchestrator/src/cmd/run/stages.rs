@@ -302,6 +302,15 @@ fn solve_item(
         .collect())
 }
 
+/// This process's peak resident memory (`VmHWM` of /proc/self/status), MiB, where the
+/// system tells it.
+fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
 /// A solve's row of the results.
 fn row(job: &SolveJob, scenario: &Scenario, solved: Solved) -> SolveRow {
     let p = &job.point;
@@ -342,6 +351,7 @@ fn row(job: &SolveJob, scenario: &Scenario, solved: Solved) -> SolveRow {
         iterations: solved.bounds.as_ref().map(|b| b.iterations as u32),
         file: p.file.clone(),
         total_value: Some(scenario.targets.iter().map(|t| t.value).sum()),
+        peak_rss_mib: peak_rss_mib(),
         status: solved
             .bounds
             .as_ref()
