@@ -63,13 +63,22 @@ pub fn parse_published(text: &str) -> BTreeMap<String, Published> {
     out
 }
 
+/// The exact solver on one instance.
+struct ExactCell {
+    /// The surviving value of its solution, and its lower bound.
+    value: f64,
+    lower: Option<f64>,
+    status: String,
+    seconds: f64,
+    /// The process's peak memory when it ended, MiB.
+    mib: Option<f64>,
+}
+
 /// One instance of the run.
 #[derive(Default)]
 struct Instance {
     published: Option<Published>,
-    /// Exact: surviving value of its solution, its lower bound, status, seconds, the
-    /// process's peak memory (MiB) when it ended.
-    exact: Option<(f64, Option<f64>, String, f64, Option<f64>)>,
+    exact: Option<ExactCell>,
     /// Every other method: surviving value and seconds.
     others: BTreeMap<String, (f64, f64)>,
 }
@@ -125,7 +134,13 @@ impl Report for Wta {
             };
             if methods[r] == "exact" {
                 let lower = upper[r].map(|u| total - u);
-                inst.exact = Some((total - e, lower, status[r].clone(), secs, memory[r]));
+                inst.exact = Some(ExactCell {
+                    value: total - e,
+                    lower,
+                    status: status[r].clone(),
+                    seconds: secs,
+                    mib: memory[r],
+                });
             } else {
                 inst.others.insert(methods[r].clone(), (total - e, secs));
             }
@@ -172,24 +187,26 @@ impl Report for Wta {
             )
             .expect("string");
             match &inst.exact {
-                Some((value, lower, status, secs, mib)) => {
-                    let gap = lower.map(|l| (value - l) / value.max(1e-12) * 100.0);
+                Some(x) => {
+                    let gap = x.lower.map(|l| (x.value - l) / x.value.max(1e-12) * 100.0);
                     write!(
                         md,
-                        " {value:.4} | {} | {} | {status} | {} | {} |",
-                        cell(*lower),
+                        " {:.4} | {} | {} | {} | {} | {} |",
+                        x.value,
+                        cell(x.lower),
                         gap.map_or("-".into(), |g| format!("{g:.3}%")),
-                        format_seconds(*secs),
-                        mib.map_or("-".into(), |m| format!("{m:.0} MiB"))
+                        x.status,
+                        format_seconds(x.seconds),
+                        x.mib.map_or("-".into(), |m| format!("{m:.0} MiB"))
                     )
                     .expect("string");
                     csv_rows.push((
                         name.clone(),
                         "exact".into(),
-                        *value,
-                        *lower,
-                        *secs,
-                        status.clone(),
+                        x.value,
+                        x.lower,
+                        x.seconds,
+                        x.status.clone(),
                     ));
                 }
                 None => md.push_str(" - | - | - | - | - | - |"),
