@@ -53,12 +53,15 @@ fn cells(line: &str) -> Vec<&str> {
     out
 }
 
-/// A CSV without its timing column (times differ between runs; nothing else may).
+/// The columns that measure the machine, not the computation: they differ between runs.
+const MEASURED: [&str; 2] = ["seconds", "peak_rss_mib"];
+
+/// A CSV without its timing and memory columns (they differ between runs; nothing else may).
 pub fn untimed(csv: &str) -> String {
     let mut lines = csv.lines();
     let header = cells(lines.next().unwrap_or(""));
     let keep: Vec<usize> = (0..header.len())
-        .filter(|&i| header[i] != "seconds")
+        .filter(|&i| !MEASURED.contains(&header[i]))
         .collect();
     let pick = |row: Vec<&str>| {
         keep.iter()

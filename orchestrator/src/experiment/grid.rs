@@ -1,6 +1,6 @@
 //! The grid engine of experiment files, independent of what a section means: fixed keys and
-//! axes (lists and ranges), their expansion into points in file order, `--set` overrides,
-//! and errors that name the file, the key and its line. The known keys of a section are the
+//! axes (lists, ranges and linked values), their expansion into points in file order, `--set`
+//! overrides, and errors that name the file, the key and its line. The known keys of a section are the
 //! fields of the serde type it is read into ([`fields_of`]), never a list kept beside it.
 
 use std::collections::{BTreeMap, HashSet};
@@ -10,11 +10,48 @@ use anyhow::bail;
 use serde::{Deserialize, Serialize};
 use toml::{Spanned, Value};
 
-/// A grid axis: a key and its values.
+/// A grid axis: a key and its values. An axis of linked values (`scale = [{ scale = "10x3",
+/// population = 60 }, ...]`) sets the other keys of each table with its own: they vary
+/// together, as one axis. A list in a linked value is an axis of its own within it
+/// (`{ scale = "100x20", method = ["greedy", "rl-greedy"] }`).
 pub(super) struct Axis {
     key: String,
     values: Vec<Value>,
     line: usize,
+    /// The keys each value sets beside the axis's own, for an axis of linked values.
+    linked: Option<Vec<String>>,
+}
+
+impl Axis {
+    fn keys(&self) -> impl Iterator<Item = &String> {
+        std::iter::once(&self.key).chain(self.linked.iter().flatten())
+    }
+
+    /// The settings, lists of (key, value) pairs, one of its values stands for: one for a
+    /// plain value, every combination of its lists for a linked one.
+    fn settings(&self, value: &Value) -> Vec<Vec<(String, Value)>> {
+        let (Some(linked), Value::Table(t)) = (&self.linked, value) else {
+            return vec![vec![(self.key.clone(), value.clone())]];
+        };
+        let mut out = vec![vec![(self.key.clone(), t[&self.key].clone())]];
+        for k in linked {
+            let choices = match &t[k] {
+                Value::Array(items) => items.clone(),
+                v => vec![v.clone()],
+            };
+            out = out
+                .into_iter()
+                .flat_map(|s| {
+                    choices.iter().map(move |v| {
+                        let mut s = s.clone();
+                        s.push((k.clone(), v.clone()));
+                        s
+                    })
+                })
+                .collect();
+        }
+        out
+    }
 }
 
 /// A section's fixed keys and axes, with their lines.
@@ -35,10 +72,13 @@ impl Section {
             points = points
                 .into_iter()
                 .flat_map(|p| {
-                    axis.values.iter().map(move |v| {
-                        let mut q = p.clone();
-                        q.push((axis.key.clone(), v.clone(), axis.line));
-                        q
+                    axis.values.iter().flat_map(move |v| {
+                        let p = p.clone();
+                        axis.settings(v).into_iter().map(move |set| {
+                            let mut q = p.clone();
+                            q.extend(set.into_iter().map(|(k, v)| (k, v, axis.line)));
+                            q
+                        })
                     })
                 })
                 .collect();
@@ -50,7 +90,11 @@ impl Section {
         self.fixed
             .iter()
             .map(|(k, _, l)| (k, *l))
-            .chain(self.axes.iter().map(|a| (&a.key, a.line)))
+            .chain(
+                self.axes
+                    .iter()
+                    .flat_map(|a| a.keys().map(move |k| (k, a.line))),
+            )
             .find(|(k, _)| *k == key)
             .map(|(_, l)| l)
     }
@@ -269,6 +313,7 @@ impl Reader<'_> {
                 key: k,
                 values,
                 line,
+                linked: None,
             });
         }
         for o in mine {
@@ -296,10 +341,32 @@ impl Reader<'_> {
                     key: o.key.clone(),
                     values,
                     line,
+                    linked: None,
                 });
             } else {
                 fixed.push((o.key.clone(), o.value.clone(), SET_LINE));
             }
+        }
+        let linked: Vec<Option<Vec<String>>> = axes
+            .iter()
+            .map(|a| self.linked_keys(name, a, allowed))
+            .collect::<anyhow::Result<_>>()?;
+        for (i, (axis, keys)) in axes.iter().zip(&linked).enumerate() {
+            for k in keys.iter().flatten() {
+                let other_axis = axes.iter().zip(&linked).enumerate().any(|(j, (a, l))| {
+                    j != i && (a.key == *k || l.iter().flatten().any(|l| l == k))
+                });
+                if other_axis || fixed.iter().any(|(f, ..)| f == k) {
+                    return Err(self.fail(
+                        axis.line,
+                        &format!("{name}.grid.{}", axis.key),
+                        format!("`{k}` is set by its linked values and elsewhere in [{name}]"),
+                    ));
+                }
+            }
+        }
+        for (axis, keys) in axes.iter_mut().zip(linked) {
+            axis.linked = keys;
         }
         // Axes in the file's order: the first is the outermost loop.
         axes.sort_by_key(|a| a.line);
@@ -311,6 +378,55 @@ impl Reader<'_> {
             );
         }
         Ok(Some(Section { name, fixed, axes }))
+    }
+
+    /// The keys an axis of linked values sets beside its own: every value a table that holds
+    /// the axis's key (not a list) and the same known keys as the others. None for a plain
+    /// axis.
+    fn linked_keys(
+        &self,
+        name: &str,
+        axis: &Axis,
+        allowed: &[&str],
+    ) -> anyhow::Result<Option<Vec<String>>> {
+        if !axis.values.iter().any(Value::is_table) {
+            return Ok(None);
+        }
+        let full = format!("{name}.grid.{}", axis.key);
+        let Some(first) = axis.values[0].as_table() else {
+            return Err(self.fail(axis.line, &full, "either every value is a table or none"));
+        };
+        let keys: Vec<String> = first.keys().filter(|k| **k != axis.key).cloned().collect();
+        for v in &axis.values {
+            let Some(t) = v.as_table() else {
+                return Err(self.fail(axis.line, &full, "either every value is a table or none"));
+            };
+            if t.get(&axis.key).is_none_or(Value::is_array) {
+                return Err(self.fail(
+                    axis.line,
+                    &full,
+                    format!(
+                        "each linked value sets `{}` itself, to one value: {v}",
+                        axis.key
+                    ),
+                ));
+            }
+            if let Some(k) = t.keys().find(|k| !allowed.contains(&k.as_str())) {
+                return Err(self.fail(
+                    axis.line,
+                    &format!("{full}.{k}"),
+                    format!("unknown key (known: {})", allowed.join(", ")),
+                ));
+            }
+            if t.len() != keys.len() + 1 || keys.iter().any(|k| !t.contains_key(k)) {
+                return Err(self.fail(
+                    axis.line,
+                    &full,
+                    format!("every linked value sets the same keys: {v}"),
+                ));
+            }
+        }
+        Ok(Some(keys))
     }
 
     /// A point's keys as a table.
@@ -338,7 +454,12 @@ impl Reader<'_> {
 
 /// A readable id of a point: its axis values.
 pub(super) fn point_id(section: &Section, point: &Point) -> String {
-    let axes: HashSet<&str> = section.axes.iter().map(|a| a.key.as_str()).collect();
+    let axes: HashSet<&str> = section
+        .axes
+        .iter()
+        .flat_map(Axis::keys)
+        .map(String::as_str)
+        .collect();
     let parts: Vec<String> = point
         .iter()
         .filter(|(k, ..)| axes.contains(k.as_str()))

@@ -260,6 +260,48 @@ mod tests {
     }
 
     #[test]
+    fn linked_values_set_several_keys_as_one_axis() {
+        let text = "name = \"l\"\n[solve]\nrepeats = 1\nmethod = \"ga\"\n[solve.grid]\nscale = [\n  { scale = \"10x3\", population = 10, generations = 5 },\n  { scale = \"20x6\", population = 30, generations = 7 },\n]\np_mode = [\"pair\", \"constant\"]\n";
+        let e = read(text).unwrap();
+        let got: Vec<_> = e.solve.iter().map(|j| (j.uavs(), j.ga())).collect();
+        assert_eq!(
+            got,
+            [
+                (10, Some((5, 10))),
+                (10, Some((5, 10))),
+                (20, Some((7, 30))),
+                (20, Some((7, 30)))
+            ]
+        );
+        let bad = |from: &str, to: &str, wanted: &[&str]| {
+            let t = text.replace(from, to);
+            let e = format!("{:#}", read(&t).unwrap_err());
+            for w in wanted {
+                assert!(e.contains(w), "`{w}` not in: {e}\n--- for:\n{t}");
+            }
+        };
+        bad("population = 30", "colour = 30", &["line 6", "colour"]);
+        bad("population = 30, ", "", &["line 6", "same keys"]);
+        bad("{ scale = \"20x6\",", "{", &["line 6", "`scale` itself"]);
+        bad(
+            "{ scale = \"10x3\", population = 10, generations = 5 }",
+            "\"10x3\"",
+            &["line 6", "every value"],
+        );
+        bad(
+            "repeats = 1",
+            "repeats = 1\npopulation = 4",
+            &["line 7", "elsewhere"],
+        );
+        // A list in a linked value is an axis within it.
+        let e = read(&text.replace("population = 30", "population = [30, 40]")).unwrap();
+        let got: Vec<_> = e.solve.iter().map(|j| (j.uavs(), j.ga())).collect();
+        assert_eq!(got.len(), 6);
+        assert_eq!(got[2..4], [(20, Some((7, 30))), (20, Some((7, 30)))]);
+        assert_eq!(got[4], (20, Some((7, 40))));
+    }
+
+    #[test]
     fn bad_input_names_the_key_and_the_line() {
         let cases: Vec<(String, &[&str])> = vec![
             (

@@ -4,6 +4,7 @@
 pub mod bars;
 pub mod heatmap;
 pub mod lines;
+pub mod loglog;
 
 use std::path::Path;
 use std::sync::Once;

@@ -13,6 +13,7 @@ pub mod fig3;
 pub mod fig4;
 pub mod fig5;
 pub mod heatmap;
+pub mod scaling;
 pub mod summary;
 pub mod table5;
 pub mod wta;
@@ -25,6 +26,7 @@ pub const REGISTRY: &[&dyn Report] = &[
     &fig5::Fig5,
     &heatmap::Heatmap,
     &summary::SummaryTable,
+    &scaling::Scaling,
     &wta::Wta,
 ];
 
