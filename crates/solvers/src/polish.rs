@@ -71,7 +71,7 @@ pub fn polish(s: &Scenario, solution: &Solution, budget: Duration) -> Solution {
     }
     let deadline = Instant::now() + budget;
     let mut search = Search::new(s, solution.clone());
-    while Instant::now() < deadline && search.improve_once() {}
+    while search.improve_once(deadline) {}
     let mut best = (search.effectiveness(), search.plans.clone());
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     for _ in 0..KICKS {
@@ -80,7 +80,7 @@ pub fn polish(s: &Scenario, solution: &Solution, budget: Duration) -> Solution {
         }
         let mut kicked = Search::new(s, best.1.clone());
         kicked.kick(&mut rng);
-        while Instant::now() < deadline && kicked.improve_once() {}
+        while kicked.improve_once(deadline) {}
         let e = kicked.effectiveness();
         if e > best.0 + MIN_GAIN * best.0.max(1.0) {
             best = (e, kicked.plans);
@@ -184,12 +184,18 @@ impl<'a> Search<'a> {
         }
     }
 
-    /// Finds and applies one improving move; false when there is none.
-    fn improve_once(&mut self) -> bool {
+    /// Finds and applies one improving move; false when there is none, or when the deadline
+    /// passes first (checked before each UAV's moves, so a pass over a large swarm stops
+    /// within one UAV's worth of work of it).
+    fn improve_once(&mut self, deadline: Instant) -> bool {
+        let late = || Instant::now() >= deadline;
         let (nu, nv) = (self.s.n_uavs(), self.s.n_targets());
         let min_gain = self.threshold();
         // 1. add
         for i in 0..nu {
+            if late() {
+                return false;
+            }
             if self.plans.plans[i].len() >= self.s.uavs[i].attacks as usize {
                 continue;
             }
@@ -207,6 +213,9 @@ impl<'a> Search<'a> {
         }
         // 2. reassign
         for i in 0..nu {
+            if late() {
+                return false;
+            }
             for k in 0..self.plans.plans[i].len() {
                 let old = self.plans.plans[i][k];
                 for j in (0..nv).filter(|&j| j != old) {
@@ -224,6 +233,9 @@ impl<'a> Search<'a> {
         }
         // 3. swap between UAVs
         for a in 0..nu {
+            if late() {
+                return false;
+            }
             for b in a + 1..nu {
                 for ka in 0..self.plans.plans[a].len() {
                     for kb in 0..self.plans.plans[b].len() {
@@ -255,7 +267,10 @@ impl<'a> Search<'a> {
         }
         // 4. re-plan one UAV
         for i in 0..nu {
-            if let Some(plan) = self.best_response(i, min_gain) {
+            if late() {
+                return false;
+            }
+            if let Some(plan) = self.best_response(i, min_gain, deadline) {
                 self.apply(i, plan);
                 return true;
             }
@@ -263,8 +278,9 @@ impl<'a> Search<'a> {
         false
     }
 
-    /// UAV i's best plan given the others, if it beats its current plan by `min_gain`.
-    fn best_response(&self, i: usize, min_gain: f64) -> Option<Vec<usize>> {
+    /// UAV i's best plan given the others, if it beats its current plan by `min_gain` (the
+    /// best found by the deadline, if it passes during the search).
+    fn best_response(&self, i: usize, min_gain: f64, deadline: Instant) -> Option<Vec<usize>> {
         // Log-survival without UAV i's own tasks, and E at that point.
         let mut ls = self.log_survival.clone();
         for &j in &self.plans.plans[i] {
@@ -287,6 +303,7 @@ impl<'a> Search<'a> {
             seq: Vec::with_capacity(uav.attacks as usize),
             ls,
             best: (current + min_gain, None),
+            deadline,
         };
         walk.dfs([uav.x, uav.y], 0.0, e_without);
         walk.best.1
@@ -314,6 +331,8 @@ struct Walk<'s, 'a> {
     seq: Vec<usize>,
     ls: Vec<f64>,
     best: (f64, Option<Vec<usize>>),
+    /// Checked before each first task: the sequences of many targets and attacks are many.
+    deadline: Instant,
 }
 
 impl Walk<'_, '_> {
@@ -323,6 +342,9 @@ impl Walk<'_, '_> {
         let s = self.search.s;
         let uav = &s.uavs[self.i];
         for (j, t) in s.targets.iter().enumerate() {
+            if self.seq.is_empty() && Instant::now() >= self.deadline {
+                return;
+            }
             let (d, end) = leg(pos, [t.x, t.y], uav.range_km);
             if flown + d > self.room {
                 continue;
@@ -396,5 +418,16 @@ mod tests {
             assert!(check(&s, &better).is_ok());
             assert!(effectiveness(&s, &better) >= effectiveness(&s, &start));
         }
+    }
+
+    #[test]
+    fn a_spent_budget_stops_the_search_before_its_first_move() {
+        let s = generate(&GeneratorConfig::paper(20, 6), 3);
+        let start = Rsa.solve(&s, 3).unwrap();
+        assert_eq!(polish(&s, &start, Duration::ZERO), start);
+        assert!(
+            effectiveness(&s, &polish(&s, &start, Duration::from_secs(10)))
+                > effectiveness(&s, &start)
+        );
     }
 }
