@@ -243,6 +243,16 @@ pub fn str_values(frame: &DataFrame, name: &str) -> Result<Vec<String>> {
         .collect())
 }
 
+/// Any column's values as text (null as ""): the keys of a group.
+pub fn text_values(frame: &DataFrame, name: &str) -> Result<Vec<String>> {
+    let text = frame.column(name)?.cast(&DataType::String)?;
+    Ok(text
+        .str()?
+        .iter()
+        .map(|v| v.unwrap_or_default().to_string())
+        .collect())
+}
+
 /// A numeric column's values as f64 (null as None).
 pub fn f64_values(frame: &DataFrame, name: &str) -> Result<Vec<Option<f64>>> {
     let column = frame.column(name)?.cast(&DataType::Float64)?;

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use polars::prelude::*;
 
 use crate::Result;
-use crate::frames::{f64_values, str_values};
+use crate::frames::{f64_values, str_values, text_values};
 
 /// The frame with `optimum` and `gap` ((optimum - E) / optimum, in percent) columns added.
 /// The optimum of an instance is the E of the row that proves bounds on it (a `status`, from
@@ -148,14 +148,7 @@ pub fn summarize(frame: &DataFrame, by: &[&str]) -> Result<Vec<Summary>> {
     let s = summary_frame(frame, by)?;
     let keys: Vec<Vec<String>> = by
         .iter()
-        .map(|c| -> Result<Vec<String>> {
-            let text = s.column(c)?.cast(&DataType::String)?;
-            Ok(text
-                .str()?
-                .iter()
-                .map(|v| v.unwrap_or_default().to_string())
-                .collect())
-        })
+        .map(|c| text_values(&s, c))
         .collect::<Result<_>>()?;
     let num = |name: &str| f64_values(&s, name);
     let (n, mean, std) = (num("n")?, num("mean")?, num("std")?);

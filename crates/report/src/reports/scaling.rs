@@ -15,7 +15,7 @@ use polars::prelude::DataFrame;
 use crate::figures::distinct;
 use crate::figures::lines::Line;
 use crate::figures::loglog::{LogLogFigure, LogLogPanel};
-use crate::frames::{f64_values, write_csv};
+use crate::frames::{f64_values, text_values, write_csv};
 use crate::report::{Canvas, Frame, Report, Section, figure_body, save_figure};
 use crate::summary::{Summary, format_seconds, summarize, summary_frame, with_gap, with_labels};
 use crate::{ReportError, Result};
@@ -42,14 +42,7 @@ fn peak_memory(frame: &DataFrame) -> Result<HashMap<Vec<String>, f64>> {
     }
     let keys: Vec<Vec<String>> = BY
         .iter()
-        .map(|c| {
-            let text = frame.column(c)?.cast(&polars::prelude::DataType::String)?;
-            Ok(text
-                .str()?
-                .iter()
-                .map(|v| v.unwrap_or_default().to_string())
-                .collect())
-        })
+        .map(|c| text_values(frame, c))
         .collect::<Result<_>>()?;
     for (i, mib) in f64_values(frame, "peak_rss_mib")?.into_iter().enumerate() {
         if let Some(mib) = mib {
