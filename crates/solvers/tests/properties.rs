@@ -38,11 +38,18 @@ fn scenarios() -> impl Strategy<Value = Scenario> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(32))]
 
+    /// The searches stop on their own (stale-kick limit, local optimum) long before the
+    /// budget here: a budget that binds makes the result depend on the machine's speed, which
+    /// a loaded debug build on 2 cores can reach.
     #[test]
     fn every_solver_is_feasible_and_reproducible(s in scenarios(), seed in any::<u64>()) {
+        let options = SolverOptions {
+            polish_budget: std::time::Duration::from_secs(3600),
+            ..SolverOptions::default()
+        };
         let methods = classical_names().into_iter().filter(|m| *m != "exact").map(|m| m.to_string());
         for method in methods.chain(["greedy+polish".to_string()]) {
-            let solver = by_name(&method, &SolverOptions::default()).unwrap();
+            let solver = by_name(&method, &options).unwrap();
             let sol = solver.solve(&s, seed).unwrap();
             prop_assert!(check(&s, &sol).is_ok(), "{}: {:?}", method, check(&s, &sol));
             prop_assert_eq!(&sol, &solver.solve(&s, seed).unwrap());
