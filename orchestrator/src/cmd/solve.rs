@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
-use uav_model::io::{SolutionFile, read_instance, write_solution};
+use uav_model::io::{SolutionFile, read_any_instance, write_solution};
 use uav_model::{Scenario, swarm_cost};
 use uav_policy::PolicyCheckpoint;
 use uav_solvers::{
@@ -69,7 +69,7 @@ pub struct Args {
     /// Local search (`+polish`) and `vlsn`: time budget per solve, s.
     #[arg(long, default_value_t = 10.0)]
     polish_seconds: f64,
-    /// Instance files.
+    /// Instance files (`.json`), or public WTA files (`.txt`).
     #[arg(required = true)]
     instances: Vec<PathBuf>,
 }
@@ -144,7 +144,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let mut failures = 0;
     let mut instances = Vec::new();
     for path in &args.instances {
-        match read_instance(path) {
+        match read_any_instance(path) {
             Ok(s) => instances.push((path, s)),
             Err(e) => {
                 eprintln!("error: {e}");

@@ -14,7 +14,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use uav_model::generator::{GeneratorConfig, Layout, PMode, generate};
-use uav_model::io::{read_instance, read_wta};
+use uav_model::io::read_any_instance;
 use uav_model::{DistanceModel, Scenario};
 use uav_solvers::{ExactConfig, GaConfig, Method, Param, SolverOptions};
 
@@ -377,10 +377,7 @@ pub fn solve_jobs(
 
 /// An instance file: a public WTA file (`.txt`) or an instance file (`.json`).
 pub fn read_instance_file(path: &Path) -> anyhow::Result<Scenario> {
-    Ok(match path.extension().and_then(|e| e.to_str()) {
-        Some("txt") => read_wta(path)?,
-        _ => read_instance(path)?,
-    })
+    Ok(read_any_instance(path)?)
 }
 
 pub fn p_mode_name(p: PMode) -> &'static str {

@@ -19,3 +19,17 @@ pub use solution::{
     SOLUTION_FORMAT, SolutionFile, read_solution, solution_from_str, write_solution,
 };
 pub use wta::{read_wta, wta_from_str};
+
+use std::path::Path;
+
+use crate::Scenario;
+
+/// An instance in either format, by its extension: a public WTA file (`.txt`, [`read_wta`])
+/// or an instance file (anything else, [`read_instance`]).
+pub fn read_any_instance(path: impl AsRef<Path>) -> Result<Scenario, FileError> {
+    let path = path.as_ref();
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("txt") => read_wta(path),
+        _ => read_instance(path),
+    }
+}

@@ -5,7 +5,8 @@
 //! ejection chains of [`cycles`] (negative cycles of the improvement graph), each followed by
 //! the cheap moves around what it touched, until neither finds anything: a local optimum for
 //! every move of up to [`cycles::MAX_NODES`] attacks. Then it iterates: a few attacks of the
-//! best solution are sent to other good targets (a *kick*), the cheap moves settle the targets
+//! best solution are sent to other good targets (a *kick*, larger the longer the search has
+//! gone without a better solution, [`KICK_LEVELS`]), the cheap moves settle the targets
 //! that changed, the cycles through those targets follow (every [`FULL_EVERY`]-th kick: cycles
 //! anywhere), and the better of the two solutions is kept (a better one goes through the whole
 //! graph's cycles too), until [`STALE_KICKS_PER_SLOT`] kicks per attack slot in a row found
@@ -77,7 +78,9 @@ pub fn search(s: &Scenario, start: &Solution, budget: Duration, seed: u64) -> So
     let (mut stale, mut kicks) = (0, 0);
     while stale < stale_limit && Instant::now() < deadline {
         let mut trial = best.clone();
-        let mut dirty = kick(&mut trial, &mut rng);
+        // The longer the search goes without a better solution, the larger its kicks.
+        let strength = 1 + KICK_LEVELS * stale / stale_limit;
+        let mut dirty = kick(&mut trial, strength, &mut rng);
         touched.iter_mut().for_each(|t| *t = false);
         local::settle(&mut trial, &mut dirty, &mut touched, min_gain);
         // Every FULL_EVERY-th kick, cycles anywhere; otherwise through what the kick changed.
@@ -122,10 +125,15 @@ fn by_cycles(
 /// Targets a kicked attack chooses among: those where it would lower the surviving value most.
 const KICK_TARGETS: usize = 8;
 
-/// Sends two to five random attacks (tasks or spare attacks) to targets drawn among their
-/// [`KICK_TARGETS`] best, where the plan still flies; returns the targets whose surviving
-/// value changed.
-fn kick(st: &mut State, rng: &mut ChaCha8Rng) -> Vec<usize> {
+/// Kick strengths: a kick of strength k moves 2k to 5k attacks, and the strength grows by
+/// one each time another 1 / KICK_LEVELS of the stale-kick limit passes without a better
+/// solution (back to 1 when one is found).
+const KICK_LEVELS: usize = 3;
+
+/// Sends 2 `strength` to 5 `strength` random attacks (tasks or spare attacks) to targets
+/// drawn among their [`KICK_TARGETS`] best, where the plan still flies; returns the targets
+/// whose surviving value changed.
+fn kick(st: &mut State, strength: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
     let slots: Vec<(usize, usize)> = (0..st.n_uavs())
         .flat_map(|i| (0..st.attacks(i)).map(move |k| (i, k)))
         .collect();
@@ -134,7 +142,7 @@ fn kick(st: &mut State, rng: &mut ChaCha8Rng) -> Vec<usize> {
         return dirty;
     }
     let mut gains: Vec<(f64, usize)> = Vec::with_capacity(st.n_targets());
-    for _ in 0..rng.random_range(2..=5) {
+    for _ in 0..rng.random_range(2 * strength..=5 * strength) {
         let (i, k) = slots[rng.random_range(0..slots.len())];
         // One of the KICK_TARGETS targets where an attack of UAV i would do the most now: a
         // uniformly random target is mostly one the search at once undoes.
