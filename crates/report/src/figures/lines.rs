@@ -53,24 +53,34 @@ impl LineFigure {
 
 impl Figure for LineFigure {
     fn size(&self) -> (u32, u32) {
-        (
-            (560 * self.columns() as u32 + 40).max(super::title_width(&self.title)),
-            420 * self.rows() as u32 + 84,
-        )
+        panels_size(&self.title, self.rows(), self.columns())
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Plot<()> {
-        let labels: Vec<String> = self
-            .panels
-            .first()
-            .map(|p| p.lines.iter().map(|l| l.label.clone()).collect())
-            .unwrap_or_default();
+        let labels = legend_of(self.panels.first().map(|p| &p.lines[..]));
         let areas = legend_and_panels(root, &self.title, &labels, self.rows(), self.columns())?;
         for (panel, area) in self.panels.iter().zip(&areas) {
             draw_panel(self, panel, area)?;
         }
         Ok(())
     }
+}
+
+/// The size of a figure of `rows` x `columns` panels of lines under its title and legend.
+pub fn panels_size(title: &str, rows: usize, columns: usize) -> (u32, u32) {
+    (
+        (560 * columns.max(1) as u32 + 40).max(super::title_width(title)),
+        420 * rows.max(1) as u32 + 84,
+    )
+}
+
+/// The legend of panels that share their lines: the labels of the first panel's.
+pub fn legend_of(lines: Option<&[Line]>) -> Vec<String> {
+    lines
+        .unwrap_or_default()
+        .iter()
+        .map(|l| l.label.clone())
+        .collect()
 }
 
 fn draw_panel<DB: DrawingBackend>(

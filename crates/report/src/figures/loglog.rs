@@ -4,7 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::lines::Line;
+use super::lines::{Line, legend_of, panels_size};
 use super::{Figure, Plot, Stringify, colour, font, legend_and_panels};
 
 #[derive(Debug, Clone, PartialEq)]
@@ -34,18 +34,11 @@ impl LogLogFigure {
 
 impl Figure for LogLogFigure {
     fn size(&self) -> (u32, u32) {
-        (
-            (560 * self.columns.max(1) as u32 + 40).max(super::title_width(&self.title)),
-            420 * self.rows() as u32 + 84,
-        )
+        panels_size(&self.title, self.rows(), self.columns)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Plot<()> {
-        let labels: Vec<String> = self
-            .panels
-            .first()
-            .map(|p| p.lines.iter().map(|l| l.label.clone()).collect())
-            .unwrap_or_default();
+        let labels = legend_of(self.panels.first().map(|p| &p.lines[..]));
         let areas = legend_and_panels(root, &self.title, &labels, self.rows(), self.columns)?;
         for (panel, area) in self.panels.iter().zip(&areas) {
             draw_panel(panel, area)?;
