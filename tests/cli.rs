@@ -260,6 +260,27 @@ fn exact_solves_an_imported_wta_instance_to_its_known_optimum() {
 }
 
 #[test]
+fn solve_reads_a_public_wta_file_directly() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sol");
+    let o = orchestrator(&[
+        "solve",
+        "--method",
+        "exact,vlsn",
+        "--out",
+        p(&out),
+        p(&examples().join("wta_3x4x2.txt")),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let stdout = text(&o.stdout);
+    let exact = stdout.lines().find(|l| l.contains(" exact ")).unwrap();
+    // The same known optimum as through import-wta: surviving value 35.4125.
+    assert!(exact.contains("surviving =    35.4125"), "{exact}");
+    assert!(out.join("wta_3x4x2.exact.json").exists());
+    assert!(out.join("wta_3x4x2.vlsn.json").exists());
+}
+
+#[test]
 fn polish_names_methods_of_their_own() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("sol");

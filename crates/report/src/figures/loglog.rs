@@ -58,6 +58,20 @@ fn log_range(lo: f64, hi: f64) -> std::ops::Range<f64> {
     lo / 1.5..hi * 1.5
 }
 
+/// A log axis's tick label: 1, 2 and 5 times a power of ten are labelled, the ticks between
+/// them are not (a decade's nine labels run into each other).
+fn log_label(v: f64) -> String {
+    let mantissa = v / 10f64.powf(v.log10().floor());
+    if [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .any(|m| (mantissa - m).abs() < 1e-6)
+    {
+        format!("{v}")
+    } else {
+        String::new()
+    }
+}
+
 fn draw_panel<DB: DrawingBackend>(panel: &LogLogPanel, area: &DrawingArea<DB, Shift>) -> Plot<()> {
     let y = |v: f64| v.max(panel.floor);
     let points = || {
@@ -86,7 +100,7 @@ fn draw_panel<DB: DrawingBackend>(panel: &LogLogPanel, area: &DrawingArea<DB, Sh
         .y_desc(panel.y_label.as_str())
         .axis_desc_style(font(15))
         .label_style(font(13))
-        .x_label_formatter(&|x: &f64| format!("{x}"))
+        .x_label_formatter(&|x: &f64| log_label(*x))
         .y_label_formatter(&|v: &f64| format!("{v}"))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
@@ -112,6 +126,15 @@ fn draw_panel<DB: DrawingBackend>(panel: &LogLogPanel, area: &DrawingArea<DB, Sh
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_one_two_and_five_times_a_power_of_ten_are_labelled() {
+        let labelled: Vec<String> = [2000.0, 3000.0, 10000.0, 20000.0, 40000.0, 50000.0, 0.5]
+            .iter()
+            .map(|&v| log_label(v))
+            .collect();
+        assert_eq!(labelled, ["2000", "", "10000", "20000", "", "50000", "0.5"]);
+    }
 
     #[test]
     fn a_log_range_is_never_empty_nor_below_zero() {
