@@ -2,7 +2,8 @@
 //! `cargo run --release -p uav-solvers --example wta_search -- SECONDS FILE...`. A FILE
 //! written `random:W:MU:SEED` is a random instance like the public ones (W weapons, 2W
 //! targets, values uniform in 1..=100, p uniform in [0, 1)): the instances to tune on, so
-//! the public ones stay a test.
+//! the public ones stay a test. With `EXACT_SECONDS=N` in the environment, the exact solver
+//! (N s limit, gap on the surviving value) runs too, for the optimum to compare with.
 
 use std::time::{Duration, Instant};
 
@@ -26,6 +27,29 @@ fn main() {
         let found = vlsn::search(&s, &start, Duration::from_secs_f64(seconds), 0);
         let secs = t.elapsed().as_secs_f64();
         assert!(uav_model::check(&s, &found).is_ok());
+        if let Some(limit) = std::env::var("EXACT_SECONDS")
+            .ok()
+            .and_then(|x| x.parse().ok())
+        {
+            let config = uav_solvers::ExactConfig {
+                time_limit_s: limit,
+                rel_gap: 1e-6,
+                gap_on_surviving: true,
+                ..Default::default()
+            };
+            let t = Instant::now();
+            let (_, b) = uav_solvers::Exact { config }
+                .solve_with_bounds(&s, 0)
+                .unwrap();
+            let b = b.unwrap();
+            println!(
+                "{file}: exact {:.4} bound {:.4} {:?} in {:.1} s",
+                total - b.lower,
+                total - b.upper,
+                b.status,
+                t.elapsed().as_secs_f64()
+            );
+        }
         println!(
             "{file}: greedy {:.4}  vlsn {:.4} in {secs:.2} s",
             total - uav_model::effectiveness(&s, &start),

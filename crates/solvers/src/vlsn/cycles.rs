@@ -24,6 +24,7 @@
 
 use std::cell::OnceCell;
 
+use super::lists::{Diff, Lists};
 use super::state::State;
 
 /// The most nodes in a cycle.
@@ -34,16 +35,109 @@ const CANDIDATES: usize = 16;
 
 /// Arcs kept per node, its cheapest: the paths grow only along these (a candidate list), so a
 /// level of the search costs O(nodes x OUT_ARCS) instead of O(nodes^2).
-const OUT_ARCS: usize = 32;
+pub(super) const OUT_ARCS: usize = 32;
 
-/// Sink targets kept per node, best first.
-const SINKS: usize = 4;
+/// Sink targets kept per node, best first (one more for a free UAV, whose list may hold the
+/// node's own target).
+pub(super) const SINKS: usize = 4;
 
+/// A node of the graph: attack slot `k` of `uav`, and its target (`None`: a spare attack).
 #[derive(Clone, Copy)]
-struct Node {
-    uav: usize,
-    k: usize,
-    target: Option<usize>,
+pub(super) struct Node {
+    pub uav: usize,
+    pub k: usize,
+    pub target: Option<usize>,
+}
+
+/// The nodes of a state, every attack slot of every UAV in order: the same indices in every
+/// state of one scenario.
+pub(super) fn nodes_of(st: &State) -> Vec<Node> {
+    let mut nodes = Vec::new();
+    for i in 0..st.n_uavs() {
+        for k in 0..st.attacks(i) {
+            nodes.push(Node {
+                uav: i,
+                k,
+                target: st.plans[i].get(k).copied(),
+            });
+        }
+    }
+    nodes
+}
+
+/// Per node: w_b / q_kb and w_b for a task of UAV k on b (0 for spares), so an arc into it
+/// costs one multiply.
+pub(super) fn node_weights(st: &State, nodes: &[Node]) -> (Vec<f64>, Vec<f64>) {
+    let w_over_q = nodes
+        .iter()
+        .map(|x| x.target.map_or(0.0, |b| st.w[b] * st.inv_q(x.uav, b)))
+        .collect();
+    let w_at = nodes
+        .iter()
+        .map(|x| x.target.map_or(0.0, |b| st.w[b]))
+        .collect();
+    (w_over_q, w_at)
+}
+
+/// The cost of the arc from a node of free UAV `i` (a spare one with `spare`) into node x,
+/// but the one to D: `None` where there is none.
+#[inline]
+pub(super) fn shared_arc(
+    nodes: &[Node],
+    w_over_q: &[f64],
+    w_at: &[f64],
+    q: &[f64],
+    i: usize,
+    spare: bool,
+    x: usize,
+) -> Option<f64> {
+    let other = nodes[x];
+    if other.uav == i {
+        return None;
+    }
+    match other.target {
+        Some(b) => Some(w_over_q[x] * q[b] - w_at[x]),
+        // A task of a free UAV can always be dropped.
+        None if !spare => Some(0.0),
+        None => None,
+    }
+}
+
+/// The `limit` cheapest arcs of [`shared_arc`] into any node, cheapest first, and whether
+/// they are all of them.
+pub(super) fn shared_arcs(
+    st: &State,
+    nodes: &[Node],
+    (w_over_q, w_at): (&[f64], &[f64]),
+    i: usize,
+    spare: bool,
+    limit: usize,
+) -> (Vec<(f64, u32)>, bool) {
+    let q = st.q_row(i);
+    let mut arcs: Vec<(f64, u32)> = Vec::with_capacity(nodes.len());
+    arcs.extend(
+        (0..nodes.len()).filter_map(|x| {
+            shared_arc(nodes, w_over_q, w_at, q, i, spare, x).map(|c| (c, x as u32))
+        }),
+    );
+    let all = arcs.len() <= limit;
+    (cheapest(arcs, limit), all)
+}
+
+/// The `keep` best targets of free UAV i by the change of their surviving value, best first
+/// (ties: the lower target), and whether they are all of them.
+pub(super) fn free_sinks(st: &State, i: usize, keep: usize) -> (Vec<(f64, usize)>, bool) {
+    let mut best: Vec<(f64, usize)> = Vec::with_capacity(keep + 1);
+    for (b, q) in st.q_row(i).iter().enumerate() {
+        let c = st.w[b] * (q - 1.0);
+        if best.len() == keep && c >= best[keep - 1].0 {
+            continue;
+        }
+        let at = best.partition_point(|e| e.0 <= c);
+        best.insert(at, (c, b));
+        best.truncate(keep);
+    }
+    (best, st.n_targets() <= keep)
 }
 
 #[derive(Clone, Copy)]
@@ -64,6 +158,9 @@ impl Path {
 /// starts near a few targets pays for the nodes it visits only.
 struct Graph<'s, 'a> {
     st: &'s State<'a>,
+    /// How the state differs from the one of the kept candidate lists, where they are kept
+    /// and it is near.
+    diff: Option<Diff<'s>>,
     nodes: Vec<Node>,
     /// Per node and target: whether the node's UAV can fly its plan with that slot on the
     /// target (`None` for UAVs that fly anything).
@@ -85,28 +182,13 @@ struct Graph<'s, 'a> {
 }
 
 impl<'s, 'a> Graph<'s, 'a> {
-    fn new(st: &'s State<'a>) -> Self {
-        let mut nodes = Vec::new();
-        for i in 0..st.n_uavs() {
-            for k in 0..st.attacks(i) {
-                nodes.push(Node {
-                    uav: i,
-                    k,
-                    target: st.plans[i].get(k).copied(),
-                });
-            }
-        }
+    fn new(st: &'s State<'a>, lists: Option<&'s Lists>) -> Self {
+        let nodes = nodes_of(st);
         let n = nodes.len();
-        let w_over_q = nodes
-            .iter()
-            .map(|x| x.target.map_or(0.0, |b| st.w[b] * st.inv_q(x.uav, b)))
-            .collect();
-        let w_at = nodes
-            .iter()
-            .map(|x| x.target.map_or(0.0, |b| st.w[b]))
-            .collect();
+        let (w_over_q, w_at) = node_weights(st, &nodes);
         Graph {
             st,
+            diff: lists.and_then(|l| l.diff(st, &nodes)),
             nodes,
             moves_to: (0..n).map(|_| OnceCell::new()).collect(),
             drops: (0..n).map(|_| OnceCell::new()).collect(),
@@ -129,23 +211,14 @@ impl<'s, 'a> Graph<'s, 'a> {
         let node = self.nodes[u];
         let spare = node.target.is_none();
         self.shared[2 * node.uav + usize::from(spare)].get_or_init(|| {
-            let st = self.st;
-            let i = node.uav;
-            let nv = st.n_targets();
-            let q = &st.q_row(i)[..nv];
-            let mut arcs: Vec<(f64, u32)> = Vec::with_capacity(self.nodes.len());
-            for (x, other) in self.nodes.iter().enumerate() {
-                if other.uav == i {
-                    continue;
-                }
-                match other.target {
-                    Some(b) => arcs.push((self.w_over_q[x] * q[b] - self.w_at[x], x as u32)),
-                    // A task of a free UAV can always be dropped.
-                    None if !spare => arcs.push((0.0, x as u32)),
-                    None => {}
-                }
-            }
-            cheapest(arcs)
+            let weights = (&self.w_over_q[..], &self.w_at[..]);
+            let patched = self
+                .diff
+                .as_ref()
+                .and_then(|d| d.shared(self.st, &self.nodes, weights, node.uav, spare, OUT_ARCS));
+            patched.unwrap_or_else(|| {
+                shared_arcs(self.st, &self.nodes, weights, node.uav, spare, OUT_ARCS).0
+            })
         })
     }
 
@@ -185,19 +258,23 @@ impl<'s, 'a> Graph<'s, 'a> {
         let key = if free { self.nodes.len() + n.uav } else { x };
         self.sinks[key].get_or_init(|| {
             let st = self.st;
-            let keep = SINKS + usize::from(free);
-            let mut best: Vec<(f64, usize)> = Vec::with_capacity(keep + 1);
+            if free {
+                let keep = SINKS + 1;
+                let patched = self.diff.as_ref().and_then(|d| d.sinks(st, n.uav, keep));
+                return patched.unwrap_or_else(|| free_sinks(st, n.uav, keep).0);
+            }
+            let mut best: Vec<(f64, usize)> = Vec::with_capacity(SINKS + 1);
             for (b, q) in st.q_row(n.uav).iter().enumerate() {
-                if !free && Some(b) == n.target {
+                if Some(b) == n.target {
                     continue;
                 }
                 let c = st.w[b] * (q - 1.0);
-                if best.len() == keep && c >= best[keep - 1].0 || !self.moves_to(x, b) {
+                if best.len() == SINKS && c >= best[SINKS - 1].0 || !self.moves_to(x, b) {
                     continue;
                 }
                 let at = best.partition_point(|e| e.0 <= c);
                 best.insert(at, (c, b));
-                best.truncate(keep);
+                best.truncate(SINKS);
             }
             best
         })
@@ -210,11 +287,9 @@ impl<'s, 'a> Graph<'s, 'a> {
         }
         self.out[u].get_or_init(|| {
             let n = self.nodes.len() + 1;
-            cheapest(
-                (0..n)
-                    .filter_map(|w| self.arc(u, w).map(|c| (c, w as u32)))
-                    .collect(),
-            )
+            let mut arcs = Vec::with_capacity(n);
+            arcs.extend((0..n).filter_map(|w| self.arc(u, w).map(|c| (c, w as u32))));
+            cheapest(arcs, OUT_ARCS)
         })
     }
 
@@ -386,13 +461,14 @@ impl<'s, 'a> Graph<'s, 'a> {
     }
 }
 
-/// The [`OUT_ARCS`] cheapest of `arcs`, cheapest first.
-fn cheapest(mut arcs: Vec<(f64, u32)>) -> Vec<(f64, u32)> {
-    if arcs.len() > OUT_ARCS {
-        arcs.select_nth_unstable_by(OUT_ARCS, |a, b| a.0.total_cmp(&b.0));
-        arcs.truncate(OUT_ARCS);
+/// The `limit` cheapest of `arcs`, cheapest first (ties: the lower node).
+pub(super) fn cheapest(mut arcs: Vec<(f64, u32)>, limit: usize) -> Vec<(f64, u32)> {
+    let order = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+    if arcs.len() > limit {
+        arcs.select_nth_unstable_by(limit, order);
+        arcs.truncate(limit);
     }
-    arcs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    arcs.sort_unstable_by(order);
     arcs
 }
 
@@ -401,11 +477,12 @@ fn cheapest(mut arcs: Vec<(f64, u32)>) -> Vec<(f64, u32)> {
 /// check. With `near` (a flag per target), only cycles through those targets are sought.
 pub(crate) fn improve_by_cycle(
     st: &mut State,
+    lists: Option<&Lists>,
     min_gain: f64,
     near: Option<&[bool]>,
 ) -> Option<Vec<usize>> {
     let moves: Vec<Vec<(usize, Vec<usize>)>> = {
-        let graph = Graph::new(st);
+        let graph = Graph::new(st, lists);
         graph
             .negative_cycles(min_gain, near)
             .iter()

@@ -113,18 +113,27 @@ pub(crate) fn settle(st: &mut State, dirty: &mut Vec<usize>, touched: &mut [bool
         touched[j] = true;
     }
     let mut candidates: Vec<(f64, Move)> = Vec::new();
+    // 1 / q of every task, in plan order: the random reads of the q table, once per settle.
+    let inv_of = |st: &State, i: usize| -> Vec<f64> {
+        st.plans[i].iter().map(|&a| st.inv_q(i, a)).collect()
+    };
+    let mut inv_at: Vec<Vec<f64>> = (0..st.n_uavs()).map(|i| inv_of(st, i)).collect();
     while let Some(j) = dirty.pop() {
         queued[j] = false;
         candidates.clear();
-        moves_at(st, j, min_gain, &mut candidates);
-        candidates.sort_by(|x, y| x.0.total_cmp(&y.0));
-        for &(_, m) in candidates.iter().take(TRIES) {
+        moves_at(st, &inv_at, j, min_gain, &mut candidates);
+        best_first(&mut candidates, TRIES);
+        for &(_, m) in &candidates {
             let Some(changes) = m.plans(st) else { continue };
             let moved: Vec<usize> = changes
                 .iter()
                 .flat_map(|(i, plan)| st.plans[*i].iter().chain(plan).copied())
                 .collect();
+            let uavs: Vec<usize> = changes.iter().map(|c| c.0).collect();
             if st.try_plans(changes, min_gain).is_some() {
+                for i in uavs {
+                    inv_at[i] = inv_of(st, i);
+                }
                 for t in moved {
                     touched[t] = true;
                     if !queued[t] {
@@ -136,6 +145,19 @@ pub(crate) fn settle(st: &mut State, dirty: &mut Vec<usize>, touched: &mut [bool
             }
         }
     }
+}
+
+/// Keeps the `k` cheapest moves, cheapest first (ties: the one found first), in O(moves).
+fn best_first(moves: &mut Vec<(f64, Move)>, k: usize) {
+    let order = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+    let mut keyed: Vec<(f64, usize)> = moves.iter().enumerate().map(|(i, m)| (m.0, i)).collect();
+    if keyed.len() > k {
+        keyed.select_nth_unstable_by(k - 1, order);
+        keyed.truncate(k);
+    }
+    keyed.sort_unstable_by(order);
+    let kept: Vec<(f64, Move)> = keyed.iter().map(|&(_, i)| moves[i]).collect();
+    *moves = kept;
 }
 
 /// A move of [`settle`]: attack `k` of `uav` to `target`, or two attacks exchanged.
@@ -167,12 +189,13 @@ impl Move {
     }
 }
 
-/// Improving moves that touch target j, with their changes of the surviving value.
-fn moves_at(st: &State, j: usize, min_gain: f64, out: &mut Vec<(f64, Move)>) {
+/// Improving moves that touch target j, with their changes of the surviving value;
+/// `inv_at[i][k]` is 1 / q of UAV i's task k.
+fn moves_at(st: &State, inv_at: &[Vec<f64>], j: usize, min_gain: f64, out: &mut Vec<(f64, Move)>) {
     let nv = st.n_targets();
     let wj = st.w[j];
     // Onto j: a task from elsewhere, or a spare attack (one per UAV is enough).
-    for i in 0..st.n_uavs() {
+    for (i, inv) in inv_at.iter().enumerate() {
         let plan = &st.plans[i];
         let arrive = wj * (st.q(i, j) - 1.0);
         if plan.len() < st.attacks(i) && arrive < -min_gain {
@@ -189,7 +212,7 @@ fn moves_at(st: &State, j: usize, min_gain: f64, out: &mut Vec<(f64, Move)>) {
             if a == j {
                 continue;
             }
-            let d = st.w[a] * (st.inv_q(i, a) - 1.0) + arrive;
+            let d = st.w[a] * (inv[k] - 1.0) + arrive;
             if d < -min_gain {
                 out.push((
                     d,
@@ -225,7 +248,7 @@ fn moves_at(st: &State, j: usize, min_gain: f64, out: &mut Vec<(f64, Move)>) {
                     if b == j {
                         continue;
                     }
-                    let d = stay + st.w[b] * (st.q(i, b) * st.inv_q(i2, b) - 1.0);
+                    let d = stay + st.w[b] * (st.q(i, b) * inv_at[i2][k2] - 1.0);
                     if d < -min_gain {
                         out.push((
                             d,

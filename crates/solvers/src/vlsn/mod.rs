@@ -9,8 +9,15 @@
 //! gone without a better solution, [`KICK_LEVELS`]), the cheap moves settle the targets
 //! that changed, the cycles through those targets follow (every [`FULL_EVERY`]-th kick: cycles
 //! anywhere), and the better of the two solutions is kept (a better one goes through the whole
-//! graph's cycles too), until [`STALE_KICKS_PER_SLOT`] kicks per attack slot in a row found
-//! nothing better or the time budget is spent.
+//! graph's cycles too). After [`STALE_KICKS_PER_SLOT`] kicks per attack slot in a row found
+//! nothing better, it restarts from its best solution with most attacks sent elsewhere
+//! ([`RESTARTS`] times; the best solution of all restarts is returned), then stops; or it
+//! stops when the time budget is spent.
+//!
+//! The improvement graphs of the kicked solutions differ from the best solution's in a few
+//! targets, so the free UAVs' candidate lists of the best solution are kept and patched
+//! ([`lists`]) instead of computed afresh for every graph: the same lists, at a fraction of
+//! the cost, where they are most of a graph's.
 //!
 //! Every move is checked against the UAV model before it is applied (attacks, and the flight
 //! budget in an order that fits, [`crate::polish`]'s `arrange`), and applied only if it
@@ -19,6 +26,7 @@
 //! whenever the search stops on its kick count rather than on its clock.
 
 mod cycles;
+mod lists;
 mod local;
 mod state;
 
@@ -29,12 +37,19 @@ use rand_chacha::ChaCha8Rng;
 use uav_model::{Scenario, Solution};
 
 use crate::{Greedy, SolveError, Solver};
+use lists::Lists;
 use state::{State, Tables};
 
 /// Kicks in a row without a better solution after which the search stops, per attack slot
 /// of the swarm (at least [`MIN_STALE_KICKS`]): a larger swarm has more to try.
 pub const STALE_KICKS_PER_SLOT: usize = 25;
 pub const MIN_STALE_KICKS: usize = 200;
+
+/// Restarts after the stale-kick limit, each from the last one's best solution with a large
+/// share of its attacks sent elsewhere (a kick of strength slots / [`RESTART_SHARE`]: 2/7 to
+/// 5/7 of the attack slots), before the search stops.
+const RESTARTS: usize = 2;
+const RESTART_SHARE: usize = 7;
 
 /// One kick in this many looks for cycles anywhere in the improvement graph, the others only
 /// through the targets the kick changed (a search of the whole graph costs O(attacks^2)).
@@ -71,12 +86,32 @@ pub fn search(s: &Scenario, start: &Solution, budget: Duration, seed: u64) -> So
         && (local::relocate_pass(&mut best, min_gain) | local::swap_pass(&mut best, min_gain))
     {}
     let mut touched = vec![false; s.n_targets()];
-    by_cycles(&mut best, None, &mut touched, min_gain, deadline);
+    by_cycles(&mut best, None, None, &mut touched, min_gain, deadline);
+    // The candidate lists of the best solution, for the graphs of the kicked ones near it.
+    let mut lists = Lists::new(&best);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let slots: usize = s.uavs.iter().map(|u| u.attacks as usize).sum();
     let stale_limit = (STALE_KICKS_PER_SLOT * slots).max(MIN_STALE_KICKS);
-    let (mut stale, mut kicks) = (0, 0);
-    while stale < stale_limit && Instant::now() < deadline {
+    let (mut stale, mut kicks, mut restarts) = (0, 0, 0);
+    // The best solution of every restart; `best` is the current restart's.
+    let mut record = best.clone();
+    while Instant::now() < deadline {
+        if stale == stale_limit {
+            if restarts == RESTARTS {
+                break;
+            }
+            // A restart: a large share of the attacks go elsewhere, then the descent.
+            restarts += 1;
+            if best.surviving() < record.surviving() {
+                record = best.clone();
+            }
+            let mut dirty = kick(&mut best, (slots / RESTART_SHARE).max(1), &mut rng);
+            touched.iter_mut().for_each(|t| *t = false);
+            local::settle(&mut best, &mut dirty, &mut touched, min_gain);
+            by_cycles(&mut best, None, None, &mut touched, min_gain, deadline);
+            lists = Lists::new(&best);
+            stale = 0;
+        }
         let mut trial = best.clone();
         // The longer the search goes without a better solution, the larger its kicks.
         let strength = 1 + KICK_LEVELS * stale / stale_limit;
@@ -88,34 +123,47 @@ pub fn search(s: &Scenario, start: &Solution, budget: Duration, seed: u64) -> So
         let near = (kicks % FULL_EVERY != 0).then(|| touched.clone());
         by_cycles(
             &mut trial,
+            Some(&lists),
             near.as_deref(),
             &mut touched,
             min_gain,
             deadline,
         );
         if trial.surviving() < best.surviving() - min_gain {
-            by_cycles(&mut trial, None, &mut touched, min_gain, deadline);
+            by_cycles(
+                &mut trial,
+                Some(&lists),
+                None,
+                &mut touched,
+                min_gain,
+                deadline,
+            );
             best = trial;
+            lists = Lists::new(&best);
             stale = 0;
         } else {
             stale += 1;
         }
     }
-    best.solution()
+    if best.surviving() < record.surviving() {
+        record = best;
+    }
+    record.solution()
 }
 
 /// Cyclic transfers and ejection chains (through the `near` targets, where given), each
 /// followed by the cheap moves around the targets it touched, until the improvement graph
-/// has no such negative cycle left.
+/// has no such negative cycle left. `lists` are those of a state near `st`, where kept.
 fn by_cycles(
     st: &mut State,
+    lists: Option<&Lists>,
     near: Option<&[bool]>,
     touched: &mut [bool],
     min_gain: f64,
     deadline: Instant,
 ) {
     while Instant::now() < deadline {
-        let Some(mut dirty) = cycles::improve_by_cycle(st, min_gain, near) else {
+        let Some(mut dirty) = cycles::improve_by_cycle(st, lists, min_gain, near) else {
             break;
         };
         local::settle(st, &mut dirty, touched, min_gain);

@@ -1,0 +1,261 @@
+//! The candidate lists of the free UAVs (their best sink targets, their cheapest arcs) kept
+//! for one reference state, the search's best solution, and patched for the states near it.
+//!
+//! Most of an improvement graph's cost is these lists: O(targets) and O(attacks) per UAV
+//! it visits. A kick changes a few targets, so a list of the reference, a few entries longer
+//! than the graph keeps ([`MARGIN`]), holds all but those few entries of the list of the
+//! kicked state: [`Diff`] drops the entries whose target or surviving value changed and adds
+//! those entries anew, O(list + changes) per UAV. The patched list is the list the graph
+//! would compute from scratch (ties broken alike), or it is not used.
+
+use super::cycles::{
+    Node, OUT_ARCS, SINKS, free_sinks, node_weights, nodes_of, shared_arc, shared_arcs,
+};
+use super::state::State;
+
+/// Entries kept beyond what a graph uses, for the ones a kick changes.
+const MARGIN: usize = 24;
+
+/// A list of the reference and whether it holds every candidate.
+type Kept<T> = Option<(Vec<T>, bool)>;
+
+/// The free UAVs' lists of a reference state.
+pub(crate) struct Lists {
+    w: Vec<f64>,
+    targets: Vec<Option<usize>>,
+    /// Per UAV (free ones only): its best sink targets.
+    sinks: Vec<Kept<(f64, usize)>>,
+    /// Per UAV and kind of node (task, spare; free UAVs only): its cheapest arcs.
+    shared: Vec<Kept<(f64, u32)>>,
+}
+
+impl Lists {
+    pub fn new(st: &State) -> Self {
+        let nodes = nodes_of(st);
+        let (w_over_q, w_at) = node_weights(st, &nodes);
+        let weights = (&w_over_q[..], &w_at[..]);
+        let nu = st.n_uavs();
+        let mut sinks = vec![None; nu];
+        let mut shared = vec![None; 2 * nu];
+        for i in (0..nu).filter(|&i| st.free(i)) {
+            sinks[i] = Some(free_sinks(st, i, SINKS + 1 + MARGIN));
+            let limit = OUT_ARCS + MARGIN;
+            if !st.plans[i].is_empty() {
+                shared[2 * i] = Some(shared_arcs(st, &nodes, weights, i, false, limit));
+            }
+            if st.plans[i].len() < st.attacks(i) {
+                shared[2 * i + 1] = Some(shared_arcs(st, &nodes, weights, i, true, limit));
+            }
+        }
+        Lists {
+            w: st.w.clone(),
+            targets: nodes.iter().map(|x| x.target).collect(),
+            sinks,
+            shared,
+        }
+    }
+
+    /// How `st` (with these nodes) differs from the reference; `None` where it differs in
+    /// more than a quarter of its nodes, and patching would not pay.
+    pub fn diff(&self, st: &State, nodes: &[Node]) -> Option<Diff<'_>> {
+        let changed: Vec<bool> =
+            st.w.iter()
+                .zip(&self.w)
+                .map(|(a, b)| a.to_bits() != b.to_bits())
+                .collect();
+        let dirty_node: Vec<bool> = nodes
+            .iter()
+            .zip(&self.targets)
+            .map(|(x, &was)| x.target != was || x.target.is_some_and(|b| changed[b]))
+            .collect();
+        let dirty_nodes: Vec<u32> = (0..nodes.len() as u32)
+            .filter(|&x| dirty_node[x as usize])
+            .collect();
+        if 4 * dirty_nodes.len() > nodes.len() {
+            return None;
+        }
+        Some(Diff {
+            lists: self,
+            dirty_targets: (0..changed.len()).filter(|&b| changed[b]).collect(),
+            changed,
+            dirty_node,
+            dirty_nodes,
+        })
+    }
+}
+
+/// What changed between the reference and a state near it.
+pub(crate) struct Diff<'l> {
+    lists: &'l Lists,
+    /// Per target: whether its surviving value changed; the ones that did.
+    changed: Vec<bool>,
+    dirty_targets: Vec<usize>,
+    /// Per node: whether its target or that target's surviving value changed; the ones that
+    /// did.
+    dirty_node: Vec<bool>,
+    dirty_nodes: Vec<u32>,
+}
+
+impl Diff<'_> {
+    /// Free UAV i's `keep` best sinks in `st`, from the reference's; `None` where too many of
+    /// the reference's changed.
+    pub fn sinks(&self, st: &State, i: usize, keep: usize) -> Option<Vec<(f64, usize)>> {
+        let (kept, all) = self.lists.sinks[i].as_ref()?;
+        let mut list: Vec<(f64, usize)> = Vec::with_capacity(kept.len());
+        list.extend(kept.iter().filter(|&&(_, b)| !self.changed[b]));
+        if !all && list.len() < keep {
+            return None;
+        }
+        let q = st.q_row(i);
+        let mut fresh = Vec::with_capacity(self.dirty_targets.len());
+        fresh.extend(
+            self.dirty_targets
+                .iter()
+                .map(|&b| (st.w[b] * (q[b] - 1.0), b)),
+        );
+        Some(merge(list, fresh, keep))
+    }
+
+    /// The `limit` cheapest arcs of a node of free UAV i (a spare one with `spare`) in `st`,
+    /// from the reference's; `None` where too many of the reference's changed.
+    pub fn shared(
+        &self,
+        st: &State,
+        nodes: &[Node],
+        (w_over_q, w_at): (&[f64], &[f64]),
+        i: usize,
+        spare: bool,
+        limit: usize,
+    ) -> Option<Vec<(f64, u32)>> {
+        let (kept, all) = self.lists.shared[2 * i + usize::from(spare)].as_ref()?;
+        let mut list: Vec<(f64, u32)> = Vec::with_capacity(kept.len());
+        list.extend(kept.iter().filter(|&&(_, x)| !self.dirty_node[x as usize]));
+        if !all && list.len() < limit {
+            return None;
+        }
+        let q = st.q_row(i);
+        let mut fresh = Vec::with_capacity(self.dirty_nodes.len());
+        fresh.extend(self.dirty_nodes.iter().filter_map(|&x| {
+            shared_arc(nodes, w_over_q, w_at, q, i, spare, x as usize).map(|c| (c, x))
+        }));
+        Some(merge(list, fresh, limit))
+    }
+}
+
+/// The `limit` cheapest of a sorted list and some fresh entries, cheapest first (ties: the
+/// lower id), as a sort of them all would give: the fresh ones are sorted, then merged.
+fn merge<T: Copy + Ord>(
+    kept: Vec<(f64, T)>,
+    mut fresh: Vec<(f64, T)>,
+    limit: usize,
+) -> Vec<(f64, T)> {
+    let order = |a: &(f64, T), b: &(f64, T)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+    // A fresh entry past the limit-th kept one never makes the list.
+    if let Some(last) = kept.get(limit.wrapping_sub(1)) {
+        fresh.retain(|e| order(e, last).is_lt());
+    }
+    fresh.sort_unstable_by(order);
+    let mut out = Vec::with_capacity(limit.min(kept.len() + fresh.len()));
+    let (mut a, mut b) = (kept.into_iter().peekable(), fresh.into_iter().peekable());
+    while out.len() < limit {
+        let next = match (a.peek(), b.peek()) {
+            (Some(x), Some(y)) if order(x, y).is_le() => a.next(),
+            (Some(_), Some(_)) => b.next(),
+            (Some(_), None) => a.next(),
+            (None, _) => b.next(),
+        };
+        let Some(next) = next else { break };
+        out.push(next);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use uav_model::Solution;
+
+    use super::*;
+    use crate::vlsn::state::Tables;
+
+    /// A WTA instance (every UAV free) of `w` weapons with `mu` attacks each and 2w targets.
+    fn wta(w: usize, mu: u32, rng: &mut ChaCha8Rng) -> uav_model::Scenario {
+        let mut text = format!("{w} {} {mu}\n", 2 * w);
+        for _ in 0..2 * w {
+            text += &format!("{}\n", rng.random_range(1..=100));
+        }
+        for i in 0..w {
+            for j in 0..2 * w {
+                text += &format!("{i} {j} {}\n", rng.random::<f64>());
+            }
+        }
+        uav_model::io::wta_from_str(std::path::Path::new("t.txt"), "t", &text).unwrap()
+    }
+
+    /// A random plan for every UAV, some attacks left spare.
+    fn random_plans(s: &uav_model::Scenario, rng: &mut ChaCha8Rng) -> Solution {
+        let plans = s
+            .uavs
+            .iter()
+            .map(|u| {
+                let n = rng.random_range(0..=u.attacks as usize);
+                (0..n).map(|_| rng.random_range(0..s.n_targets())).collect()
+            })
+            .collect();
+        Solution::new(plans)
+    }
+
+    /// Wherever a patched list is given, it is the list the graph computes from scratch.
+    #[test]
+    fn patched_lists_are_the_lists_computed_afresh() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (mut patched, mut fell_back) = (0, 0);
+        for round in 0..40 {
+            let s = wta(30, 1 + round % 3, &mut rng);
+            let tables = Tables::new(&s);
+            let reference = State::new(&s, &tables, &random_plans(&s, &mut rng));
+            let lists = Lists::new(&reference);
+            let mut near = reference.clone();
+            for _ in 0..rng.random_range(1..=6) {
+                let i = rng.random_range(0..s.n_uavs());
+                let k = rng.random_range(0..near.attacks(i));
+                let to = rng
+                    .random_bool(0.9)
+                    .then(|| rng.random_range(0..s.n_targets()));
+                if let Some(plan) = near.changed(i, k, to) {
+                    near.set_plan(i, plan);
+                }
+            }
+            let nodes = nodes_of(&near);
+            let (w_over_q, w_at) = node_weights(&near, &nodes);
+            let weights = (&w_over_q[..], &w_at[..]);
+            let Some(diff) = lists.diff(&near, &nodes) else {
+                fell_back += 1;
+                continue;
+            };
+            for i in 0..s.n_uavs() {
+                let keep = SINKS + 1;
+                match diff.sinks(&near, i, keep) {
+                    Some(list) => {
+                        assert_eq!(list, free_sinks(&near, i, keep).0);
+                        patched += 1;
+                    }
+                    None => fell_back += 1,
+                }
+                for spare in [false, true] {
+                    let fresh = shared_arcs(&near, &nodes, weights, i, spare, OUT_ARCS).0;
+                    match diff.shared(&near, &nodes, weights, i, spare, OUT_ARCS) {
+                        Some(list) => {
+                            assert_eq!(list, fresh);
+                            patched += 1;
+                        }
+                        None => fell_back += 1,
+                    }
+                }
+            }
+        }
+        // Both ways are exercised.
+        assert!(patched > 1000 && fell_back > 0, "{patched} {fell_back}");
+    }
+}
