@@ -24,7 +24,9 @@
 
 use std::cell::OnceCell;
 
-use super::lists::{Diff, Lists};
+use super::lists::{
+    Diff, Lists, Node, OUT_ARCS, SINKS, cheapest, free_sinks, node_weights, nodes_of, shared_arcs,
+};
 use super::state::State;
 
 /// The most nodes in a cycle.
@@ -32,113 +34,6 @@ pub(crate) const MAX_NODES: usize = 6;
 
 /// Candidate cycles re-evaluated exactly after a search.
 const CANDIDATES: usize = 16;
-
-/// Arcs kept per node, its cheapest: the paths grow only along these (a candidate list), so a
-/// level of the search costs O(nodes x OUT_ARCS) instead of O(nodes^2).
-pub(super) const OUT_ARCS: usize = 32;
-
-/// Sink targets kept per node, best first (one more for a free UAV, whose list may hold the
-/// node's own target).
-pub(super) const SINKS: usize = 4;
-
-/// A node of the graph: attack slot `k` of `uav`, and its target (`None`: a spare attack).
-#[derive(Clone, Copy)]
-pub(super) struct Node {
-    pub uav: usize,
-    pub k: usize,
-    pub target: Option<usize>,
-}
-
-/// The nodes of a state, every attack slot of every UAV in order: the same indices in every
-/// state of one scenario.
-pub(super) fn nodes_of(st: &State) -> Vec<Node> {
-    let mut nodes = Vec::new();
-    for i in 0..st.n_uavs() {
-        for k in 0..st.attacks(i) {
-            nodes.push(Node {
-                uav: i,
-                k,
-                target: st.plans[i].get(k).copied(),
-            });
-        }
-    }
-    nodes
-}
-
-/// Per node: w_b / q_kb and w_b for a task of UAV k on b (0 for spares), so an arc into it
-/// costs one multiply.
-pub(super) fn node_weights(st: &State, nodes: &[Node]) -> (Vec<f64>, Vec<f64>) {
-    let w_over_q = nodes
-        .iter()
-        .map(|x| x.target.map_or(0.0, |b| st.w[b] * st.inv_q(x.uav, b)))
-        .collect();
-    let w_at = nodes
-        .iter()
-        .map(|x| x.target.map_or(0.0, |b| st.w[b]))
-        .collect();
-    (w_over_q, w_at)
-}
-
-/// The cost of the arc from a node of free UAV `i` (a spare one with `spare`) into node x,
-/// but the one to D: `None` where there is none.
-#[inline]
-pub(super) fn shared_arc(
-    nodes: &[Node],
-    w_over_q: &[f64],
-    w_at: &[f64],
-    q: &[f64],
-    i: usize,
-    spare: bool,
-    x: usize,
-) -> Option<f64> {
-    let other = nodes[x];
-    if other.uav == i {
-        return None;
-    }
-    match other.target {
-        Some(b) => Some(w_over_q[x] * q[b] - w_at[x]),
-        // A task of a free UAV can always be dropped.
-        None if !spare => Some(0.0),
-        None => None,
-    }
-}
-
-/// The `limit` cheapest arcs of [`shared_arc`] into any node, cheapest first, and whether
-/// they are all of them.
-pub(super) fn shared_arcs(
-    st: &State,
-    nodes: &[Node],
-    (w_over_q, w_at): (&[f64], &[f64]),
-    i: usize,
-    spare: bool,
-    limit: usize,
-) -> (Vec<(f64, u32)>, bool) {
-    let q = st.q_row(i);
-    let mut arcs: Vec<(f64, u32)> = Vec::with_capacity(nodes.len());
-    arcs.extend(
-        (0..nodes.len()).filter_map(|x| {
-            shared_arc(nodes, w_over_q, w_at, q, i, spare, x).map(|c| (c, x as u32))
-        }),
-    );
-    let all = arcs.len() <= limit;
-    (cheapest(arcs, limit), all)
-}
-
-/// The `keep` best targets of free UAV i by the change of their surviving value, best first
-/// (ties: the lower target), and whether they are all of them.
-pub(super) fn free_sinks(st: &State, i: usize, keep: usize) -> (Vec<(f64, usize)>, bool) {
-    let mut best: Vec<(f64, usize)> = Vec::with_capacity(keep + 1);
-    for (b, q) in st.q_row(i).iter().enumerate() {
-        let c = st.w[b] * (q - 1.0);
-        if best.len() == keep && c >= best[keep - 1].0 {
-            continue;
-        }
-        let at = best.partition_point(|e| e.0 <= c);
-        best.insert(at, (c, b));
-        best.truncate(keep);
-    }
-    (best, st.n_targets() <= keep)
-}
 
 #[derive(Clone, Copy)]
 struct Path {
@@ -459,17 +354,6 @@ impl<'s, 'a> Graph<'s, 'a> {
         }
         Some(changes)
     }
-}
-
-/// The `limit` cheapest of `arcs`, cheapest first (ties: the lower node).
-pub(super) fn cheapest(mut arcs: Vec<(f64, u32)>, limit: usize) -> Vec<(f64, u32)> {
-    let order = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-    if arcs.len() > limit {
-        arcs.select_nth_unstable_by(limit, order);
-        arcs.truncate(limit);
-    }
-    arcs.sort_unstable_by(order);
-    arcs
 }
 
 /// Finds and applies one improving cyclic transfer or ejection chain, and returns the
