@@ -173,9 +173,14 @@ impl Lists {
         }
     }
 
-    /// How `st` (with these nodes) differs from the reference; `None` where it differs in
-    /// more than a quarter of its nodes, and patching would not pay.
+    /// How `st` (with these nodes) differs from the reference; `None` where no UAV is free
+    /// (nothing is kept), or where it differs in more than a quarter of its nodes, and
+    /// patching would not pay.
     pub fn diff(&self, st: &State, nodes: &[Node]) -> Option<Diff<'_>> {
+        // Every free UAV keeps its sinks; with none, no list could be patched.
+        if self.sinks.iter().all(Option::is_none) {
+            return None;
+        }
         let changed: Vec<bool> =
             st.w.iter()
                 .zip(&self.w)
