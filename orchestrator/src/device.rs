@@ -48,3 +48,15 @@ fn load_cuda() -> bool {
         });
     loaded && tch::Cuda::is_available()
 }
+
+/// Warns where bfloat16 was asked for on a device that only emulates it (no AVX512-BF16,
+/// AMX or Arm BF16), where it runs several times slower than f32; `what` names the work.
+pub fn warn_if_bf16_is_emulated(device: Device, what: &str) {
+    if !uav_policy::native_bf16(device) {
+        tracing::warn!(
+            "{what} in bf16 on a CPU without native bfloat16 (no AVX512-BF16 or AMX): \
+             libtorch emulates it, several times slower than f32 (`precision = \"f32\"` in a \
+             training file, `--precision f32` or `auto` for decoding)"
+        );
+    }
+}

@@ -109,10 +109,16 @@ pub fn write(exp: &Experiment, dir: &Path, wall: f64, finished: bool) -> anyhow:
             seeds.training
         ));
     }
+    let bf16 = uav_policy::native_bf16(tch::Device::Cpu);
     source.push_str(&format!(
-        "{wall:.1} s wall on {cores} cores ({}), libtorch {TORCH_VERSION} on CPU. \
+        "{wall:.1} s wall on {cores} cores ({}, bfloat16 {}), libtorch {TORCH_VERSION} on CPU. \
          The resolved configuration, seeds and machine are in `manifest.json`.",
-        cpu.as_deref().unwrap_or("unknown CPU")
+        cpu.as_deref().unwrap_or("unknown CPU"),
+        if bf16 {
+            "native"
+        } else {
+            "emulated: RL decodes in f32"
+        }
     ));
     let text = std::fs::read_to_string(&exp.file).unwrap_or_default();
     let value = json!({
@@ -138,6 +144,8 @@ pub fn write(exp: &Experiment, dir: &Path, wall: f64, finished: bool) -> anyhow:
             "cpu": cpu,
             "torch": TORCH_VERSION,
             "device": "cpu",
+            // Whether the automatic precision decodes large states in bfloat16 here.
+            "native_bf16": bf16,
         },
     });
     let path = dir.join("manifest.json");

@@ -336,6 +336,9 @@ pub fn train(
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let folder = RunFolder::new(out);
     let checkpoint = folder.checkpoint();
+    if config.precision == TrainPrecision::Bf16 {
+        crate::device::warn_if_bf16_is_emulated(runner.device.resolve()?, "training");
+    }
     if runner.workers == 0 && runner.remote.is_none() {
         tch::set_num_threads(runner.threads.max(1) as i32);
         let device = runner.device.resolve()?;

@@ -7,6 +7,7 @@ pub mod allocator;
 pub mod bf16;
 pub mod decode;
 pub mod denormal;
+pub mod hardware;
 pub mod learn;
 pub mod network;
 pub mod policy;
@@ -16,6 +17,7 @@ pub mod throughput;
 pub mod train;
 
 pub use decode::{Decoding, PolicyCheckpoint, RlSolver, decode, decode_batch};
+pub use hardware::native_bf16;
 pub use network::{CriticNet, PolicyNet};
 pub use policy::{Policy, PolicyError, Precision};
 pub use state::TrainState;

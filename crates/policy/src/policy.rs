@@ -12,6 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use tch::{Device, Kind, Tensor, nn};
 use uav_model::sim::{Env, EnvBatch, FEATURES, FeatureScale, Pair};
 
+use crate::hardware::native_bf16;
 use crate::network::{CriticNet, NetworkConfig, PolicyNet};
 use uav_plan::TrainPrecision;
 
@@ -44,7 +45,8 @@ pub struct Policy {
 pub enum Precision {
     F32,
     Bf16,
-    /// bfloat16 where a forward pass covers at least [`BF16_MIN_PAIRS`] pairs, f32 below.
+    /// bfloat16 where a forward pass covers at least [`BF16_MIN_PAIRS`] pairs on a device
+    /// that computes bfloat16 natively ([`native_bf16`]), f32 everywhere else.
     #[default]
     Auto,
 }
@@ -88,10 +90,12 @@ impl Policy {
     }
 
     /// Chooses the inference precision. A bfloat16 copy of the current weights is made
-    /// here, so call it again after the weights change (training keeps f32 itself).
+    /// here, so call it again after the weights change (training keeps f32 itself). Auto
+    /// makes none where the device would only emulate bfloat16, so it decodes in f32 there.
     pub fn set_precision(&mut self, precision: Precision) -> Result<(), PolicyError> {
         self.precision = precision;
-        if precision == Precision::F32 {
+        let emulated = precision == Precision::Auto && !native_bf16(self.device);
+        if precision == Precision::F32 || emulated {
             self.half = None;
             return Ok(());
         }

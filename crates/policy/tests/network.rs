@@ -7,7 +7,7 @@ use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::sim::{Env, FEATURES, FeatureScale};
 use uav_model::{Scenario, check, effectiveness};
 use uav_policy::policy::{probabilities, state_tensors};
-use uav_policy::{Decoding, NetworkConfig, Policy, Precision, decode, decode_batch};
+use uav_policy::{Decoding, NetworkConfig, Policy, Precision, decode, decode_batch, native_bf16};
 
 fn small() -> NetworkConfig {
     NetworkConfig {
@@ -105,16 +105,22 @@ fn bf16_inference_stays_close_to_f32() {
     p.set_precision(Precision::Bf16).unwrap();
     let half = probabilities(&p, &x, &mask);
     assert_eq!(half.kind(), Kind::Float);
-    let diff = f64::try_from((full - &half).abs().max()).unwrap();
+    let diff = f64::try_from((&full - &half).abs().max()).unwrap();
     assert!(diff < 0.01, "max probability difference {diff}");
-    // Auto keeps f32 on a small state and takes bf16 on a large one.
+    // Auto keeps f32 on a small state and takes bf16 on a large one where the CPU computes
+    // bf16 natively, f32 where it would only emulate it.
     p.set_precision(Precision::Auto).unwrap();
     let (small_x, small_mask) = random_state(1, 10, 3);
     assert!(
         probabilities(&p, &small_x, &small_mask)
             .equal(&tch::no_grad(|| p.net.log_probs(&small_x, &small_mask, false)).exp())
     );
-    assert!(probabilities(&p, &x, &mask).equal(&half));
+    let expected = if native_bf16(Device::Cpu) {
+        &half
+    } else {
+        &full
+    };
+    assert!(probabilities(&p, &x, &mask).equal(expected));
 }
 
 #[test]

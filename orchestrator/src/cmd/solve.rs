@@ -58,7 +58,8 @@ pub struct Args {
     #[arg(long, default_value = "auto")]
     device: crate::device::Choice,
     /// Inference precision of the RL methods: f32, bf16, or auto (bf16 where a forward pass
-    /// covers at least 500 pairs, where it is faster on CPU).
+    /// covers at least 500 pairs and the CPU computes bf16 natively, where it is faster;
+    /// f32 elsewhere).
     #[arg(long, default_value = "auto")]
     precision: uav_policy::Precision,
     /// RL methods: decode up to N instances of one size as one batch (0: all the instances
@@ -127,6 +128,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         },
         precision: args.precision,
     };
+    if args.precision == uav_policy::Precision::Bf16 {
+        crate::device::warn_if_bf16_is_emulated(rl.device, "decoding");
+    }
     let solvers = methods
         .iter()
         .map(|m| {
