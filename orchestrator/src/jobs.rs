@@ -114,6 +114,51 @@ impl Done {
     }
 }
 
+/// The jobs files of a run folder read as they grow, for a waiting process that looks
+/// often: each look parses only the whole lines appended since the last one (a torn last
+/// line waits for its end, and is dropped as [`Done::read`] drops it).
+#[derive(Default)]
+pub struct Follow {
+    /// Bytes of each file taken so far.
+    taken: HashMap<PathBuf, u64>,
+    pub done: Done,
+}
+
+impl Follow {
+    /// Takes what the files gained since the last look; whether there was anything.
+    pub fn look(&mut self, dir: &Path) -> anyhow::Result<bool> {
+        use std::io::{Read, Seek, SeekFrom};
+        let mut grew = false;
+        for path in files(dir) {
+            let at = self.taken.get(&path).copied().unwrap_or(0);
+            let len = std::fs::metadata(&path).map_or(0, |m| m.len());
+            if len < at {
+                // Jobs files are only appended to; one that shrank is read afresh, all of it.
+                *self = Follow::default();
+                return self.look(dir).map(|_| true);
+            }
+            if len == at {
+                continue;
+            }
+            let mut file = std::fs::File::open(&path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            file.seek(SeekFrom::Start(at))?;
+            let mut bytes = Vec::new();
+            file.take(len - at).read_to_end(&mut bytes)?;
+            let Some(end) = bytes.iter().rposition(|&b| b == b'\n') else {
+                continue;
+            };
+            let text = String::from_utf8_lossy(&bytes[..end]);
+            for record in text.lines().filter_map(|l| serde_json::from_str(l).ok()) {
+                self.done.add(record);
+            }
+            self.taken.insert(path, at + end as u64 + 1);
+            grew = true;
+        }
+        Ok(grew)
+    }
+}
+
 /// The named policies the solve jobs use, each once, in name order.
 pub fn used_policies(exp: &Experiment) -> Vec<&str> {
     let mut used: Vec<&str> = exp.solve.iter().filter_map(|j| j.policy()).collect();
@@ -223,5 +268,50 @@ mod tests {
         names.sort();
         assert_eq!(names, ["a", "b", "c"]);
         assert!(done.records.values().all(|&n| n == 1));
+    }
+
+    #[test]
+    fn following_the_files_as_they_grow_takes_what_reading_them_takes() {
+        let dir = tempfile::tempdir().unwrap();
+        let policy = |name: &str| Record::Policy {
+            name: name.into(),
+            checkpoint: PathBuf::from("p.safetensors"),
+        };
+        let names = |done: &Done| {
+            let mut n: Vec<String> = done.policies.keys().cloned().collect();
+            n.sort();
+            n
+        };
+        let mut follow = Follow::default();
+        assert!(!follow.look(dir.path()).unwrap());
+        let path = dir.path().join(shard_file(0, 2));
+        JobLog::open(path.clone())
+            .unwrap()
+            .append(&policy("a"))
+            .unwrap();
+        assert!(follow.look(dir.path()).unwrap());
+        assert!(!follow.look(dir.path()).unwrap(), "nothing new");
+        // A record half written waits for its line's end; a torn one is dropped.
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        text.push_str(r#"{"kind":"policy","na"#);
+        std::fs::write(&path, &text).unwrap();
+        assert!(!follow.look(dir.path()).unwrap());
+        JobLog::open(path.clone())
+            .unwrap()
+            .append(&policy("b"))
+            .unwrap();
+        JobLog::open(dir.path().join(shard_file(1, 2)))
+            .unwrap()
+            .append(&policy("c"))
+            .unwrap();
+        assert!(follow.look(dir.path()).unwrap());
+        let read = Done::read(dir.path()).unwrap();
+        assert_eq!(names(&follow.done), ["a", "b", "c"]);
+        assert_eq!(names(&follow.done), names(&read));
+        assert_eq!(follow.done.records, read.records);
+        // A file that shrank is read afresh.
+        std::fs::write(&path, "").unwrap();
+        assert!(follow.look(dir.path()).unwrap());
+        assert_eq!(names(&follow.done), ["c"]);
     }
 }

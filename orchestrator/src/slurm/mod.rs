@@ -15,12 +15,12 @@ mod state;
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 
 use crate::experiment::Experiment;
-use crate::jobs::Done;
+use crate::jobs::{Done, Follow};
 use crate::shard::shards_with;
 pub use queue::ended;
 pub use state::SlurmRun;
@@ -36,7 +36,11 @@ fn missing_shards(exp: &Experiment, batch: usize, count: usize, done: &Done) -> 
     )
 }
 
-/// How often the waiting process looks at the jobs files and the queue.
+/// How often the waiting process looks at the jobs files (reading only what they gained),
+/// so that the reports start as soon as the last job's record is written, not when Slurm
+/// has seen its task end.
+const LOOK: Duration = Duration::from_millis(50);
+/// How often it asks the queue.
 const POLL: Duration = Duration::from_millis(500);
 
 /// The Slurm options of `orchestrator run`.
@@ -228,24 +232,30 @@ fn wait(exp: &Experiment, dir: &Path, run: &SlurmRun, stop: &AtomicBool) -> anyh
     let total = (exp.train.len() + exp.solve.len()) as u64;
     let bar = crate::progress::Progress::new("slurm", "jobs", total);
     let ids = run.job_ids();
+    let mut follow = Follow::default();
+    let mut asked: Option<Instant> = None;
     loop {
-        let done = Done::read(dir)?;
-        let (train, solve) = done.missing(exp);
-        bar.set(total - (train + solve) as u64);
-        let states = match queue::states(&ids) {
-            Ok(states) => states,
-            Err(e) => {
-                // The queue is the one word on whether tasks are left: ask again.
-                bar.set_message(format!("{e:#}; asking again"));
-                std::thread::sleep(POLL);
-                continue;
+        if follow.look(dir)? {
+            let (train, solve) = follow.done.missing(exp);
+            bar.set(total - (train + solve) as u64);
+            if train + solve == 0 {
+                break;
             }
-        };
-        let pending = states.values().filter(|s| s.as_str() == "PENDING").count();
-        let running = states.values().filter(|s| !ended(s)).count() - pending;
-        bar.set_message(format!("{running} tasks running, {pending} pending"));
-        if states.values().all(|s| ended(s)) {
-            break;
+        }
+        if asked.is_none_or(|t| t.elapsed() >= POLL) {
+            asked = Some(Instant::now());
+            match queue::states(&ids) {
+                Ok(states) => {
+                    let pending = states.values().filter(|s| s.as_str() == "PENDING").count();
+                    let running = states.values().filter(|s| !ended(s)).count() - pending;
+                    bar.set_message(format!("{running} tasks running, {pending} pending"));
+                    if states.values().all(|s| ended(s)) {
+                        break;
+                    }
+                }
+                // The queue is the one word on whether tasks are left: ask again.
+                Err(e) => bar.set_message(format!("{e:#}; asking again")),
+            }
         }
         if stop.load(Ordering::Relaxed) {
             bar.finish();
@@ -257,7 +267,7 @@ fn wait(exp: &Experiment, dir: &Path, run: &SlurmRun, stop: &AtomicBool) -> anyh
             );
             return Ok(Waited::Stopped);
         }
-        std::thread::sleep(POLL);
+        std::thread::sleep(LOOK);
     }
     bar.finish();
     let unfinished = unfinished(exp, dir, run)?;
@@ -274,8 +284,12 @@ fn wait(exp: &Experiment, dir: &Path, run: &SlurmRun, stop: &AtomicBool) -> anyh
 /// its last known state and its log.
 pub fn unfinished(exp: &Experiment, dir: &Path, run: &SlurmRun) -> anyhow::Result<Vec<String>> {
     let done = Done::read(dir)?;
-    let ids = run.job_ids();
-    let states = queue::states(&ids)?;
+    let missing = done.missing_policies(exp);
+    let shards = missing_shards(exp, run.batch, run.shards, &done);
+    if missing.is_empty() && shards.is_empty() {
+        return Ok(Vec::new());
+    }
+    let states = queue::states(&run.job_ids())?;
     let mut lines = Vec::new();
     let describe = |what: String, k: Option<usize>| -> Option<String> {
         let submission = run.newest(k)?;
@@ -291,14 +305,13 @@ pub fn unfinished(exp: &Experiment, dir: &Path, run: &SlurmRun) -> anyhow::Resul
             format!("{what}: Slurm job {task}, {state}; it never started (no log)")
         })
     };
-    let missing = done.missing_policies(exp);
     if !missing.is_empty() {
         lines.extend(describe(
             format!("named policies not trained ({})", missing.join(", ")),
             None,
         ));
     }
-    for k in missing_shards(exp, run.batch, run.shards, &done) {
+    for k in shards {
         lines.push(
             describe(
                 format!("shard {k}/{} has jobs missing", run.shards),
