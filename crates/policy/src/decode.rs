@@ -5,6 +5,7 @@
 //! rollout j to start with the policy's j-th most probable feasible first pair and goes on
 //! greedily, so its K rollouts are K distinct greedy solutions.
 
+use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -197,6 +198,10 @@ fn decode_one_size(
     let mut rewards = vec![0.0; owner.len()];
     let mut actions = vec![pair_at(0); owner.len()];
     let mut open: Vec<Vec<usize>> = vec![Vec::new(); n];
+    // Each open rollout's stand-in (the first of its instance in the same state), and each
+    // stand-in's row in the forward pass.
+    let mut same_as = vec![0; owner.len()];
+    let mut row_of = vec![0; owner.len()];
     let mut first_step = true;
     while !batch.all_done() {
         open.iter_mut().for_each(Vec::clear);
@@ -209,25 +214,33 @@ fn decode_one_size(
             }
         }
         first_step = false;
+        let distinct = distinct_states(&batch, &open, &mut same_as);
         for_each_precision(
             policy,
             &batch,
-            &open,
+            &distinct,
             &mut input,
-            |members, rows, log_p| match decoding {
-                Decoding::Greedy | Decoding::MultiStart(_) => {
-                    let picked = pairs_of(&log_p.argmax(-1, false), n_targets);
-                    for (&r, a) in rows.iter().zip(picked) {
-                        actions[r] = a;
-                    }
+            |members, rows, log_p| {
+                for (k, &r) in rows.iter().enumerate() {
+                    row_of[r] = k;
                 }
-                Decoding::Sample(_) => {
-                    let probs = float_rows(&log_p.exp());
-                    let mut row = probs.chunks_exact(pairs);
-                    for &i in members {
-                        for &r in &open[i] {
-                            let p = row.next().expect("a row per open rollout");
-                            actions[r] = pair_at(sample_index(p, &mut rngs[i]));
+                match decoding {
+                    Decoding::Greedy | Decoding::MultiStart(_) => {
+                        let picked = pairs_of(&log_p.argmax(-1, false), n_targets);
+                        for &i in members {
+                            for &r in &open[i] {
+                                actions[r] = picked[row_of[same_as[r]]];
+                            }
+                        }
+                    }
+                    Decoding::Sample(_) => {
+                        let probs = float_rows(&log_p.exp());
+                        for &i in members {
+                            for &r in &open[i] {
+                                let k = row_of[same_as[r]];
+                                let p = &probs[k * pairs..(k + 1) * pairs];
+                                actions[r] = pair_at(sample_index(p, &mut rngs[i]));
+                            }
                         }
                     }
                 }
@@ -247,6 +260,39 @@ fn decode_one_size(
                 .map(|e| e.solution())
                 .max_by(|a, b| effectiveness(s, a).total_cmp(&effectiveness(s, b)))
                 .expect("at least one rollout")
+        })
+        .collect()
+}
+
+/// The rollouts of `open[i]` in distinct states, for each instance i, and `same_as[r]`: the
+/// first rollout of its instance in the state of rollout r.
+///
+/// Rollouts of an instance that took the same actions in the same order are in the same
+/// state (the environment is deterministic), so the policy gives them the same
+/// probabilities and runs once for all of them. Sampling with K rollouts starts all K in
+/// one state, and a confident policy keeps many together for several steps. Each rollout
+/// still draws from its instance's stream in its own turn, so the plans are those of one
+/// forward pass per rollout, up to the last bits of libtorch's arithmetic over a batch of
+/// another size.
+fn distinct_states(
+    batch: &EnvBatch,
+    open: &[Vec<usize>],
+    same_as: &mut [usize],
+) -> Vec<Vec<usize>> {
+    let envs = batch.envs();
+    let mut first: HashMap<&[Pair], usize> = HashMap::new();
+    open.iter()
+        .map(|rollouts| {
+            first.clear();
+            let mut distinct = Vec::new();
+            for &r in rollouts {
+                let stand_in = *first.entry(envs[r].actions()).or_insert_with(|| {
+                    distinct.push(r);
+                    r
+                });
+                same_as[r] = stand_in;
+            }
+            distinct
         })
         .collect()
 }
@@ -328,4 +374,50 @@ pub fn first_pairs(policy: &Policy, scenarios: &[&Scenario], k: usize) -> Vec<Ve
         }
     });
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use uav_model::generator::{GeneratorConfig, generate};
+
+    #[test]
+    fn rollouts_that_took_the_same_actions_share_one_forward_pass() {
+        let a = generate(&GeneratorConfig::paper(6, 3), 1);
+        let b = generate(&GeneratorConfig::paper(6, 3), 2);
+        let mut batch = EnvBatch::new([&a, &a, &a, &a, &b, &b]);
+        let feasible = |r: usize, batch: &EnvBatch| -> Vec<Pair> {
+            let env = &batch.envs()[r];
+            let n = env.scenario().n_targets();
+            (0..env.mask().len())
+                .filter(|&k| env.mask()[k])
+                .map(|k| Pair {
+                    uav: k / n,
+                    target: k % n,
+                })
+                .collect()
+        };
+        let p = feasible(0, &batch)[0];
+        let q = *feasible(0, &batch)
+            .iter()
+            .find(|q| q.uav != p.uav && q.target != p.target)
+            .expect("a pair of another UAV and target");
+        // Instance a: rollouts 0, 1 and 3 take p then q, rollout 2 takes q then p (the same
+        // pairs in another order, which counts as another state). Instance b's rollouts 4
+        // and 5 take the same pairs.
+        let mut rewards = vec![0.0; 6];
+        for (x, y) in [(p, q), (q, p)] {
+            let b_pair = feasible(4, &batch)[0];
+            let actions = [x, x, y, x, b_pair, b_pair];
+            batch.step(&actions, &mut rewards).unwrap();
+        }
+        let open = vec![vec![0, 1, 2, 3], vec![4, 5]];
+        let mut same_as = vec![usize::MAX; 6];
+        let distinct = distinct_states(&batch, &open, &mut same_as);
+        assert_eq!(distinct, [vec![0, 2], vec![4]]);
+        assert_eq!(same_as, [0, 0, 2, 0, 4, 4]);
+        // A rollout of one instance never stands in for another instance's.
+        let distinct = distinct_states(&batch, &[vec![1], vec![5]], &mut same_as);
+        assert_eq!(distinct, [vec![1], vec![5]]);
+    }
 }
