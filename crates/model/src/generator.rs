@@ -252,6 +252,20 @@ pub fn type_mix(m: usize) -> [usize; 3] {
     [n1, m - n3 - n1, n3]
 }
 
+/// A random WTA instance like the public ones of Andersen, Pavlikov and Toffolo (2022):
+/// `weapons` weapons of `mu` attacks each, twice as many targets, values uniform in 1..=100,
+/// damage probabilities uniform in [0, 1), drawn from `rng` in that order (values, then p
+/// weapon by weapon). What the search is tuned on, so that the public files stay a test.
+pub fn random_wta(name: &str, weapons: usize, mu: u32, rng: &mut impl Rng) -> Scenario {
+    let values = (0..2 * weapons)
+        .map(|_| rng.random_range(1..=100i32) as f64)
+        .collect();
+    let p = (0..weapons)
+        .map(|_| (0..2 * weapons).map(|_| rng.random::<f64>()).collect())
+        .collect();
+    crate::io::wta_scenario(name, values, p, mu).expect("values and probabilities in range")
+}
+
 /// Generates the scenario for `seed`. The name is `{M}x{N}-s{seed}`.
 pub fn generate(config: &GeneratorConfig, seed: u64) -> Scenario {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -313,6 +327,26 @@ fn uniform(rng: &mut ChaCha8Rng, [lo, hi]: [f64; 2]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_random_wta_instance_is_the_public_format_of_its_draws() {
+        let s = random_wta("r", 4, 2, &mut ChaCha8Rng::seed_from_u64(3));
+        assert_eq!((s.n_uavs(), s.n_targets()), (4, 8));
+        assert!(s.uavs.iter().all(|u| u.attacks == 2));
+        // The same draws written as a WTA file read back as the same instance.
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut text = "4 8 2\n".to_string();
+        for _ in 0..8 {
+            text += &format!("{}\n", rng.random_range(1..=100i32));
+        }
+        for i in 0..4 {
+            for j in 0..8 {
+                text += &format!("{i} {j} {}\n", rng.random::<f64>());
+            }
+        }
+        let read = crate::io::wta_from_str(std::path::Path::new("r.txt"), "r", &text).unwrap();
+        assert_eq!(read, s);
+    }
 
     #[test]
     fn type_mix_of_paper_sizes() {

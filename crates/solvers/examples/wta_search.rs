@@ -59,21 +59,11 @@ fn main() {
 }
 
 fn random(spec: &str) -> uav_model::Scenario {
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
     let f: Vec<u64> = spec
         .split(':')
         .map(|x| x.parse().expect("W:MU:SEED"))
         .collect();
-    let (w, mu, seed) = (f[0] as usize, f[1] as u32, f[2]);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut text = format!("{w} {} {mu}\n", 2 * w);
-    for _ in 0..2 * w {
-        text += &format!("{}\n", rng.random_range(1..=100));
-    }
-    for i in 0..w {
-        for j in 0..2 * w {
-            text += &format!("{i} {j} {}\n", rng.random::<f64>());
-        }
-    }
-    uav_model::io::wta_from_str(std::path::Path::new(spec), spec, &text).unwrap()
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(f[2]);
+    uav_model::generator::random_wta(spec, f[0] as usize, f[1] as u32, &mut rng)
 }

@@ -18,7 +18,7 @@ pub use instance::{
 pub use solution::{
     SOLUTION_FORMAT, SolutionFile, read_solution, solution_from_str, write_solution,
 };
-pub use wta::{read_wta, wta_from_str};
+pub use wta::{read_wta, wta_from_str, wta_scenario};
 
 use std::path::Path;
 

@@ -113,7 +113,27 @@ pub fn wta_from_str(path: &Path, name: &str, text: &str) -> Result<Scenario, Fil
         ));
     }
 
-    let uavs = (0..m)
+    wta_scenario(name, targets.iter().map(|t| t.value).collect(), p, mu)
+        .map_err(|e| FileError::field(path, e.field, e.reason))
+}
+
+/// The WTA instance of target values `values` and damage probabilities `p[weapon][target]`,
+/// each weapon with `mu` attacks: a UAV that never has to move.
+pub fn wta_scenario(
+    name: &str,
+    values: Vec<f64>,
+    p: Vec<Vec<f64>>,
+    mu: u32,
+) -> Result<Scenario, crate::InvalidScenario> {
+    let targets = values
+        .into_iter()
+        .map(|value| Target {
+            x: 0.0,
+            y: 0.0,
+            value,
+        })
+        .collect();
+    let uavs = (0..p.len())
         .map(|_| Uav {
             kind: "weapon".into(),
             x: 0.0,
@@ -125,7 +145,6 @@ pub fn wta_from_str(path: &Path, name: &str, text: &str) -> Result<Scenario, Fil
         })
         .collect();
     Scenario::new(name, 1.0, DistanceModel::Sequential, uavs, targets, p)
-        .map_err(|e| FileError::field(path, e.field, e.reason))
 }
 
 #[cfg(test)]

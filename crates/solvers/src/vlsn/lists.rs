@@ -304,16 +304,7 @@ mod tests {
 
     /// A WTA instance (every UAV free) of `w` weapons with `mu` attacks each and 2w targets.
     fn wta(w: usize, mu: u32, rng: &mut ChaCha8Rng) -> uav_model::Scenario {
-        let mut text = format!("{w} {} {mu}\n", 2 * w);
-        for _ in 0..2 * w {
-            text += &format!("{}\n", rng.random_range(1..=100));
-        }
-        for i in 0..w {
-            for j in 0..2 * w {
-                text += &format!("{i} {j} {}\n", rng.random::<f64>());
-            }
-        }
-        uav_model::io::wta_from_str(std::path::Path::new("t.txt"), "t", &text).unwrap()
+        uav_model::generator::random_wta("t", w, mu, rng)
     }
 
     /// A random plan for every UAV, some attacks left spare.
