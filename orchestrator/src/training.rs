@@ -122,7 +122,17 @@ fn default_play_chunk() -> usize {
 }
 
 /// Keys a training file never takes from its `base`: where its own results go.
-const OWN_KEYS: &[&str] = &["out", "checkpoint"];
+/// The keys a training file never takes from its `base`: where its own results go.
+pub const OWN_KEYS: &[&str] = &["out", "checkpoint"];
+
+/// `table`'s keys over `base`'s, less `base`'s [`OWN_KEYS`].
+pub fn over_base(mut base: toml::Table, table: toml::Table) -> toml::Table {
+    for key in OWN_KEYS {
+        base.remove(*key);
+    }
+    base.extend(table);
+    base
+}
 
 /// A training file's keys as a table, its `base` file's first (for experiments that
 /// override some of them). `base = "other.toml"` names a training file whose keys this one
@@ -153,13 +163,9 @@ fn read_table_from(path: &Path, seen: &mut Vec<PathBuf>) -> anyhow::Result<toml:
             path.display()
         );
     };
-    let mut merged = read_table_from(Path::new(base), seen)
+    let base = read_table_from(Path::new(base), seen)
         .with_context(|| format!("{}: key `base`", path.display()))?;
-    for key in OWN_KEYS {
-        merged.remove(*key);
-    }
-    merged.extend(table);
-    Ok(merged)
+    Ok(over_base(base, table))
 }
 
 impl TrainFile {

@@ -16,8 +16,9 @@ pub struct TrainJob {
     pub train: TrainFile,
 }
 
-/// Keys of a training file that a run sets itself: the job's folder and no export.
-const SET_BY_THE_RUN: &[&str] = &["out", "checkpoint"];
+/// Keys of a training file that a run sets itself (the job's folder, and no export), which
+/// a job takes neither from `[train]` nor from its base.
+const SET_BY_THE_RUN: &[&str] = training::OWN_KEYS;
 
 /// The keys of `[train]`: a training file's, less those the run sets, plus `base` (the file
 /// the others come from) and `scale` (short for `scales = [..]`).
@@ -50,12 +51,7 @@ pub fn train_jobs(r: &Reader, section: &Section) -> anyhow::Result<Vec<TrainJob>
         if let Some(scale) = table.remove("scale") {
             table.insert("scales".into(), Value::Array(vec![scale]));
         }
-        let mut merged = base;
-        for key in SET_BY_THE_RUN {
-            merged.remove(*key);
-        }
-        merged.extend(table);
-        let train = TrainFile::from_table(merged).map_err(|e| {
+        let train = TrainFile::from_table(training::over_base(base, table)).map_err(|e| {
             let key = e
                 .split('`')
                 .nth(1)
