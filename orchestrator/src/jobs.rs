@@ -241,69 +241,58 @@ impl JobLog {
 mod tests {
     use super::*;
 
+    /// Appends a policy record named `name` to the jobs file at `path`, as a job would.
+    fn append(path: &Path, name: &str) {
+        let record = Record::Policy {
+            name: name.into(),
+            checkpoint: PathBuf::from("p.safetensors"),
+        };
+        JobLog::open(path.to_path_buf())
+            .unwrap()
+            .append(&record)
+            .unwrap();
+    }
+
+    /// Cuts a record short at the end of the file at `path`, as a killed process would.
+    fn tear(path: &Path) {
+        let mut text = std::fs::read_to_string(path).unwrap();
+        text.push_str(r#"{"kind":"policy","na"#);
+        std::fs::write(path, text).unwrap();
+    }
+
+    fn names(done: &Done) -> Vec<String> {
+        let mut n: Vec<String> = done.policies.keys().cloned().collect();
+        n.sort();
+        n
+    }
+
     #[test]
     fn a_torn_line_is_dropped_and_the_next_record_starts_a_line() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join(LOCAL);
-        let policy = |name: &str| Record::Policy {
-            name: name.into(),
-            checkpoint: PathBuf::from("p.safetensors"),
-        };
-        let log = JobLog::open(path.clone()).unwrap();
-        log.append(&policy("a")).unwrap();
-        drop(log);
-        let mut text = std::fs::read_to_string(&path).unwrap();
-        text.push_str(r#"{"kind":"policy","na"#);
-        std::fs::write(&path, text).unwrap();
-        JobLog::open(path.clone())
-            .unwrap()
-            .append(&policy("b"))
-            .unwrap();
-        JobLog::open(dir.path().join(shard_file(1, 2)))
-            .unwrap()
-            .append(&policy("c"))
-            .unwrap();
+        append(&path, "a");
+        tear(&path);
+        append(&path, "b");
+        append(&dir.path().join(shard_file(1, 2)), "c");
         let done = Done::read(dir.path()).unwrap();
-        let mut names: Vec<&String> = done.policies.keys().collect();
-        names.sort();
-        assert_eq!(names, ["a", "b", "c"]);
+        assert_eq!(names(&done), ["a", "b", "c"]);
         assert!(done.records.values().all(|&n| n == 1));
     }
 
     #[test]
     fn following_the_files_as_they_grow_takes_what_reading_them_takes() {
         let dir = tempfile::tempdir().unwrap();
-        let policy = |name: &str| Record::Policy {
-            name: name.into(),
-            checkpoint: PathBuf::from("p.safetensors"),
-        };
-        let names = |done: &Done| {
-            let mut n: Vec<String> = done.policies.keys().cloned().collect();
-            n.sort();
-            n
-        };
         let mut follow = Follow::default();
         assert!(!follow.look(dir.path()).unwrap());
         let path = dir.path().join(shard_file(0, 2));
-        JobLog::open(path.clone())
-            .unwrap()
-            .append(&policy("a"))
-            .unwrap();
+        append(&path, "a");
         assert!(follow.look(dir.path()).unwrap());
         assert!(!follow.look(dir.path()).unwrap(), "nothing new");
         // A record half written waits for its line's end; a torn one is dropped.
-        let mut text = std::fs::read_to_string(&path).unwrap();
-        text.push_str(r#"{"kind":"policy","na"#);
-        std::fs::write(&path, &text).unwrap();
+        tear(&path);
         assert!(!follow.look(dir.path()).unwrap());
-        JobLog::open(path.clone())
-            .unwrap()
-            .append(&policy("b"))
-            .unwrap();
-        JobLog::open(dir.path().join(shard_file(1, 2)))
-            .unwrap()
-            .append(&policy("c"))
-            .unwrap();
+        append(&path, "b");
+        append(&dir.path().join(shard_file(1, 2)), "c");
         assert!(follow.look(dir.path()).unwrap());
         let read = Done::read(dir.path()).unwrap();
         assert_eq!(names(&follow.done), ["a", "b", "c"]);
