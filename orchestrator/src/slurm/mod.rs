@@ -238,7 +238,7 @@ fn wait(exp: &Experiment, dir: &Path, run: &SlurmRun, stop: &AtomicBool) -> anyh
         if follow.look(dir)? {
             let (train, solve) = follow.done.missing(exp);
             bar.set(total - (train + solve) as u64);
-            if train + solve == 0 {
+            if train + solve == 0 && follow.done.missing_policies(exp).is_empty() {
                 break;
             }
         }
