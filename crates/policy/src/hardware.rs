@@ -35,9 +35,10 @@ fn cpu_has_bf16() -> bool {
 mod tests {
     use super::*;
 
+    /// The CPU's answer is its features' (`bf16_inference_stays_close_to_f32` checks what
+    /// `auto` does with it); a GPU always has bfloat16.
     #[test]
-    fn the_answer_is_the_cpus_own_and_gpus_have_it() {
-        assert_eq!(native_bf16(Device::Cpu), native_bf16(Device::Cpu));
+    fn gpus_compute_bfloat16_natively() {
         assert!(native_bf16(Device::Cuda(0)));
     }
 }
