@@ -199,10 +199,29 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
     ))
 }
 
-/// Starting tangents: spread over the L a target can reach.
-const INITIAL_TANGENTS: [f64; 12] = [
-    0.0, -0.05, -0.1, -0.2, -0.35, -0.5, -0.75, -1.0, -1.5, -2.0, -3.0, -5.0,
-];
+/// How far the starting tangents may lie above 1 - e^L, per unit of a target's value.
+///
+/// Each outer iteration re-solves the whole MILP, so the starting tangents decide most of
+/// the solve time: too few and the MILP spends iterations on the room between them, too many
+/// and every LP grows. On random WTA instances like the public ones (`random:W:MU:SEED` of
+/// the `wta_search` example), 1e-3 (25 tangents) proved `random:100:1:1` in 41 s,
+/// `random:100:2:1` in 122 s and `random:150:1:1` in 146 s, against 97, 171 and 249 s with 12
+/// hand-placed tangents; 2e-3 (18 tangents) took 68 s, 3e-4 (43) 57 s and 1e-4 (74) 74 s on
+/// the first.
+const TANGENT_ERROR: f64 = 1e-3;
+
+/// Starting tangents from L = 0 down to where 1 - e^L is within [`TANGENT_ERROR`] of 1,
+/// spaced so that between two of them the cut lies at most [`TANGENT_ERROR`] above the curve:
+/// two tangents h apart at a and a - h meet at most e^a h^2 / 8 above it.
+fn initial_tangents() -> Vec<f64> {
+    let mut points = vec![0.0];
+    let mut t: f64 = 0.0;
+    while t.exp() > TANGENT_ERROR {
+        t -= (8.0 * TANGENT_ERROR * (-t).exp()).sqrt();
+        points.push(t);
+    }
+    points
+}
 
 fn add_tangent(model: &mut Model, milp: &Milp, j: usize, t: f64) {
     model.add_row(..=tangent_rhs(t), [(milp.z[j], 1.0), (milp.l[j], t.exp())]);
@@ -377,8 +396,9 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     // The points each target's tangents touch, so a cut is never added twice.
     let mut tangents: Vec<Vec<f64>> = vec![Vec::new(); s.n_targets()];
     let start_ls = log_survival_of(s, &best);
+    let grid = initial_tangents();
     for (j, &l) in start_ls.iter().enumerate() {
-        for t in INITIAL_TANGENTS.into_iter().chain([l]) {
+        for t in grid.iter().copied().chain([l]) {
             add_new_tangent(&mut model, &milp, &mut tangents[j], j, t);
         }
     }
@@ -457,4 +477,32 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
             patterns: milp.n_patterns,
         },
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn starting_tangents_stay_within_their_error_of_the_curve() {
+        let grid = initial_tangents();
+        assert_eq!(grid[0], 0.0);
+        assert!(grid.windows(2).all(|w| w[1] < w[0]));
+        assert!(grid.last().unwrap().exp() <= TANGENT_ERROR);
+        // The cuts' minimum, sampled over the covered range, never exceeds the curve by more.
+        let cut = |l: f64| {
+            grid.iter()
+                .map(|&t| tangent_rhs(t) - t.exp() * l)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let low = *grid.last().unwrap();
+        for k in 0..=10_000 {
+            let l = low * k as f64 / 10_000.0;
+            let above = cut(l) - (1.0 - l.exp());
+            assert!(
+                (-1e-12..=TANGENT_ERROR + 1e-12).contains(&above),
+                "{l}: {above}"
+            );
+        }
+    }
 }
