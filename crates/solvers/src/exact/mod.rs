@@ -207,7 +207,9 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
 /// the `wta_search` example), 1e-3 (25 tangents) proved `random:100:1:1` in 41 s,
 /// `random:100:2:1` in 122 s and `random:150:1:1` in 146 s, against 97, 171 and 249 s with 12
 /// hand-placed tangents; 2e-3 (18 tangents) took 68 s, 3e-4 (43) 57 s and 1e-4 (74) 74 s on
-/// the first.
+/// the first. Where every target takes several attacks (mu = 3) the extra rows cost more than
+/// they save: `random:100:3:1` took 401 s against 272 s with the 12. Neither tangents around
+/// each target's incumbent L nor a window of the grid around it helped.
 const TANGENT_ERROR: f64 = 1e-3;
 
 /// Starting tangents from L = 0 down to where 1 - e^L is within [`TANGENT_ERROR`] of 1,
@@ -384,14 +386,12 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     let (pb, milp) = build(s, config)?;
     let mut model = pb.optimise(Sense::Maximise);
     model.make_quiet();
-    model.set_option(
-        "mip_rel_gap",
-        if config.gap_on_surviving {
-            0.0
-        } else {
-            config.rel_gap * 0.1
-        },
-    );
+    let highs_rel_gap = if config.gap_on_surviving {
+        0.0
+    } else {
+        config.rel_gap * 0.1
+    };
+    model.set_option("mip_rel_gap", highs_rel_gap);
     model.set_option("random_seed", 0);
     // The points each target's tangents touch, so a cut is never added twice.
     let mut tangents: Vec<Vec<f64>> = vec![Vec::new(); s.n_targets()];
@@ -413,7 +413,8 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
             break ProofStatus::TimeLimit;
         }
         model.set_option("time_limit", left);
-        model.set_option("mip_abs_gap", highs_gap(lower));
+        let abs_gap = highs_gap(lower);
+        model.set_option("mip_abs_gap", abs_gap);
         if let Some(start) = columns_of(s, &milp, &best) {
             // A warm start HiGHS rejects only costs it the hint.
             let _ = model.try_set_solution(Some(&start), None, None, None);
@@ -457,8 +458,9 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
         }
         if !cut {
             // Every z_j sits on a tangent at its own L_j, up to HiGHS's feasibility
-            // tolerance: the MILP's value is its assignment's true E, nothing above it remains.
-            upper = upper.min(lower.max(e));
+            // tolerance: the MILP's value is its assignment's true E, and HiGHS solved the
+            // MILP to within its gaps of that value, so no solution is better by more.
+            upper = upper.min(lower.max(e) + abs_gap.max(highs_rel_gap * e));
         }
     };
     let gap = if lower > 0.0 {
