@@ -14,11 +14,12 @@
 //!
 //! One binary y_ik per (UAV, pattern), sum_k y_ik <= 1; for each target
 //! L_j = sum m_ijk ln(1 - p_ij) y_ik + sum ln(1 - p_ij) x_ij <= 0; maximize sum_j v_j z_j with
-//! z_j below tangents of the concave 1 - e^L. The MILP's dual bound is an upper bound UB on
-//! the optimum; the true E of its assignment a lower bound LB. Tangents are added at each
-//! MILP solution's L_j and the MILP re-solved (from the incumbent) until
-//! (UB - LB) / LB <= `rel_gap` or the time limit. The greedy solution, improved by the
-//! neighbourhood search of [`crate::vlsn`], warm-starts it and places the first tangents.
+//! z_j below tangents of the concave 1 - e^L, at first those of a fixed grid
+//! ([`initial_tangents`]). The MILP's dual bound is an upper bound UB on the optimum; the true
+//! E of its assignment a lower bound LB. Tangents are added at each MILP solution's L_j and
+//! the MILP re-solved (from the incumbent) until (UB - LB) / LB <= `rel_gap` or the time
+//! limit. The greedy solution, improved by the neighbourhood search of [`crate::vlsn`],
+//! warm-starts it and adds a tangent of each target at its own L_j to the grid's.
 //!
 //! Known limit: instances where many targets look alike to every UAV (p_mode `uav`, where a
 //! UAV's p is the same on every target) leave HiGHS a near-flat search tree; at 15x10 such
