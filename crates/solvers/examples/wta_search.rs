@@ -31,9 +31,14 @@ fn main() {
             .ok()
             .and_then(|x| x.parse().ok())
         {
+            // EXACT_GAP: the relative gap on the surviving value it stops at (default 1e-6).
+            let rel_gap = std::env::var("EXACT_GAP")
+                .ok()
+                .and_then(|x| x.parse().ok())
+                .unwrap_or(1e-6);
             let config = uav_solvers::ExactConfig {
                 time_limit_s: limit,
-                rel_gap: 1e-6,
+                rel_gap,
                 gap_on_surviving: true,
                 ..Default::default()
             };

@@ -125,8 +125,55 @@ fn small() -> impl Strategy<Value = Scenario> {
         })
 }
 
+/// The least expected surviving value of a WTA instance (every target in range), by brute
+/// force over where each unit goes (a unit never does better held back), from p alone.
+fn wta_brute_force(s: &Scenario) -> f64 {
+    let units: Vec<usize> = (0..s.n_uavs())
+        .flat_map(|i| std::iter::repeat_n(i, s.uavs[i].attacks as usize))
+        .collect();
+    let nv = s.n_targets();
+    let mut best = f64::INFINITY;
+    for code in 0..nv.pow(units.len() as u32) {
+        let mut survival = vec![1.0; nv];
+        let mut c = code;
+        for &i in &units {
+            survival[c % nv] *= 1.0 - s.p(i, c % nv);
+            c /= nv;
+        }
+        let surviving: f64 = s
+            .targets
+            .iter()
+            .zip(&survival)
+            .map(|(t, q)| t.value * q)
+            .sum();
+        best = best.min(surviving);
+    }
+    best
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(32))]
+
+    /// WTA instances take the counts formulation, with its union-bound rows: 1-3 weapons of
+    /// 1-3 units each, twice as many targets.
+    #[test]
+    fn exact_equals_brute_force_on_tiny_wta_instances(
+        (weapons, mu) in (1usize..=3, 1u32..=3).prop_filter("at most 6 units", |(w, m)| w * *m as usize <= 6),
+        seed in any::<u64>(),
+    ) {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let s = uav_model::generator::random_wta("tiny", weapons, mu, &mut rng);
+        let (sol, bounds) = Exact::default().solve_with_bounds(&s, 0).unwrap();
+        let bounds = bounds.unwrap();
+        prop_assert!(check(&s, &sol).is_ok());
+        let total: f64 = s.targets.iter().map(|t| t.value).sum();
+        let truth = total - wta_brute_force(&s);
+        let e = effectiveness(&s, &sol);
+        prop_assert!((e - truth).abs() <= 1e-6 * truth.max(1.0), "exact {} brute force {}", e, truth);
+        prop_assert_eq!(bounds.status, ProofStatus::Optimal);
+        prop_assert!(bounds.upper >= truth - 1e-9);
+    }
 
     #[test]
     fn exact_equals_brute_force_on_tiny_instances(s in tiny()) {
@@ -318,4 +365,36 @@ fn one_attack_tight_budget_is_proven_fast() {
     let bounds = bounds.unwrap();
     assert_eq!(bounds.status, ProofStatus::Optimal, "{bounds:?}");
     assert!((effectiveness(&s, &sol) - brute_force(&s)).abs() < 1e-9);
+}
+
+/// One UAV, two attacks, two targets 25 km out on opposite sides (15 km range, 12 km of
+/// flight): it can hit either target twice but not both, so its plans are patterns with a
+/// repeat, and the union-bound row of the target it takes holds with equality.
+#[test]
+fn repeated_attacks_of_a_pattern_keep_the_bound_valid() {
+    let t = |x: f64, value: f64| Target { x, y: 0.0, value };
+    let s = Scenario::new(
+        "repeats",
+        0.03,
+        DistanceModel::Sequential,
+        vec![Uav {
+            kind: "I".into(),
+            x: 0.0,
+            y: 0.0,
+            speed_kmh: 400.0,
+            attacks: 2,
+            range_km: 15.0,
+            cost: 1.0,
+        }],
+        vec![t(25.0, 100.0), t(-25.0, 60.0)],
+        vec![vec![0.6, 0.9]],
+    )
+    .unwrap();
+    let (sol, bounds) = Exact::default().solve_with_bounds(&s, 0).unwrap();
+    let b = bounds.unwrap();
+    // 100 (1 - 0.4^2) = 84 beats 60 (1 - 0.1^2) = 59.4, and one attack on each is out of reach.
+    assert_eq!(sol.plans, vec![vec![0, 0]]);
+    assert!((effectiveness(&s, &sol) - 84.0).abs() < 1e-9);
+    assert_eq!(b.status, ProofStatus::Optimal);
+    assert!(b.upper >= 84.0 - 1e-9, "{b:?}");
 }

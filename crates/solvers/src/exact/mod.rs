@@ -15,7 +15,12 @@
 //! One binary y_ik per (UAV, pattern), sum_k y_ik <= 1; for each target
 //! L_j = sum m_ijk ln(1 - p_ij) y_ik + sum ln(1 - p_ij) x_ij <= 0; maximize sum_j v_j z_j with
 //! z_j below tangents of the concave 1 - e^L, at first those of a fixed grid
-//! ([`initial_tangents`]). The MILP's dual bound is an upper bound UB on the optimum; the true
+//! ([`initial_tangents`]), and below the union bound z_j <= sum q_ijk y_ik + sum p_ij x_ij
+//! (q_ijk = 1 - (1 - p_ij)^m_ijk, the chance a pattern's attacks destroy j). The tangents
+//! alone let the LP spread a UAV fractionally over many targets, each share worth more than
+//! its part of a whole attack; the union bound is exact where one UAV attacks a target. On
+//! random WTA instances of one attack per weapon it cut the root LP bound of
+//! `random:100:1:1` from 9509 to 7671 (optimum 7669) and the proof from 56 s to 7 s. The MILP's dual bound is an upper bound UB on the optimum; the true
 //! E of its assignment a lower bound LB. Tangents are added at each MILP solution's L_j and
 //! the MILP re-solved (from the incumbent) until (UB - LB) / LB <= `rel_gap` or the time
 //! limit. The greedy solution, improved by the neighbourhood search of [`crate::vlsn`],
@@ -118,6 +123,8 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
     let mut parts = Vec::with_capacity(nu);
     // Terms of each L_j definition: (column, coefficient).
     let mut l_terms: Vec<Vec<(Col, f64)>> = vec![Vec::new(); nv];
+    // Terms of each target's union bound: (column, chance that column's attacks destroy it).
+    let mut hit_terms: Vec<Vec<(Col, f64)>> = vec![Vec::new(); nv];
     let mut n_patterns = 0;
     for i in 0..nu {
         match uav_form(s, i, config.max_sequences)? {
@@ -127,6 +134,7 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
                     let y = pb.add_integer_column(0.0, 0.0..=1.0);
                     for &(j, m) in &pat.counts {
                         l_terms[j].push((y, m as f64 * log_miss(s.p(i, j))));
+                        hit_terms[j].push((y, 1.0 - (1.0 - s.p(i, j)).powi(m as i32)));
                     }
                     cols.push(y);
                 }
@@ -154,6 +162,7 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
                     }
                     let x = pb.add_integer_column(0.0, 0.0..=uav.attacks as f64);
                     l_terms[j].push((x, log_miss(s.p(i, j))));
+                    hit_terms[j].push((x, s.p(i, j)));
                     attacks_row.push((x, 1.0));
                     let d = leg(start, [t.x, t.y], uav.range_km).0;
                     if knapsack && d > 0.0 {
@@ -184,6 +193,12 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
         let mut row = vec![(lj, 1.0)];
         row.extend(l_terms[j].iter().map(|&(c, a)| (c, -a)));
         pb.add_row(0.0..=0.0, &row);
+        // The union bound: a target is destroyed with at most the sum of its attackers'
+        // chances, exact for a target one UAV attacks and far tighter than the tangents
+        // where the LP spreads a UAV fractionally over many targets.
+        let mut union = vec![(zj, 1.0)];
+        union.extend(hit_terms[j].iter().map(|&(c, q)| (c, -q)));
+        pb.add_row(..=0.0, &union);
         l.push(lj);
         z.push(zj);
     }
@@ -432,6 +447,14 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
             return Err(format!("HiGHS ended with status {status:?}"));
         }
         if let Some(bound) = mip_dual_bound(&solved) {
+            // The incumbent HiGHS started from is feasible in the MILP, so a valid
+            // formulation never bounds below it (beyond rounding).
+            if bound < lower - 1e-6 * total_value {
+                return Err(format!(
+                    "the MILP's bound {bound} is below the E {lower} of a feasible solution: \
+                     its rows cut off feasible assignments"
+                ));
+            }
             upper = upper.min(bound);
         }
         let values = solved.get_solution().columns().to_vec();
