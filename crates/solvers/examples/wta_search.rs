@@ -1,4 +1,5 @@
-//! Runs `vlsn` on WTA files and prints greedy's and the search's surviving value and time:
+//! Runs `vlsn` on WTA files (or instance files, `.json`) and prints greedy's and the search's
+//! surviving value and time:
 //! `cargo run --release -p uav-solvers --example wta_search -- SECONDS FILE...`. A FILE
 //! written `random:W:MU:SEED` is a random instance like the public ones (W weapons, 2W
 //! targets, values uniform in 1..=100, p uniform in [0, 1)): the instances to tune on, so
@@ -7,7 +8,7 @@
 
 use std::time::{Duration, Instant};
 
-use uav_model::io::read_wta;
+use uav_model::io::read_any_instance;
 use uav_solvers::{Greedy, Solver, vlsn};
 
 fn main() {
@@ -19,7 +20,7 @@ fn main() {
     for file in args {
         let s = match file.strip_prefix("random:") {
             Some(spec) => random(spec),
-            None => read_wta(&file).expect("a WTA file"),
+            None => read_any_instance(&file).expect("a WTA or instance file"),
         };
         let total: f64 = s.targets.iter().map(|t| t.value).sum();
         let start = Greedy.solve(&s, 0).unwrap();
@@ -39,7 +40,8 @@ fn main() {
             let config = uav_solvers::ExactConfig {
                 time_limit_s: limit,
                 rel_gap,
-                gap_on_surviving: true,
+                // The WTA convention on WTA files, the gap on E (as `solve`) on the others.
+                gap_on_surviving: !file.ends_with(".json"),
                 ..Default::default()
             };
             let t = Instant::now();

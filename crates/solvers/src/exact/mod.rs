@@ -16,11 +16,14 @@
 //! L_j = sum m_ijk ln(1 - p_ij) y_ik + sum ln(1 - p_ij) x_ij <= 0; maximize sum_j v_j z_j with
 //! z_j below tangents of the concave 1 - e^L, at first those of a fixed grid
 //! ([`initial_tangents`]), and below the union bound z_j <= sum q_ijk y_ik + sum p_ij x_ij
-//! (q_ijk = 1 - (1 - p_ij)^m_ijk, the chance a pattern's attacks destroy j). The tangents
-//! alone let the LP spread a UAV fractionally over many targets, each share worth more than
-//! its part of a whole attack; the union bound is exact where one UAV attacks a target. On
-//! random WTA instances of one attack per weapon it cut the root LP bound of
-//! `random:100:1:1` from 9509 to 7671 (optimum 7669) and the proof from 56 s to 7 s. The MILP's dual bound is an upper bound UB on the optimum; the true
+//! (q_ijk = 1 - (1 - p_ij)^m_ijk, the chance a pattern's attacks destroy j) on the targets
+//! where it is exact at the starting incumbent ([`union_exact_at`]). The tangents alone let
+//! the LP spread a UAV fractionally over many targets, each share worth more than its part
+//! of a whole attack. On random WTA instances (the `wta_search` example's, two solves side by
+//! side) the union bound cut the root LP bound of `random:100:1:1` from 9509 to 7671
+//! (optimum 7669) and its proof from 56 s to 6 s, and `random:100:2:1` from 249 s to 130 s;
+//! on every target it took 188 s there, and `random:100:3:1` ran out of 600 s where the
+//! exact-only rows proved it in 525 s. The MILP's dual bound is an upper bound UB on the optimum; the true
 //! E of its assignment a lower bound LB. Tangents are added at each MILP solution's L_j and
 //! the MILP re-solved (from the incumbent) until (UB - LB) / LB <= `rel_gap` or the time
 //! limit. The greedy solution, improved by the neighbourhood search of [`crate::vlsn`],
@@ -110,6 +113,8 @@ struct Milp {
     z: Vec<Col>,
     n_cols: usize,
     n_patterns: usize,
+    /// Per target, its union bound's terms: (column, chance that column's attacks destroy it).
+    hit_terms: Vec<Vec<(Col, f64)>>,
 }
 
 fn tangent_rhs(t: f64) -> f64 {
@@ -123,7 +128,6 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
     let mut parts = Vec::with_capacity(nu);
     // Terms of each L_j definition: (column, coefficient).
     let mut l_terms: Vec<Vec<(Col, f64)>> = vec![Vec::new(); nv];
-    // Terms of each target's union bound: (column, chance that column's attacks destroy it).
     let mut hit_terms: Vec<Vec<(Col, f64)>> = vec![Vec::new(); nv];
     let mut n_patterns = 0;
     for i in 0..nu {
@@ -193,12 +197,6 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
         let mut row = vec![(lj, 1.0)];
         row.extend(l_terms[j].iter().map(|&(c, a)| (c, -a)));
         pb.add_row(0.0..=0.0, &row);
-        // The union bound: a target is destroyed with at most the sum of its attackers'
-        // chances, exact for a target one UAV attacks and far tighter than the tangents
-        // where the LP spreads a UAV fractionally over many targets.
-        let mut union = vec![(zj, 1.0)];
-        union.extend(hit_terms[j].iter().map(|&(c, q)| (c, -q)));
-        pb.add_row(..=0.0, &union);
         l.push(lj);
         z.push(zj);
     }
@@ -211,6 +209,7 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
             z,
             n_cols,
             n_patterns,
+            hit_terms,
         },
     ))
 }
@@ -239,6 +238,35 @@ fn initial_tangents() -> Vec<f64> {
         points.push(t);
     }
     points
+}
+
+/// The union bound of target j: it is destroyed with at most the sum of its attackers'
+/// chances, z_j <= sum q_ijk y_ik + sum p_ij x_ij. Exact where one UAV attacks the target
+/// (with a counted UAV, once), and far tighter than the tangents where the LP spreads a UAV
+/// fractionally over many targets; where several attack it, it is loose, and its row (one
+/// term per column that can attack j) only slows each LP.
+fn add_union_bound(model: &mut Model, milp: &Milp, j: usize) {
+    let mut row = vec![(milp.z[j], 1.0)];
+    row.extend(milp.hit_terms[j].iter().map(|&(c, q)| (c, -q)));
+    model.add_row(..=0.0, row);
+}
+
+/// The targets whose union bound is exact at `solution`: attacked by at most one UAV, and at
+/// most once by a UAV of integer counts (whose terms take p per attack).
+fn union_exact_at(milp: &Milp, solution: &Solution, n_targets: usize) -> Vec<bool> {
+    let mut weight = vec![0u32; n_targets];
+    for (part, plan) in milp.parts.iter().zip(&solution.plans) {
+        match part {
+            UavPart::Patterns { .. } => {
+                let mut hit: Vec<usize> = plan.clone();
+                hit.sort_unstable();
+                hit.dedup();
+                hit.into_iter().for_each(|j| weight[j] += 1);
+            }
+            UavPart::Counts { .. } => plan.iter().for_each(|&j| weight[j] += 1),
+        }
+    }
+    weight.into_iter().map(|w| w <= 1).collect()
 }
 
 fn add_tangent(model: &mut Model, milp: &Milp, j: usize, t: f64) {
@@ -416,6 +444,14 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     for (j, &l) in start_ls.iter().enumerate() {
         for t in grid.iter().copied().chain([l]) {
             add_new_tangent(&mut model, &milp, &mut tangents[j], j, t);
+        }
+    }
+    for (j, exact) in union_exact_at(&milp, &best, s.n_targets())
+        .into_iter()
+        .enumerate()
+    {
+        if exact {
+            add_union_bound(&mut model, &milp, j);
         }
     }
 
