@@ -4,7 +4,8 @@
 //! written `random:W:MU:SEED` is a random instance like the public ones (W weapons, 2W
 //! targets, values uniform in 1..=100, p uniform in [0, 1)): the instances to tune on, so
 //! the public ones stay a test. With `EXACT_SECONDS=N` in the environment, the exact solver
-//! (N s limit, gap on the surviving value) runs too, for the optimum to compare with.
+//! (N s limit) runs too, for the optimum to compare with; it stops at a relative gap of
+//! `EXACT_GAP` (default 1e-6), on the surviving value for WTA instances, on E for the others.
 
 use std::time::{Duration, Instant};
 
@@ -18,6 +19,8 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .expect("SECONDS FILE...");
     for file in args {
+        // WTA instances: random ones and the `.txt` files `read_any_instance` reads as WTA.
+        let wta = file.starts_with("random:") || file.ends_with(".txt");
         let s = match file.strip_prefix("random:") {
             Some(spec) => random(spec),
             None => read_any_instance(&file).expect("a WTA or instance file"),
@@ -32,7 +35,6 @@ fn main() {
             .ok()
             .and_then(|x| x.parse().ok())
         {
-            // EXACT_GAP: the relative gap on the surviving value it stops at (default 1e-6).
             let rel_gap = std::env::var("EXACT_GAP")
                 .ok()
                 .and_then(|x| x.parse().ok())
@@ -40,8 +42,7 @@ fn main() {
             let config = uav_solvers::ExactConfig {
                 time_limit_s: limit,
                 rel_gap,
-                // The WTA convention on WTA files, the gap on E (as `solve`) on the others.
-                gap_on_surviving: !file.ends_with(".json"),
+                gap_on_surviving: wta,
                 ..Default::default()
             };
             let t = Instant::now();

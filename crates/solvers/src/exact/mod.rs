@@ -17,17 +17,19 @@
 //! z_j below tangents of the concave 1 - e^L, at first those of a fixed grid
 //! ([`initial_tangents`]), and below the union bound z_j <= sum q_ijk y_ik + sum p_ij x_ij
 //! (q_ijk = 1 - (1 - p_ij)^m_ijk, the chance a pattern's attacks destroy j) on the targets
-//! where it is exact at the starting incumbent ([`union_exact_at`]). The tangents alone let
-//! the LP spread a UAV fractionally over many targets, each share worth more than its part
-//! of a whole attack. On random WTA instances (the `wta_search` example's, two solves side by
-//! side) the union bound cut the root LP bound of `random:100:1:1` from 9509 to 7671
-//! (optimum 7669) and its proof from 56 s to 6 s, and `random:100:2:1` from 249 s to 130 s;
-//! on every target it took 188 s there, and `random:100:3:1` ran out of 600 s where the
-//! exact-only rows proved it in 525 s. The MILP's dual bound is an upper bound UB on the optimum; the true
-//! E of its assignment a lower bound LB. Tangents are added at each MILP solution's L_j and
-//! the MILP re-solved (from the incumbent) until (UB - LB) / LB <= `rel_gap` or the time
-//! limit. The greedy solution, improved by the neighbourhood search of [`crate::vlsn`],
-//! warm-starts it and adds a tangent of each target at its own L_j to the grid's.
+//! where it is exact at the starting incumbent ([`union_exact_at`]). The MILP's dual bound is
+//! an upper bound UB on the optimum; the true E of its assignment a lower bound LB. Tangents
+//! are added at each MILP solution's L_j and the MILP re-solved (from the incumbent) until
+//! (UB - LB) / LB <= `rel_gap` or the time limit. The greedy solution, improved by the
+//! neighbourhood search of [`crate::vlsn`], warm-starts it and adds a tangent of each target
+//! at its own L_j to the grid's.
+//!
+//! Why the union bound: the tangents alone let the LP spread a UAV fractionally over many
+//! targets, each share worth more than its part of a whole attack. On random WTA instances
+//! (the `wta_search` example's, two solves side by side) it cut the root LP bound of
+//! `random:100:1:1` from 9509 to 7671 (optimum 7669) and its proof from 56 s to 6 s, and
+//! `random:100:2:1` from 249 s to 130 s. With a row on every target that one took 188 s, and
+//! `random:100:3:1` ran out of 600 s where the rows kept to exact targets proved it in 525 s.
 //!
 //! Known limit: instances where many targets look alike to every UAV (p_mode `uav`, where a
 //! UAV's p is the same on every target) leave HiGHS a near-flat search tree; at 15x10 such
@@ -253,8 +255,8 @@ fn add_union_bound(model: &mut Model, milp: &Milp, j: usize) {
 
 /// The targets whose union bound is exact at `solution`: attacked by at most one UAV, and at
 /// most once by a UAV of integer counts (whose terms take p per attack).
-fn union_exact_at(milp: &Milp, solution: &Solution, n_targets: usize) -> Vec<bool> {
-    let mut weight = vec![0u32; n_targets];
+fn union_exact_at(milp: &Milp, solution: &Solution) -> Vec<bool> {
+    let mut weight = vec![0u32; milp.z.len()];
     for (part, plan) in milp.parts.iter().zip(&solution.plans) {
         match part {
             UavPart::Patterns { .. } => {
@@ -446,10 +448,7 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
             add_new_tangent(&mut model, &milp, &mut tangents[j], j, t);
         }
     }
-    for (j, exact) in union_exact_at(&milp, &best, s.n_targets())
-        .into_iter()
-        .enumerate()
-    {
+    for (j, exact) in union_exact_at(&milp, &best).into_iter().enumerate() {
         if exact {
             add_union_bound(&mut model, &milp, j);
         }
@@ -483,8 +482,8 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
             return Err(format!("HiGHS ended with status {status:?}"));
         }
         if let Some(bound) = mip_dual_bound(&solved) {
-            // The incumbent HiGHS started from is feasible in the MILP, so a valid
-            // formulation never bounds below it (beyond rounding).
+            // Every feasible assignment, the incumbent among them, is feasible in a valid
+            // MILP, so its bound never lies below the incumbent's E (beyond rounding).
             if bound < lower - 1e-6 * total_value {
                 return Err(format!(
                     "the MILP's bound {bound} is below the E {lower} of a feasible solution: \
