@@ -29,8 +29,14 @@ use super::lists::{
 };
 use super::state::State;
 
-/// The most nodes in a cycle.
-pub(crate) const MAX_NODES: usize = 6;
+/// The most nodes in a cycle. Each level of the search keeps one path per node, so its cost
+/// grows with the length only as far as paths stay negative. Twelve, not six: the moves that
+/// separate a mu = 2 local optimum from the optimum are often one long cyclic transfer (on
+/// `random:100:2:1`, 20 UAVs each handing one target on to the next), and with 12 the 10 s
+/// search reaches the optimum on all nine random 100x200x2 and 150x300x2 instances whose
+/// optimum the exact solver proved (with six: on five of them), and the flight-budget swarms
+/// of 200x40 and 500x100 end where they did (within 0.016% either way).
+pub(crate) const MAX_NODES: usize = 12;
 
 /// Candidate cycles re-evaluated exactly after a search.
 const CANDIDATES: usize = 16;
