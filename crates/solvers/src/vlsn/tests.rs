@@ -12,3 +12,39 @@ fn improves_greedy_and_stays_feasible() {
         assert!(effectiveness(&s, &better) >= effectiveness(&s, &start));
     }
 }
+
+/// A ring of ten UAVs, one attack each, each on its own target (p = 0.5) and a little better
+/// on the next one (p = 0.52), zero elsewhere. The only improving move is the whole ring's
+/// cyclic transfer: a relocation, a swap, an ejection chain or a shorter cycle leaves a target
+/// bare and loses more than it gains. So the improvement graph must close cycles of ten.
+#[test]
+fn finds_the_cyclic_transfer_through_a_ring_of_ten_uavs() {
+    let (n, own, next) = (10, 0.5, 0.52);
+    let p = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| match j {
+                    _ if j == i => own,
+                    _ if j == (i + 1) % n => next,
+                    _ => 0.0,
+                })
+                .collect()
+        })
+        .collect();
+    let s = uav_model::io::wta_scenario("ring", vec![1.0; n], p, 1).unwrap();
+    let tables = Tables::new(&s);
+    let mut st = State::new(
+        &s,
+        &tables,
+        &Solution::new((0..n).map(|i| vec![i]).collect()),
+    );
+    let before = st.surviving();
+    assert!(!local::relocate_pass(&mut st, 1e-12) && !local::swap_pass(&mut st, 1e-12));
+    let touched = cycles::improve_by_cycle(&mut st, None, 1e-12, None).expect("the ring");
+    assert_eq!(
+        st.plans,
+        (0..n).map(|i| vec![(i + 1) % n]).collect::<Vec<_>>()
+    );
+    assert!((before - st.surviving() - n as f64 * (next - own)).abs() < 1e-9);
+    assert!((0..n).all(|j| touched.contains(&j)));
+}
