@@ -9,7 +9,7 @@
 
 use std::time::{Duration, Instant};
 
-use uav_model::io::read_any_instance;
+use uav_model::io::{is_wta_file, read_any_instance};
 use uav_solvers::{Greedy, Solver, vlsn};
 
 fn main() {
@@ -19,8 +19,8 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .expect("SECONDS FILE...");
     for file in args {
-        // WTA instances: random ones and the `.txt` files `read_any_instance` reads as WTA.
-        let wta = file.starts_with("random:") || file.ends_with(".txt");
+        // WTA instances: random ones and the files `read_any_instance` reads as WTA.
+        let wta = file.starts_with("random:") || is_wta_file(&file);
         let s = match file.strip_prefix("random:") {
             Some(spec) => random(spec),
             None => read_any_instance(&file).expect("a WTA or instance file"),

@@ -24,12 +24,18 @@ use std::path::Path;
 
 use crate::Scenario;
 
+/// Whether [`read_any_instance`] reads `path` as a public WTA file: its extension is `.txt`.
+pub fn is_wta_file(path: impl AsRef<Path>) -> bool {
+    path.as_ref().extension().and_then(|e| e.to_str()) == Some("txt")
+}
+
 /// An instance in either format, by its extension: a public WTA file (`.txt`, [`read_wta`])
 /// or an instance file (anything else, [`read_instance`]).
 pub fn read_any_instance(path: impl AsRef<Path>) -> Result<Scenario, FileError> {
     let path = path.as_ref();
-    match path.extension().and_then(|e| e.to_str()) {
-        Some("txt") => read_wta(path),
-        _ => read_instance(path),
+    if is_wta_file(path) {
+        read_wta(path)
+    } else {
+        read_instance(path)
     }
 }
