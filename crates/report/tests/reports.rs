@@ -64,7 +64,13 @@ fn write_frames(dir: &Path) {
         for (uavs, targets) in [(10, 3), (20, 3), (10, 6), (20, 6), (10, 10), (50, 10)] {
             for seed in 0..5 {
                 for method in ["rsa", "ga", "greedy", "exact"] {
-                    rows.push(solve_row(method, None, uavs, targets, seed, p_mode));
+                    let mut row = solve_row(method, None, uavs, targets, seed, p_mode);
+                    // One exact solve that stops at its time limit, 0.1% below its bound.
+                    if method == "exact" && (uavs, p_mode, seed) == (50, "constant", 4) {
+                        row.status = Some("time_limit".into());
+                        row.upper_bound = Some(row.effectiveness * 1.001);
+                    }
+                    rows.push(row);
                 }
                 for policy in ["10x3", "20x6"] {
                     rows.push(solve_row(
@@ -192,12 +198,15 @@ fn every_report_is_drawn_and_redrawn_identically() {
         ),
         "{readme}"
     );
-    // The summary groups by every instance parameter, and names the optimum's rows.
+    // The summary groups by every instance parameter, and names the optimum's rows; where
+    // the exact solver stopped at its limit, its row gives its gap to its bound instead.
     let summary = std::fs::read_to_string(dir.join("summary.md")).unwrap();
+    let row = |start: &str| summary.lines().find(|l| l.starts_with(start)).unwrap_or("");
     assert!(
         summary.contains("| layout | p_mode | distance_model | scale | label |")
-            && summary.contains("| formation | pair | sequential | 10x3 | exact |")
-            && summary.contains("optimum"),
+            && row("| formation | pair | sequential | 50x10 | exact |").contains("| optimum |")
+            && row("| formation | constant | sequential | 50x10 | exact |")
+                .contains("| bound: 0.020 (0.100) |"),
         "{summary}"
     );
     let read = |f: &str| std::fs::read(dir.join(f)).unwrap();

@@ -41,6 +41,8 @@ impl Report for SummaryTable {
         for c in &cells {
             let gap = match (c.gap_mean, c.gap_max) {
                 (Some(m), Some(x)) if !c.reference => format!("{m:.3} ({x:.3})"),
+                // The reference stopped at its time limit somewhere: its gap is to its bound.
+                (Some(m), Some(x)) if x > 0.0 => format!("bound: {m:.3} ({x:.3})"),
                 _ if c.reference => "optimum".into(),
                 _ => "-".into(),
             };
