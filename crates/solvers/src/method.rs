@@ -29,17 +29,20 @@ pub enum Param {
     ExactSeconds,
     /// The exact solver's gap on the surviving value (the WTA convention).
     ExactSurvivingGap,
+    /// The error of the exact solver's starting tangents, per unit of a target's value.
+    ExactTangentError,
     /// The time budget of the neighbourhood search (`vlsn`) and of `+polish`, s.
     SearchSeconds,
 }
 
 impl Param {
-    pub const ALL: [Param; 6] = [
+    pub const ALL: [Param; 7] = [
         Param::Generations,
         Param::Population,
         Param::Policy,
         Param::ExactSeconds,
         Param::ExactSurvivingGap,
+        Param::ExactTangentError,
         Param::SearchSeconds,
     ];
 
@@ -51,6 +54,7 @@ impl Param {
             Param::Policy => "policy",
             Param::ExactSeconds => "exact_seconds",
             Param::ExactSurvivingGap => "exact_surviving_gap",
+            Param::ExactTangentError => "exact_tangent_error",
             Param::SearchSeconds => "search_seconds",
         }
     }
@@ -110,7 +114,11 @@ pub const REGISTRY: &[Classical] = &[
     },
     Classical {
         name: "exact",
-        reads: &[Param::ExactSeconds, Param::ExactSurvivingGap],
+        reads: &[
+            Param::ExactSeconds,
+            Param::ExactSurvivingGap,
+            Param::ExactTangentError,
+        ],
         proves_optimum: true,
         build: |o| {
             Box::new(Exact {
@@ -420,7 +428,11 @@ mod tests {
         assert_eq!(m("rl-greedy").reads(), [Param::Policy]);
         assert_eq!(
             m("exact").reads(),
-            [Param::ExactSeconds, Param::ExactSurvivingGap]
+            [
+                Param::ExactSeconds,
+                Param::ExactSurvivingGap,
+                Param::ExactTangentError
+            ]
         );
         assert_eq!(m("vlsn+polish").reads(), [Param::SearchSeconds]);
         assert!(m("rl-sample-3+polish").needs_policy() && !m("ga").needs_policy());

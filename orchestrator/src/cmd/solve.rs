@@ -48,6 +48,11 @@ pub struct Args {
     /// relative to it (the WTA convention), instead of at (UB - LB) / LB of E = 1e-6.
     #[arg(long)]
     exact_surviving_gap: Option<f64>,
+    /// Exact: how far its starting tangents may lie above the curve they bound, per unit of a
+    /// target's value; finer (e.g. 1e-4) for instances whose first MILP solve cannot end
+    /// within the time limit.
+    #[arg(long, default_value_t = ExactConfig::default().tangent_error)]
+    exact_tangent_error: f64,
     /// The policy checkpoint of the RL methods.
     #[arg(long, default_value = DEFAULT_CHECKPOINT)]
     checkpoint: PathBuf,
@@ -91,6 +96,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if !(args.exact_time_limit > 0.0 && args.polish_seconds >= 0.0) {
         bail!("--exact-time-limit must be positive and --polish-seconds non-negative");
     }
+    if !(args.exact_tangent_error > 0.0 && args.exact_tangent_error < 1.0) {
+        bail!(
+            "--exact-tangent-error must lie between 0 and 1 (exclusive), not {}",
+            args.exact_tangent_error
+        );
+    }
     let options = SolverOptions {
         ga: GaConfig {
             generations: args.ga_generations,
@@ -103,6 +114,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 .exact_surviving_gap
                 .unwrap_or(ExactConfig::default().rel_gap),
             gap_on_surviving: args.exact_surviving_gap.is_some(),
+            tangent_error: args.exact_tangent_error,
             ..ExactConfig::default()
         },
         polish_budget: Duration::from_secs_f64(args.polish_seconds),

@@ -339,6 +339,10 @@ mod tests {
                 &["line 11", "fixed value"],
             ),
             (GOOD.replace("seed = 7", "seed = 7 7"), &["line 6"]),
+            (
+                GOOD.replace("seed = 7", "seed = 7\nexact_tangent_error = 0"),
+                &["line 7", "solve.exact_tangent_error", "between 0 and 1"],
+            ),
         ];
         for (text, wanted) in cases {
             let e = format!("{:#}", read(&text).unwrap_err());

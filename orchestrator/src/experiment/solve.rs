@@ -66,6 +66,11 @@ pub struct SolvePoint {
     /// be a percent of the surviving value.
     #[serde(default)]
     pub exact_surviving_gap: Option<f64>,
+    /// How far the exact solver's starting tangents may lie above the curve they bound, per
+    /// unit of a target's value (default 1e-3): finer (e.g. 1e-4) where the first MILP solve
+    /// cannot end within `exact_seconds`, so the bound is the grid's.
+    #[serde(default)]
+    pub exact_tangent_error: Option<f64>,
     /// The time budget of `vlsn` and `+polish`, s (default: 10).
     #[serde(default)]
     pub search_seconds: Option<f64>,
@@ -194,6 +199,10 @@ impl SolveJob {
                     .exact_surviving_gap
                     .unwrap_or(defaults.exact.rel_gap),
                 gap_on_surviving: self.point.exact_surviving_gap.is_some(),
+                tangent_error: self
+                    .point
+                    .exact_tangent_error
+                    .unwrap_or(defaults.exact.tangent_error),
                 ..defaults.exact.clone()
             },
             polish_budget: self
@@ -319,6 +328,17 @@ pub fn solve_jobs(
                 p.exact_seconds.is_some_and(|t| !(t.is_finite() && t > 0.0)),
                 "exact_seconds",
                 "must be a positive number of seconds",
+            ),
+            (
+                p.exact_surviving_gap
+                    .is_some_and(|g| !(g.is_finite() && g >= 0.0)),
+                "exact_surviving_gap",
+                "must be a non-negative number",
+            ),
+            (
+                p.exact_tangent_error.is_some_and(|e| !(e > 0.0 && e < 1.0)),
+                "exact_tangent_error",
+                "must lie between 0 and 1 (exclusive)",
             ),
             (
                 p.search_seconds

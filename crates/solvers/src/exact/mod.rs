@@ -60,6 +60,9 @@ pub struct ExactConfig {
     /// on E: where the surviving value is a small share of E, a gap of 1e-6 in E can be a
     /// percent of it.
     pub gap_on_surviving: bool,
+    /// How far the starting tangents may lie above 1 - e^L, per unit of a target's value
+    /// (see [`DEFAULT_TANGENT_ERROR`]): in (0, 1).
+    pub tangent_error: f64,
     /// Refuse instances whose pattern enumeration visits more task sequences than this.
     pub max_sequences: usize,
 }
@@ -70,6 +73,7 @@ impl Default for ExactConfig {
             time_limit_s: 60.0,
             rel_gap: 1e-6,
             gap_on_surviving: false,
+            tangent_error: DEFAULT_TANGENT_ERROR,
             max_sequences: 5_000_000,
         }
     }
@@ -216,7 +220,8 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
     ))
 }
 
-/// How far the starting tangents may lie above 1 - e^L, per unit of a target's value.
+/// How far the starting tangents may lie above 1 - e^L, per unit of a target's value, by
+/// default.
 ///
 /// Each outer iteration re-solves the whole MILP, so the starting tangents decide most of
 /// the solve time: too few and the MILP spends iterations on the room between them, too many
@@ -227,16 +232,25 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
 /// the first. Where every target takes several attacks (mu = 3) the extra rows cost more than
 /// they save: `random:100:3:1` took 401 s against 272 s with the 12. Neither tangents around
 /// each target's incumbent L nor a window of the grid around it helped.
-const TANGENT_ERROR: f64 = 1e-3;
+///
+/// Where the first MILP solve cannot end within the time limit, no outer iteration comes,
+/// and the bound is the grid's: on a 500x100 instance (tuning seed 9000, 200 s) HiGHS's own
+/// incumbent sat 1.76 above its true E, and the bound stopped 2.3e-4 above the optimum; 3e-4
+/// (43 tangents) stopped at 4.3e-5, 1e-4 (74) at 4.2e-5, and 3.8e-5 under `from-start`. On a
+/// 200x40 one, where three solves prove the optimum, 3e-4 was slower (not proven in 215 s,
+/// against 134 s). So the error is a setting ([`ExactConfig::tangent_error`],
+/// `exact_tangent_error` in experiment files): finer for instances too large to iterate.
+pub const DEFAULT_TANGENT_ERROR: f64 = 1e-3;
 
-/// Starting tangents from L = 0 down to where 1 - e^L is within [`TANGENT_ERROR`] of 1,
-/// spaced so that between two of them the cut lies at most [`TANGENT_ERROR`] above the curve:
-/// two tangents h apart at a and a - h meet at most e^a h^2 / 8 above it.
-fn initial_tangents() -> Vec<f64> {
+/// Starting tangents from L = 0 down to where 1 - e^L is within `error` of 1, spaced so that
+/// between two of them the cut lies at most `error` above the curve: two tangents h apart at
+/// a and a - h meet at most e^a h^2 / 8 above it.
+fn initial_tangents(error: f64) -> Vec<f64> {
+    debug_assert!(error > 0.0 && error < 1.0, "checked by `solve`");
     let mut points = vec![0.0];
     let mut t: f64 = 0.0;
-    while t.exp() > TANGENT_ERROR {
-        t -= (8.0 * TANGENT_ERROR * (-t).exp()).sqrt();
+    while t.exp() > error {
+        t -= (8.0 * error * (-t).exp()).sqrt();
         points.push(t);
     }
     points
@@ -408,6 +422,10 @@ fn mip_dual_bound(solved: &highs::SolvedModel) -> Option<f64> {
 }
 
 fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), String> {
+    let error = config.tangent_error;
+    if !(error > 0.0 && error < 1.0) {
+        return Err(format!("the tangent error must lie in (0, 1), not {error}"));
+    }
     let started = Instant::now();
     let mut env = Env::new(s);
     greedy_episode(&mut env);
@@ -442,7 +460,7 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     // The points each target's tangents touch, so a cut is never added twice.
     let mut tangents: Vec<Vec<f64>> = vec![Vec::new(); s.n_targets()];
     let start_ls = log_survival_of(s, &best);
-    let grid = initial_tangents();
+    let grid = initial_tangents(config.tangent_error);
     for (j, &l) in start_ls.iter().enumerate() {
         for t in grid.iter().copied().chain([l]) {
             add_new_tangent(&mut model, &milp, &mut tangents[j], j, t);
@@ -546,10 +564,18 @@ mod tests {
 
     #[test]
     fn starting_tangents_stay_within_their_error_of_the_curve() {
-        let grid = initial_tangents();
+        for error in [DEFAULT_TANGENT_ERROR, 1e-4, 0.3] {
+            tangents_within(error);
+        }
+        assert_eq!(initial_tangents(DEFAULT_TANGENT_ERROR).len(), 25);
+        assert_eq!(initial_tangents(1e-4).len(), 74);
+    }
+
+    fn tangents_within(error: f64) {
+        let grid = initial_tangents(error);
         assert_eq!(grid[0], 0.0);
         assert!(grid.windows(2).all(|w| w[1] < w[0]));
-        assert!(grid.last().unwrap().exp() <= TANGENT_ERROR);
+        assert!(grid.last().unwrap().exp() <= error);
         // The cuts' minimum, sampled over the covered range, never exceeds the curve by more.
         let cut = |l: f64| {
             grid.iter()
@@ -560,10 +586,7 @@ mod tests {
         for k in 0..=10_000 {
             let l = low * k as f64 / 10_000.0;
             let above = cut(l) - (1.0 - l.exp());
-            assert!(
-                (-1e-12..=TANGENT_ERROR + 1e-12).contains(&above),
-                "{l}: {above}"
-            );
+            assert!((-1e-12..=error + 1e-12).contains(&above), "{l}: {above}");
         }
     }
 }
