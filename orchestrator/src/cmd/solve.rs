@@ -49,8 +49,7 @@ pub struct Args {
     #[arg(long)]
     exact_surviving_gap: Option<f64>,
     /// Exact: how far its starting tangents may lie above the curve they bound, per unit of a
-    /// target's value; finer (e.g. 1e-4) for instances whose first MILP solve cannot end
-    /// within the time limit.
+    /// target's value (a finer grid means fewer, slower MILP solves).
     #[arg(long, default_value_t = ExactConfig::default().tangent_error)]
     exact_tangent_error: f64,
     /// The policy checkpoint of the RL methods.

@@ -67,8 +67,7 @@ pub struct SolvePoint {
     #[serde(default)]
     pub exact_surviving_gap: Option<f64>,
     /// How far the exact solver's starting tangents may lie above the curve they bound, per
-    /// unit of a target's value (default 1e-3): finer (e.g. 1e-4) where the first MILP solve
-    /// cannot end within `exact_seconds`, so the bound is the grid's.
+    /// unit of a target's value (default 1e-3): a finer grid means fewer, slower MILP solves.
     #[serde(default)]
     pub exact_tangent_error: Option<f64>,
     /// The time budget of `vlsn` and `+polish`, s (default: 10).

@@ -20,7 +20,10 @@
 //! where it is exact at the starting incumbent ([`union_exact_at`]). The MILP's dual bound is
 //! an upper bound UB on the optimum; the true E of its assignment a lower bound LB. Tangents
 //! are added at each MILP solution's L_j and the MILP re-solved (from the incumbent) until
-//! (UB - LB) / LB <= `rel_gap` or the time limit. The greedy solution, improved by the
+//! (UB - LB) / LB <= `rel_gap` or the time limit. A solve that runs past a tenth of the limit
+//! ([`SOLVE_SHARE`]) is stopped and its incumbent's tangents added; from then on each solve
+//! aims only at a tenth of the outer gap ([`GAP_SHARE`]) while it finds cuts, and at the
+//! final gap once one finds none. The greedy solution, improved by the
 //! neighbourhood search of [`crate::vlsn`], warm-starts it and adds a tangent of each target
 //! at its own L_j to the grid's.
 //!
@@ -233,13 +236,12 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
 /// they save: `random:100:3:1` took 401 s against 272 s with the 12. Neither tangents around
 /// each target's incumbent L nor a window of the grid around it helped.
 ///
-/// Where the first MILP solve cannot end within the time limit, no outer iteration comes,
-/// and the bound is the grid's: on a 500x100 instance (tuning seed 9000, 200 s) HiGHS's own
-/// incumbent sat 1.76 above its true E, and the bound stopped 2.3e-4 above the optimum; 3e-4
-/// (43 tangents) stopped at 4.3e-5, 1e-4 (74) at 4.2e-5, and 3.8e-5 under `from-start`. On a
-/// 200x40 one, where three solves prove the optimum, 3e-4 was slower (not proven in 215 s,
-/// against 134 s). So the error is a setting ([`ExactConfig::tangent_error`],
-/// `exact_tangent_error` in experiment files): finer for instances too large to iterate.
+/// A setting ([`ExactConfig::tangent_error`], `exact_tangent_error` in experiment files).
+/// Before solves were stopped at [`SOLVE_SHARE`], a finer grid was what helped where the
+/// first solve could not end in the limit (500x100, tuning seed 9000, 200 s: bound gap
+/// 2.3e-4 at 1e-3, 4.2e-5 at 1e-4; 200x40 `from-start`, 300 s: 2.6e-5 and 1.1e-5), and it
+/// slowed the proofs that do end (200x40 `sequential`: 3e-4 not proven in 215 s, 1e-3 in
+/// 134 s). Stopped solves do better there with the default (1.3e-5 and 4.9e-6).
 pub const DEFAULT_TANGENT_ERROR: f64 = 1e-3;
 
 /// Starting tangents from L = 0 down to where 1 - e^L is within `error` of 1, spaced so that
@@ -421,6 +423,24 @@ fn mip_dual_bound(solved: &highs::SolvedModel) -> Option<f64> {
     (status == 0 && value.is_finite()).then_some(value)
 }
 
+/// The share of the time limit one MILP solve may take before it is stopped and tangents
+/// are added at its incumbent, unless its incumbent needs none.
+///
+/// A solve HiGHS cannot finish searches, to the end, a model that overstates E: on a 500x100
+/// instance (tuning seed 9000, 200 s) the first solve never ended, HiGHS's own incumbent sat
+/// 1.76 above its true E, and the bound stopped 2.3e-4 above the optimum, though HiGHS's own
+/// gap was 0.03. Stopped at 20 s and followed by solves aimed at [`GAP_SHARE`] of the outer
+/// gap, four solves ended 1.3e-5 above the search's best. On a 200x40 `from-start` instance
+/// (300 s) the gap fell from 2.6e-5 to 4.9e-6, and a 200x40 `sequential` one was proven in
+/// 116 s instead of 134 s. Solves that end within the share run as before: random WTA
+/// instances (`random:100:1:1`, `random:50:2:1`, `random:50:3:1`) and a 100x20 one were
+/// proven in the same solves and times.
+const SOLVE_SHARE: f64 = 0.1;
+
+/// Once a solve has been stopped at [`SOLVE_SHARE`], the absolute gap the next solves aim at,
+/// as a share of the outer gap UB - LB, while they still find cuts.
+const GAP_SHARE: f64 = 0.1;
+
 fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), String> {
     let error = config.tangent_error;
     if !(error > 0.0 && error < 1.0) {
@@ -473,6 +493,11 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     }
 
     let mut iterations = 0;
+    // Whether a solve has been stopped at its share of the time ([`SOLVE_SHARE`]): from
+    // then on, solves that find cuts aim at a share of the outer gap ([`GAP_SHARE`]).
+    let mut inexact = false;
+    // Whether the next solve aims at the final gap with all the time left.
+    let mut to_the_end = false;
     let status = loop {
         if closed(upper, lower) || upper <= lower {
             break ProofStatus::Optimal;
@@ -481,8 +506,16 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
         if left <= 0.0 {
             break ProofStatus::TimeLimit;
         }
-        model.set_option("time_limit", left);
-        let abs_gap = highs_gap(lower);
+        let cap = match inexact || to_the_end {
+            true => left,
+            false => left.min(SOLVE_SHARE * config.time_limit_s),
+        };
+        model.set_option("time_limit", cap);
+        let aim = match inexact && !to_the_end {
+            true => GAP_SHARE * (upper - lower),
+            false => 0.0,
+        };
+        let abs_gap = highs_gap(lower).max(aim);
         model.set_option("mip_abs_gap", abs_gap);
         if let Some(start) = columns_of(s, &milp, &best) {
             // A warm start HiGHS rejects only costs it the hint.
@@ -493,6 +526,17 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
             .try_solve()
             .map_err(|e| format!("HiGHS failed: {e:?}"))?;
         let status = solved.status();
+        tracing::debug!(
+            solve = iterations,
+            seconds = started.elapsed().as_secs_f64(),
+            ?status,
+            cap,
+            aimed_gap = abs_gap,
+            bound = mip_dual_bound(&solved),
+            objective = solved.objective_value(),
+            lower,
+            "exact: MILP solve"
+        );
         if !matches!(
             status,
             HighsModelStatus::Optimal | HighsModelStatus::ReachedTimeLimit
@@ -517,7 +561,8 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
             lower = e;
             best = candidate.clone();
         }
-        if status == HighsModelStatus::ReachedTimeLimit {
+        let stopped = status == HighsModelStatus::ReachedTimeLimit;
+        if stopped && cap >= left {
             break if closed(upper, lower) {
                 ProofStatus::Optimal
             } else {
@@ -533,12 +578,16 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
                 cut |= add_new_tangent(&mut model, &milp, &mut tangents[j], j, ls[j]);
             }
         }
-        if !cut {
+        if !cut && !stopped {
             // Every z_j sits on a tangent at its own L_j, up to HiGHS's feasibility
             // tolerance: the MILP's value is its assignment's true E, and HiGHS solved the
             // MILP to within its gaps of that value, so no solution is better by more.
             upper = upper.min(lower.max(e) + abs_gap.max(highs_rel_gap * e));
         }
+        // A stopped solve's incumbent, or a cut-free one, says what the next solve needs:
+        // cuts mean the MILP still overstates E, and solving it closely is wasted work.
+        inexact |= stopped;
+        to_the_end = !cut && !stopped;
     };
     let gap = if lower > 0.0 {
         ((upper - lower) / lower).max(0.0)
