@@ -58,10 +58,12 @@ enum Command {
 fn main() -> ExitCode {
     uav_policy::allocator::keep_freed_memory();
     uav_policy::denormal::flush_denormals();
+    // HiGHS warns whenever a solve stops at its time limit, which the exact solver asks for
+    // and reads from the solve's status itself.
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| "warn,zenoh=error".into()),
+                .unwrap_or_else(|_| "warn,zenoh=error,highs=error".into()),
         )
         .with_writer(std::io::stderr)
         .init();

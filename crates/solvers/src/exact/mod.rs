@@ -48,8 +48,11 @@ use uav_model::{BUDGET_TOLERANCE_KM, Scenario, Solution, effectiveness};
 use crate::{Bounds, ProofStatus, SolveError, Solver, greedy_episode};
 
 mod patterns;
+mod tangents;
 
 use patterns::{UavForm, UavPart, uav_form};
+pub use tangents::DEFAULT_TANGENT_ERROR;
+use tangents::{add_new_tangent, initial_tangents};
 
 /// Settings of the exact solver.
 #[derive(Debug, Clone, PartialEq)]
@@ -124,10 +127,6 @@ struct Milp {
     n_patterns: usize,
     /// Per target, its union bound's terms: (column, chance that column's attacks destroy it).
     hit_terms: Vec<Vec<(Col, f64)>>,
-}
-
-fn tangent_rhs(t: f64) -> f64 {
-    1.0 - t.exp() + t * t.exp()
 }
 
 fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), String> {
@@ -223,41 +222,6 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
     ))
 }
 
-/// How far the starting tangents may lie above 1 - e^L, per unit of a target's value, by
-/// default.
-///
-/// Each outer iteration re-solves the whole MILP, so the starting tangents decide most of
-/// the solve time: too few and the MILP spends iterations on the room between them, too many
-/// and every LP grows. On random WTA instances like the public ones (`random:W:MU:SEED` of
-/// the `wta_search` example), 1e-3 (25 tangents) proved `random:100:1:1` in 41 s,
-/// `random:100:2:1` in 122 s and `random:150:1:1` in 146 s, against 97, 171 and 249 s with 12
-/// hand-placed tangents; 2e-3 (18 tangents) took 68 s, 3e-4 (43) 57 s and 1e-4 (74) 74 s on
-/// the first. Where every target takes several attacks (mu = 3) the extra rows cost more than
-/// they save: `random:100:3:1` took 401 s against 272 s with the 12. Neither tangents around
-/// each target's incumbent L nor a window of the grid around it helped.
-///
-/// A setting ([`ExactConfig::tangent_error`], `exact_tangent_error` in experiment files).
-/// Before solves were stopped at [`SOLVE_SHARE`], a finer grid was what helped where the
-/// first solve could not end in the limit (500x100, tuning seed 9000, 200 s: bound gap
-/// 2.3e-4 at 1e-3, 4.2e-5 at 1e-4; 200x40 `from-start`, 300 s: 2.6e-5 and 1.1e-5), and it
-/// slowed the proofs that do end (200x40 `sequential`: 3e-4 not proven in 215 s, 1e-3 in
-/// 134 s). Stopped solves do better there with the default (1.3e-5 and 4.9e-6).
-pub const DEFAULT_TANGENT_ERROR: f64 = 1e-3;
-
-/// Starting tangents from L = 0 down to where 1 - e^L is within `error` of 1, spaced so that
-/// between two of them the cut lies at most `error` above the curve: two tangents h apart at
-/// a and a - h meet at most e^a h^2 / 8 above it.
-fn initial_tangents(error: f64) -> Vec<f64> {
-    debug_assert!(error > 0.0 && error < 1.0, "checked by `solve`");
-    let mut points = vec![0.0];
-    let mut t: f64 = 0.0;
-    while t.exp() > error {
-        t -= (8.0 * error * (-t).exp()).sqrt();
-        points.push(t);
-    }
-    points
-}
-
 /// The union bound of target j: it is destroyed with at most the sum of its attackers'
 /// chances, z_j <= sum q_ijk y_ik + sum p_ij x_ij. Exact where one UAV attacks the target
 /// (with a counted UAV, once), and far tighter than the tangents where the LP spreads a UAV
@@ -285,26 +249,6 @@ fn union_exact_at(milp: &Milp, solution: &Solution) -> Vec<bool> {
         }
     }
     weight.into_iter().map(|w| w <= 1).collect()
-}
-
-fn add_tangent(model: &mut Model, milp: &Milp, j: usize, t: f64) {
-    model.add_row(..=tangent_rhs(t), [(milp.z[j], 1.0), (milp.l[j], t.exp())]);
-}
-
-/// Adds the tangent at `t` unless one at the same point is in the model; says if it added.
-fn add_new_tangent(
-    model: &mut Model,
-    milp: &Milp,
-    points: &mut Vec<f64>,
-    j: usize,
-    t: f64,
-) -> bool {
-    if points.iter().any(|&p| (p - t).abs() <= 1e-12) {
-        return false;
-    }
-    points.push(t);
-    add_tangent(model, milp, j, t);
-    true
 }
 
 /// The plans an assignment of the MILP's integer columns describes.
@@ -483,7 +427,7 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     let grid = initial_tangents(config.tangent_error);
     for (j, &l) in start_ls.iter().enumerate() {
         for t in grid.iter().copied().chain([l]) {
-            add_new_tangent(&mut model, &milp, &mut tangents[j], j, t);
+            add_new_tangent(&mut model, (milp.z[j], milp.l[j]), &mut tangents[j], t);
         }
     }
     for (j, exact) in union_exact_at(&milp, &best).into_iter().enumerate() {
@@ -575,7 +519,7 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
         for j in 0..s.n_targets() {
             let zj = values[milp.parts_cols() + 2 * j + 1];
             if zj > 1.0 - ls[j].exp() + 1e-12 {
-                cut |= add_new_tangent(&mut model, &milp, &mut tangents[j], j, ls[j]);
+                cut |= add_new_tangent(&mut model, (milp.z[j], milp.l[j]), &mut tangents[j], ls[j]);
             }
         }
         if !cut && !stopped {
@@ -605,37 +549,4 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
             patterns: milp.n_patterns,
         },
     ))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn starting_tangents_stay_within_their_error_of_the_curve() {
-        for error in [DEFAULT_TANGENT_ERROR, 1e-4, 0.3] {
-            tangents_within(error);
-        }
-        assert_eq!(initial_tangents(DEFAULT_TANGENT_ERROR).len(), 25);
-        assert_eq!(initial_tangents(1e-4).len(), 74);
-    }
-
-    fn tangents_within(error: f64) {
-        let grid = initial_tangents(error);
-        assert_eq!(grid[0], 0.0);
-        assert!(grid.windows(2).all(|w| w[1] < w[0]));
-        assert!(grid.last().unwrap().exp() <= error);
-        // The cuts' minimum, sampled over the covered range, never exceeds the curve by more.
-        let cut = |l: f64| {
-            grid.iter()
-                .map(|&t| tangent_rhs(t) - t.exp() * l)
-                .fold(f64::INFINITY, f64::min)
-        };
-        let low = *grid.last().unwrap();
-        for k in 0..=10_000 {
-            let l = low * k as f64 / 10_000.0;
-            let above = cut(l) - (1.0 - l.exp());
-            assert!((-1e-12..=error + 1e-12).contains(&above), "{l}: {above}");
-        }
-    }
 }
