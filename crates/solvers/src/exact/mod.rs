@@ -378,7 +378,9 @@ fn mip_dual_bound(solved: &highs::SolvedModel) -> Option<f64> {
 /// (300 s) the gap fell from 2.6e-5 to 4.9e-6, and a 200x40 `sequential` one was proven in
 /// 116 s instead of 134 s. Solves that end within the share run as before: random WTA
 /// instances (`random:100:1:1`, `random:50:2:1`, `random:50:3:1`) and a 100x20 one were
-/// proven in the same solves and times.
+/// proven in the same solves and times. The cost: a stopped solve loses HiGHS's search
+/// tree, and the public `wta_100x200x3` and `wta_200x400x2` (1800 s limit, solves past
+/// 180 s) took 1301 s and 1190 s to prove, against 542 s and 395 s (`results/wta/`).
 const SOLVE_SHARE: f64 = 0.1;
 
 /// Once a solve has been stopped at [`SOLVE_SHARE`], the absolute gap the next solves aim at,
