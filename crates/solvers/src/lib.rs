@@ -27,7 +27,7 @@ pub mod vlsn;
 
 use uav_model::{Scenario, Solution};
 
-pub use exact::{Exact, ExactConfig};
+pub use exact::{Exact, ExactConfig, tangent_error_in_range};
 pub use ga::{Ga, GaConfig};
 pub use greedy::{Greedy, greedy_episode};
 pub use method::{

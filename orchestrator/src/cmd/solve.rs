@@ -95,7 +95,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if !(args.exact_time_limit > 0.0 && args.polish_seconds >= 0.0) {
         bail!("--exact-time-limit must be positive and --polish-seconds non-negative");
     }
-    if !(args.exact_tangent_error > 0.0 && args.exact_tangent_error < 1.0) {
+    if !uav_solvers::tangent_error_in_range(args.exact_tangent_error) {
         bail!(
             "--exact-tangent-error must lie between 0 and 1 (exclusive), not {}",
             args.exact_tangent_error

@@ -16,7 +16,7 @@ use std::time::Duration;
 use uav_model::generator::{GeneratorConfig, Layout, PMode, generate};
 use uav_model::io::read_any_instance;
 use uav_model::{DistanceModel, Scenario};
-use uav_solvers::{ExactConfig, GaConfig, Method, Param, SolverOptions};
+use uav_solvers::{ExactConfig, GaConfig, Method, Param, SolverOptions, tangent_error_in_range};
 
 use super::grid::{Reader, Section};
 use super::policies::PolicySource;
@@ -335,7 +335,8 @@ pub fn solve_jobs(
                 "must be a non-negative number",
             ),
             (
-                p.exact_tangent_error.is_some_and(|e| !(e > 0.0 && e < 1.0)),
+                p.exact_tangent_error
+                    .is_some_and(|e| !tangent_error_in_range(e)),
                 "exact_tangent_error",
                 "must lie between 0 and 1 (exclusive)",
             ),

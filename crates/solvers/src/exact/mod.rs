@@ -51,7 +51,7 @@ mod patterns;
 mod tangents;
 
 use patterns::{UavForm, UavPart, uav_form};
-pub use tangents::DEFAULT_TANGENT_ERROR;
+pub use tangents::{DEFAULT_TANGENT_ERROR, tangent_error_in_range};
 use tangents::{add_new_tangent, initial_tangents};
 
 /// Settings of the exact solver.
@@ -389,7 +389,7 @@ const GAP_SHARE: f64 = 0.1;
 
 fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), String> {
     let error = config.tangent_error;
-    if !(error > 0.0 && error < 1.0) {
+    if !tangent_error_in_range(error) {
         return Err(format!("the tangent error must lie in (0, 1), not {error}"));
     }
     let started = Instant::now();
@@ -426,7 +426,7 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     // The points each target's tangents touch, so a cut is never added twice.
     let mut tangents: Vec<Vec<f64>> = vec![Vec::new(); s.n_targets()];
     let start_ls = log_survival_of(s, &best);
-    let grid = initial_tangents(config.tangent_error);
+    let grid = initial_tangents(error);
     for (j, &l) in start_ls.iter().enumerate() {
         for t in grid.iter().copied().chain([l]) {
             add_new_tangent(&mut model, (milp.z[j], milp.l[j]), &mut tangents[j], t);
@@ -472,13 +472,14 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
             .try_solve()
             .map_err(|e| format!("HiGHS failed: {e:?}"))?;
         let status = solved.status();
+        let bound = mip_dual_bound(&solved);
         tracing::debug!(
             solve = iterations,
             seconds = started.elapsed().as_secs_f64(),
             ?status,
             cap,
             aimed_gap = abs_gap,
-            bound = mip_dual_bound(&solved),
+            bound,
             objective = solved.objective_value(),
             lower,
             "exact: MILP solve"
@@ -489,7 +490,7 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
         ) {
             return Err(format!("HiGHS ended with status {status:?}"));
         }
-        if let Some(bound) = mip_dual_bound(&solved) {
+        if let Some(bound) = bound {
             // Every feasible assignment, the incumbent among them, is feasible in a valid
             // MILP, so its bound never lies below the incumbent's E (beyond rounding).
             if bound < lower - 1e-6 * total_value {

@@ -24,11 +24,17 @@ use highs::{Col, Model};
 /// 134 s). Stopped solves do better there with the default (1.3e-5 and 4.9e-6).
 pub const DEFAULT_TANGENT_ERROR: f64 = 1e-3;
 
+/// Whether `error` is a tangent error the solver takes: in (0, 1), where the grid is finite
+/// and more than one tangent.
+pub fn tangent_error_in_range(error: f64) -> bool {
+    error > 0.0 && error < 1.0
+}
+
 /// Starting tangents from L = 0 down to where 1 - e^L is within `error` of 1, spaced so that
 /// between two of them the cut lies at most `error` above the curve: two tangents h apart at
 /// a and a - h meet at most e^a h^2 / 8 above it.
 pub(super) fn initial_tangents(error: f64) -> Vec<f64> {
-    debug_assert!(error > 0.0 && error < 1.0, "checked by `solve`");
+    debug_assert!(tangent_error_in_range(error), "checked by `solve`");
     let mut points = vec![0.0];
     let mut t: f64 = 0.0;
     while t.exp() > error {
