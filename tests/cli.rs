@@ -204,6 +204,36 @@ fn bad_json_names_the_file_and_field() {
 }
 
 #[test]
+fn bad_numbers_on_the_command_line_name_their_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let instance = examples().join("10x3-s101.json");
+    for (flag, value) in [
+        ("--exact-time-limit", "0"),
+        ("--exact-time-limit", "inf"),
+        ("--polish-seconds", "-1"),
+        ("--polish-seconds", "NaN"),
+        ("--exact-surviving-gap", "-0.01"),
+        ("--exact-surviving-gap", "inf"),
+        ("--exact-tangent-error", "1"),
+    ] {
+        // `--flag=value`: clap would read a separate "-1" as a flag of its own.
+        let o = orchestrator(&[
+            "solve",
+            "--method",
+            "exact",
+            &format!("{flag}={value}"),
+            "--out",
+            p(dir.path()),
+            p(&instance),
+        ]);
+        assert!(!o.status.success(), "{flag} {value} was accepted");
+        let err = text(&o.stderr);
+        assert!(err.contains(flag), "{flag} {value}: {err}");
+    }
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+}
+
+#[test]
 fn exact_solves_an_imported_wta_instance_to_its_known_optimum() {
     let dir = tempfile::tempdir().unwrap();
     let inst = dir.path().join("inst");

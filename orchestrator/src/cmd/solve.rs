@@ -92,8 +92,22 @@ struct Record {
 }
 
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    if !(args.exact_time_limit > 0.0 && args.polish_seconds >= 0.0) {
-        bail!("--exact-time-limit must be positive and --polish-seconds non-negative");
+    if !(args.exact_time_limit.is_finite() && args.exact_time_limit > 0.0) {
+        bail!(
+            "--exact-time-limit must be a positive number of seconds, not {}",
+            args.exact_time_limit
+        );
+    }
+    if !(args.polish_seconds.is_finite() && args.polish_seconds >= 0.0) {
+        bail!(
+            "--polish-seconds must be a non-negative number of seconds, not {}",
+            args.polish_seconds
+        );
+    }
+    if let Some(gap) = args.exact_surviving_gap
+        && !(gap.is_finite() && gap >= 0.0)
+    {
+        bail!("--exact-surviving-gap must be a non-negative number, not {gap}");
     }
     if !uav_solvers::tangent_error_in_range(args.exact_tangent_error) {
         bail!(
