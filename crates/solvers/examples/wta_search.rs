@@ -6,6 +6,8 @@
 //! the public ones stay a test. With `EXACT_SECONDS=N` in the environment, the exact solver
 //! (N s limit) runs too, for the optimum to compare with; it stops at a relative gap of
 //! `EXACT_GAP` (default 1e-6), on the surviving value for WTA instances, on E for the others.
+//! With `KICKS=N`, the search stops after N kicks (or SECONDS): the time of a fixed amount of
+//! search.
 
 use std::time::{Duration, Instant};
 
@@ -28,7 +30,9 @@ fn main() {
         let total: f64 = s.targets.iter().map(|t| t.value).sum();
         let start = Greedy.solve(&s, 0).unwrap();
         let t = Instant::now();
-        let found = vlsn::search(&s, &start, Duration::from_secs_f64(seconds), 0);
+        let kicks = std::env::var("KICKS").ok().and_then(|x| x.parse().ok());
+        let budget = Duration::from_secs_f64(seconds);
+        let found = vlsn::search_kicks(&s, &start, budget, kicks, 0);
         let secs = t.elapsed().as_secs_f64();
         assert!(uav_model::check(&s, &found).is_ok());
         if let Some(limit) = std::env::var("EXACT_SECONDS")

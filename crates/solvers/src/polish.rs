@@ -21,7 +21,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use uav_model::geometry::{after_leg, leg};
-use uav_model::{BUDGET_TOLERANCE_KM, Scenario, Solution, plan_fits};
+use uav_model::{BUDGET_TOLERANCE_KM, DistanceModel, Scenario, Solution, plan_fits};
 
 use crate::{SolveError, Solver};
 
@@ -370,12 +370,16 @@ impl Walk<'_, '_> {
 }
 
 /// The plan in its own order if it fits, else the first order that does (plans of up to
-/// six tasks), else `None`.
+/// six tasks), else `None`. Under [`DistanceModel::FromStart`] every leg starts at the start,
+/// so the distance flown is the same in every order: no other order is tried.
 pub(crate) fn arrange(s: &Scenario, i: usize, mut plan: Vec<usize>) -> Option<Vec<usize>> {
     if plan_fits(s, i, &plan) {
         return Some(plan);
     }
-    if plan.len() > 6 || plan.len() > s.uavs[i].attacks as usize {
+    if s.distance_model == DistanceModel::FromStart
+        || plan.len() > 6
+        || plan.len() > s.uavs[i].attacks as usize
+    {
         return None;
     }
     // Heap's algorithm over the orders of the plan.

@@ -22,11 +22,15 @@
 //! twice). Each closing arc gives a candidate; the best candidates are re-evaluated exactly
 //! (the sink target, order-dependent budgets) and the first that improves is applied.
 
-use std::cell::OnceCell;
+use std::cell::{OnceCell, RefCell};
+use std::rc::Rc;
 
+use super::budget::{ByTarget, budget_arcs, budget_sinks};
 use super::lists::{
-    Diff, Lists, Node, OUT_ARCS, SINKS, cheapest, free_sinks, node_weights, nodes_of, shared_arcs,
+    Diff, Lists, Node, OUT_ARCS, SINKS, cheapest, free_sinks, merge, node_weights, nodes_of,
+    shared_arcs,
 };
+use super::reach::{Found, Reach};
 use super::state::State;
 
 /// The most nodes in a cycle. Each level of the search keeps one path per node, so its cost
@@ -63,9 +67,12 @@ struct Graph<'s, 'a> {
     /// and it is near.
     diff: Option<Diff<'s>>,
     nodes: Vec<Node>,
+    /// What is kept of the flight checks of earlier graphs, and what this one adds to it.
+    reach: &'s Reach,
+    found: RefCell<Vec<(Node, Found)>>,
     /// Per node and target: whether the node's UAV can fly its plan with that slot on the
     /// target (`None` for UAVs that fly anything).
-    moves_to: Vec<OnceCell<Option<Vec<bool>>>>,
+    moves_to: Vec<OnceCell<Option<Rc<[bool]>>>>,
     /// Per node: whether its UAV flies its plan without that slot.
     drops: Vec<OnceCell<bool>>,
     /// Per node: its best sink targets and their costs.
@@ -80,17 +87,33 @@ struct Graph<'s, 'a> {
     /// it costs one multiply.
     w_over_q: Vec<f64>,
     w_at: Vec<f64>,
+    /// The nodes by target, for the arcs of UAVs on a flight budget.
+    by_target: ByTarget,
+    /// Per node (the dummy last, a UAV of its own): its UAV and its target ([`NO_TARGET`] for
+    /// spares and the dummy), for the test of [`Graph::disjoint`].
+    keys: Vec<(u32, u32)>,
 }
 
+const NO_TARGET: u32 = u32::MAX;
+
 impl<'s, 'a> Graph<'s, 'a> {
-    fn new(st: &'s State<'a>, lists: Option<&'s Lists>) -> Self {
+    fn new(st: &'s State<'a>, lists: Option<&'s Lists>, reach: &'s Reach) -> Self {
         let nodes = nodes_of(st);
         let n = nodes.len();
         let (w_over_q, w_at) = node_weights(st, &nodes);
+        let by_target = ByTarget::new(st, &nodes, &w_over_q);
+        let key = |x: &Node| (x.uav as u32, x.target.map_or(NO_TARGET, |b| b as u32));
+        let keys = nodes
+            .iter()
+            .map(key)
+            .chain([(st.n_uavs() as u32, NO_TARGET)])
+            .collect();
         Graph {
             st,
             diff: lists.and_then(|l| l.diff(st, &nodes)),
             nodes,
+            reach,
+            found: RefCell::new(Vec::new()),
             moves_to: (0..n).map(|_| OnceCell::new()).collect(),
             drops: (0..n).map(|_| OnceCell::new()).collect(),
             sinks: (0..n + st.n_uavs()).map(|_| OnceCell::new()).collect(),
@@ -98,6 +121,8 @@ impl<'s, 'a> Graph<'s, 'a> {
             shared: (0..2 * st.n_uavs()).map(|_| OnceCell::new()).collect(),
             w_over_q,
             w_at,
+            by_target,
+            keys,
         }
     }
 
@@ -131,23 +156,34 @@ impl<'s, 'a> Graph<'s, 'a> {
         }
         self.moves_to[x]
             .get_or_init(|| {
-                (!st.free(n.uav)).then(|| {
-                    (0..st.n_targets())
-                        .map(|b| st.changed(n.uav, n.k, Some(b)).is_some())
-                        .collect()
-                })
+                let plan = &st.plans[n.uav];
+                if let Some(row) = self.reach.moves(n.uav, plan, n.k) {
+                    return Some(row);
+                }
+                let row: Rc<[bool]> = (0..st.n_targets())
+                    .map(|b| st.changed(n.uav, n.k, Some(b)).is_some())
+                    .collect();
+                self.found.borrow_mut().push((n, Found::Moves(row.clone())));
+                Some(row)
             })
             .as_ref()
             .is_none_or(|m| m[b])
     }
 
     fn drops(&self, x: usize) -> bool {
-        let n = self.nodes[x];
-        if self.st.free(n.uav) {
+        let (st, n) = (self.st, self.nodes[x]);
+        if st.free(n.uav) {
             return true;
         }
-        *self.drops[x]
-            .get_or_init(|| self.st.free(n.uav) || self.st.changed(n.uav, n.k, None).is_some())
+        *self.drops[x].get_or_init(|| {
+            let plan = &st.plans[n.uav];
+            if let Some(drops) = self.reach.drops(n.uav, plan, n.k) {
+                return drops;
+            }
+            let drops = st.changed(n.uav, n.k, None).is_some();
+            self.found.borrow_mut().push((n, Found::Drops(drops)));
+            drops
+        })
     }
 
     /// The best targets for node x's attack, by insertion into a short sorted list:
@@ -164,20 +200,12 @@ impl<'s, 'a> Graph<'s, 'a> {
                 let patched = self.diff.as_ref().and_then(|d| d.sinks(st, n.uav, keep));
                 return patched.unwrap_or_else(|| free_sinks(st, n.uav, keep).0);
             }
-            let mut best: Vec<(f64, usize)> = Vec::with_capacity(SINKS + 1);
-            for (b, q) in st.q_row(n.uav).iter().enumerate() {
-                if Some(b) == n.target {
-                    continue;
-                }
-                let c = st.w[b] * (q - 1.0);
-                if best.len() == SINKS && c >= best[SINKS - 1].0 || !self.moves_to(x, b) {
-                    continue;
-                }
-                let at = best.partition_point(|e| e.0 <= c);
-                best.insert(at, (c, b));
-                best.truncate(SINKS);
-            }
-            best
+            let moves_to = |b| self.moves_to(x, b);
+            let patched = self
+                .diff
+                .as_ref()
+                .and_then(|d| d.budget_sinks(st, n, x, moves_to, SINKS));
+            patched.unwrap_or_else(|| budget_sinks(st, n.uav, n.target, moves_to, SINKS))
         })
     }
 
@@ -187,10 +215,26 @@ impl<'s, 'a> Graph<'s, 'a> {
             return self.shared(u);
         }
         self.out[u].get_or_init(|| {
-            let n = self.nodes.len() + 1;
-            let mut arcs = Vec::with_capacity(n);
-            arcs.extend((0..n).filter_map(|w| self.arc(u, w).map(|c| (c, w as u32))));
-            cheapest(arcs, OUT_ARCS)
+            let d = self.dummy();
+            if u == d {
+                let mut arcs = Vec::with_capacity(d);
+                arcs.extend((0..d).filter_map(|w| self.arc(u, w).map(|c| (c, w as u32))));
+                return cheapest(arcs, OUT_ARCS);
+            }
+            let (st, nodes) = (self.st, &self.nodes[..]);
+            let weights = (&self.w_over_q[..], &self.w_at[..]);
+            let drops = nodes[u].target.is_some() && self.drops(u);
+            let moves_to = |b| self.moves_to(u, b);
+            let patched = self
+                .diff
+                .as_ref()
+                .and_then(|diff| diff.budget(st, nodes, weights, u, moves_to, drops, OUT_ARCS));
+            let arcs = patched.unwrap_or_else(|| {
+                let by = &self.by_target;
+                budget_arcs(st, nodes, weights, by, u, moves_to, drops, OUT_ARCS)
+            });
+            let to_dummy = self.arc(u, d).map(|c| (c, d as u32));
+            merge(arcs, to_dummy.into_iter().collect(), OUT_ARCS)
         })
     }
 
@@ -233,24 +277,18 @@ impl<'s, 'a> Graph<'s, 'a> {
                 if !self.moves_to(u, b) {
                     return None;
                 }
-                Some(st.w[b] * (st.q(nu.uav, b) * st.inv_q(nw.uav, b) - 1.0))
+                // As the lists compute it: w_b / q_kb q_ib - w_b.
+                Some(self.w_over_q[w] * st.q(nu.uav, b) - self.w_at[w])
             }
         }
     }
 
     /// Whether node x can extend `path` (no node, UAV or target twice).
     fn disjoint(&self, path: &Path, x: usize) -> bool {
-        let d = self.dummy();
+        let (uav, target) = self.keys[x];
         path.nodes().iter().all(|&y| {
-            let y = y as usize;
-            if y == x {
-                return false;
-            }
-            if y == d || x == d {
-                return true;
-            }
-            let (a, b) = (self.nodes[y], self.nodes[x]);
-            a.uav != b.uav && (a.target.is_none() || a.target != b.target)
+            let (u, t) = self.keys[y as usize];
+            y as usize != x && u != uav && (t == NO_TARGET || t != target)
         })
     }
 
@@ -329,7 +367,7 @@ impl<'s, 'a> Graph<'s, 'a> {
     }
 
     /// The new plans of a cycle's UAVs, if each flies.
-    fn plans_of(&self, cycle: &[u32]) -> Option<Vec<(usize, Vec<usize>)>> {
+    fn plans_of(&self, cycle: &[u32]) -> Option<Changes> {
         let st = self.st;
         let d = self.dummy();
         let targets: Vec<usize> = cycle
@@ -362,23 +400,48 @@ impl<'s, 'a> Graph<'s, 'a> {
     }
 }
 
+/// The candidate lists of `st`, to patch for the states near it; the flight checks they
+/// need are taken from `reach` and kept there.
+pub(crate) fn lists_of(st: &State, reach: &mut Reach) -> Lists {
+    let (lists, found) = {
+        let graph = Graph::new(st, None, reach);
+        let lists = Lists::new(st, |u, b| graph.moves_to(u, b), |u| graph.drops(u));
+        (lists, graph.found.into_inner())
+    };
+    keep_found(st, reach, found);
+    lists
+}
+
+/// Keeps in `reach` the flight checks a graph of `st` computed.
+fn keep_found(st: &State, reach: &mut Reach, found: Vec<(Node, Found)>) {
+    for (n, found) in found {
+        reach.keep((n.uav, &st.plans[n.uav], st.attacks(n.uav)), n.k, found);
+    }
+}
+
+/// The new plans of a move's UAVs.
+type Changes = Vec<(usize, Vec<usize>)>;
+
 /// Finds and applies one improving cyclic transfer or ejection chain, and returns the
 /// targets it touched; `None` when the best candidates of the search all fail the exact
 /// check. With `near` (a flag per target), only cycles through those targets are sought.
 pub(crate) fn improve_by_cycle(
     st: &mut State,
     lists: Option<&Lists>,
+    reach: &mut Reach,
     min_gain: f64,
     near: Option<&[bool]>,
 ) -> Option<Vec<usize>> {
-    let moves: Vec<Vec<(usize, Vec<usize>)>> = {
-        let graph = Graph::new(st, lists);
-        graph
+    let (moves, found): (Vec<Changes>, _) = {
+        let graph = Graph::new(st, lists, reach);
+        let moves = graph
             .negative_cycles(min_gain, near)
             .iter()
             .filter_map(|c| graph.plans_of(c.nodes()))
-            .collect()
+            .collect();
+        (moves, graph.found.into_inner())
     };
+    keep_found(st, reach, found);
     for changes in moves {
         let touched: Vec<usize> = changes
             .iter()
@@ -389,4 +452,105 @@ pub(crate) fn improve_by_cycle(
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use uav_model::generator::{Formation, GeneratorConfig, generate};
+    use uav_model::{DistanceModel, Solution};
+
+    use super::*;
+    use crate::vlsn::state::Tables;
+
+    /// A swarm on flight budgets (either distance model) and random plans that fly, some
+    /// attacks left spare.
+    fn budget_swarm(round: u64, rng: &mut ChaCha8Rng) -> (uav_model::Scenario, Solution) {
+        let config = GeneratorConfig {
+            n_uavs: rng.random_range(20..60),
+            formation: Formation::Uniform {
+                count: rng.random_range(4..30),
+            },
+            distance_model: if round.is_multiple_of(2) {
+                DistanceModel::Sequential
+            } else {
+                DistanceModel::FromStart
+            },
+            ..GeneratorConfig::default()
+        };
+        let s = generate(&config, round);
+        let plans = {
+            let tables = Tables::new(&s);
+            let mut st = State::new(&s, &tables, &Solution::new(vec![vec![]; s.n_uavs()]));
+            random_moves(&mut st, 3 * s.n_uavs(), rng);
+            st.solution()
+        };
+        (s, plans)
+    }
+
+    /// `count` random changes of a slot's target, each where the plan still flies.
+    fn random_moves(st: &mut State, count: usize, rng: &mut ChaCha8Rng) {
+        for _ in 0..count {
+            let i = rng.random_range(0..st.n_uavs());
+            let k = rng.random_range(0..st.attacks(i));
+            let b = rng.random_range(0..st.n_targets());
+            if let Some(plan) = st.changed(i, k, Some(b)) {
+                st.set_plan(i, plan);
+            }
+        }
+    }
+
+    /// Every node's list is the `OUT_ARCS` cheapest of all its arcs, ties to the lower node:
+    /// the lists of the UAVs on a flight budget, read target by target, miss none.
+    #[test]
+    fn out_lists_are_the_cheapest_of_all_arcs() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut budget_nodes = 0;
+        for round in 0..24 {
+            let (s, plans) = budget_swarm(round, &mut rng);
+            let tables = Tables::new(&s);
+            let st = State::new(&s, &tables, &plans);
+            let reach = Reach::new(s.n_uavs());
+            let graph = Graph::new(&st, None, &reach);
+            let n = graph.nodes.len() + 1;
+            for u in (0..n).filter(|&u| !graph.is_shared(u)) {
+                let all: Vec<(f64, u32)> = (0..n)
+                    .filter_map(|w| graph.arc(u, w).map(|c| (c, w as u32)))
+                    .collect();
+                assert_eq!(graph.out(u), &cheapest(all, OUT_ARCS)[..], "node {u}");
+                budget_nodes += 1;
+            }
+        }
+        assert!(budget_nodes > 1000, "{budget_nodes}");
+    }
+
+    /// The lists of a state near the reference, patched from the reference's (and from the
+    /// flight checks kept in `reach`), are the lists computed afresh.
+    #[test]
+    fn patched_budget_lists_are_the_lists_computed_afresh() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (mut patched, mut compared) = (0, 0);
+        for round in 0..24 {
+            let (s, plans) = budget_swarm(round, &mut rng);
+            let tables = Tables::new(&s);
+            let reference = State::new(&s, &tables, &plans);
+            let mut reach = Reach::new(s.n_uavs());
+            let lists = lists_of(&reference, &mut reach);
+            let mut near = reference.clone();
+            random_moves(&mut near, rng.random_range(1..=4), &mut rng);
+            let kept = Graph::new(&near, Some(&lists), &reach);
+            let nothing_kept = Reach::new(s.n_uavs());
+            let fresh = Graph::new(&near, None, &nothing_kept);
+            patched += usize::from(kept.diff.is_some());
+            for u in 0..=fresh.nodes.len() {
+                assert_eq!(kept.out(u), fresh.out(u), "round {round}, node {u}");
+                if u < fresh.nodes.len() {
+                    assert_eq!(kept.sinks(u), fresh.sinks(u), "round {round}, node {u}");
+                }
+                compared += 1;
+            }
+        }
+        assert!(patched > 12 && compared > 1000, "{patched} {compared}");
+    }
 }

@@ -1,16 +1,20 @@
-//! The candidate lists of the free UAVs (their best sink targets, their cheapest arcs) kept
-//! for one reference state, the search's best solution, and patched for the states near it.
+//! The candidate lists of the graph's nodes (their best sink targets, their cheapest arcs)
+//! kept for one reference state, the search's best solution, and patched for the states near
+//! it: per free UAV (its nodes share their lists), and per node of a UAV on a flight budget.
 //!
-//! Most of an improvement graph's cost is these lists: O(targets) and O(attacks) per UAV
+//! Most of an improvement graph's cost is these lists: O(targets) and O(attacks) per node
 //! it visits. A kick changes a few targets, so a list of the reference, a few entries longer
 //! than the graph keeps ([`MARGIN`]), holds all but those few entries of the list of the
 //! kicked state: [`Diff`] drops the entries whose target or surviving value changed and adds
-//! those entries anew, O(list + changes) per UAV. The patched list is the list the graph
-//! would compute from scratch (ties broken alike), or it is not used.
+//! those entries anew, O(list + changes) per node. A budget UAV's list is patched only where
+//! its plan is the reference's (where it may fly depends on its plan). The patched list is
+//! the list the graph would compute from scratch (ties broken alike), or it is not used.
 //!
-//! The lists computed from scratch are here too, with what they are made of (the graph's
-//! [`Node`]s and their weights), for [`super::cycles`] to use where nothing is kept.
+//! The free UAVs' lists computed from scratch are here too, with what they are made of (the
+//! graph's [`Node`]s and their weights), for [`super::cycles`] to use where nothing is kept;
+//! the budget UAVs' are in [`super::budget`].
 
+use super::budget::{ByTarget, budget_arcs, budget_sinks};
 use super::state::State;
 
 /// Arcs kept per node, its cheapest: the paths grow only along these (a candidate list), so a
@@ -145,13 +149,47 @@ pub(crate) struct Lists {
     sinks: Vec<Kept<(f64, usize)>>,
     /// Per UAV and kind of node (task, spare; free UAVs only): its cheapest arcs.
     shared: Vec<Kept<(f64, u32)>>,
+    /// Per node of a UAV on a flight budget: its cheapest arcs but the one to D, and its
+    /// best sink targets.
+    budget: Vec<Kept<(f64, u32)>>,
+    budget_sinks: Vec<Kept<(f64, usize)>>,
 }
 
 impl Lists {
-    pub fn new(st: &State) -> Self {
+    /// The lists of `st`; for the nodes of UAVs on a flight budget, from where each may go:
+    /// per node, whether it `moves_to` a target, and whether it `drops` its task.
+    pub fn new(
+        st: &State,
+        moves_to: impl Fn(usize, usize) -> bool,
+        drops: impl Fn(usize) -> bool,
+    ) -> Self {
         let nodes = nodes_of(st);
         let (w_over_q, w_at) = node_weights(st, &nodes);
         let weights = (&w_over_q[..], &w_at[..]);
+        let by_target = ByTarget::new(st, &nodes, &w_over_q);
+        let limit = OUT_ARCS + MARGIN;
+        let budget = (0..nodes.len())
+            .map(|u| {
+                (!st.free(nodes[u].uav)).then(|| {
+                    let drops = nodes[u].target.is_some() && drops(u);
+                    let moves = |b| moves_to(u, b);
+                    let list = budget_arcs(st, &nodes, weights, &by_target, u, moves, drops, limit);
+                    let all = list.len() < limit;
+                    (list, all)
+                })
+            })
+            .collect();
+        let keep = SINKS + MARGIN;
+        let budget_sinks = (0..nodes.len())
+            .map(|x| {
+                let n = nodes[x];
+                (!st.free(n.uav)).then(|| {
+                    let list = budget_sinks(st, n.uav, n.target, |b| moves_to(x, b), keep);
+                    let all = list.len() < keep;
+                    (list, all)
+                })
+            })
+            .collect();
         let nu = st.n_uavs();
         let mut sinks = vec![None; nu];
         let mut shared = vec![None; 2 * nu];
@@ -170,17 +208,14 @@ impl Lists {
             targets: nodes.iter().map(|x| x.target).collect(),
             sinks,
             shared,
+            budget,
+            budget_sinks,
         }
     }
 
-    /// How `st` (with these nodes) differs from the reference; `None` where no UAV is free
-    /// (nothing is kept), or where it differs in more than a quarter of its nodes, and
-    /// patching would not pay.
+    /// How `st` (with these nodes) differs from the reference; `None` where it differs in
+    /// more than a quarter of its nodes, and patching would not pay.
     pub fn diff(&self, st: &State, nodes: &[Node]) -> Option<Diff<'_>> {
-        // Every free UAV keeps its sinks; with none, no list could be patched.
-        if self.sinks.iter().all(Option::is_none) {
-            return None;
-        }
         let changed: Vec<bool> =
             st.w.iter()
                 .zip(&self.w)
@@ -197,8 +232,16 @@ impl Lists {
         if 4 * dirty_nodes.len() > nodes.len() {
             return None;
         }
+        // A UAV's plan is the reference's where each of its slots holds the same target.
+        let mut same_plan = vec![true; st.n_uavs()];
+        for (x, &was) in nodes.iter().zip(&self.targets) {
+            if x.target != was {
+                same_plan[x.uav] = false;
+            }
+        }
         Some(Diff {
             lists: self,
+            same_plan,
             dirty_targets: (0..changed.len()).filter(|&b| changed[b]).collect(),
             changed,
             dirty_node,
@@ -217,6 +260,8 @@ pub(crate) struct Diff<'l> {
     /// did.
     dirty_node: Vec<bool>,
     dirty_nodes: Vec<u32>,
+    /// Per UAV: whether its plan is the reference's (so are then where its slots may go).
+    same_plan: Vec<bool>,
 }
 
 impl Diff<'_> {
@@ -265,9 +310,81 @@ impl Diff<'_> {
     }
 }
 
+impl Diff<'_> {
+    /// The `limit` cheapest arcs but the one to D of node u of a UAV on a flight budget in
+    /// `st`, from the reference's, as [`budget_arcs`] gives them; `None` where its UAV's plan
+    /// changed or too many of the reference's arcs did.
+    #[allow(clippy::too_many_arguments)]
+    pub fn budget(
+        &self,
+        st: &State,
+        nodes: &[Node],
+        (w_over_q, w_at): (&[f64], &[f64]),
+        u: usize,
+        moves_to: impl Fn(usize) -> bool,
+        drops: bool,
+        limit: usize,
+    ) -> Option<Vec<(f64, u32)>> {
+        let i = nodes[u].uav;
+        if !self.same_plan[i] {
+            return None;
+        }
+        let (kept, all) = self.lists.budget[u].as_ref()?;
+        let mut list: Vec<(f64, u32)> = Vec::with_capacity(kept.len());
+        list.extend(kept.iter().filter(|&&(_, x)| !self.dirty_node[x as usize]));
+        if !all && list.len() < limit {
+            return None;
+        }
+        let q = st.q_row(i);
+        let task = nodes[u].target.is_some();
+        let mut fresh = Vec::with_capacity(self.dirty_nodes.len());
+        fresh.extend(self.dirty_nodes.iter().filter_map(|&x| {
+            let other = nodes[x as usize];
+            match other.target {
+                _ if other.uav == i => None,
+                Some(b) if moves_to(b) => Some((w_over_q[x as usize] * q[b] - w_at[x as usize], x)),
+                Some(_) => None,
+                None => (task && drops).then_some((0.0, x)),
+            }
+        }));
+        Some(merge(list, fresh, limit))
+    }
+
+    /// The `keep` best sinks of node x of a UAV on a flight budget in `st`, from the
+    /// reference's, as [`budget_sinks`] gives them; `None` where its UAV's plan changed or too
+    /// many of the reference's sinks did.
+    pub fn budget_sinks(
+        &self,
+        st: &State,
+        x: Node,
+        node: usize,
+        moves_to: impl Fn(usize) -> bool,
+        keep: usize,
+    ) -> Option<Vec<(f64, usize)>> {
+        if !self.same_plan[x.uav] {
+            return None;
+        }
+        let (kept, all) = self.lists.budget_sinks[node].as_ref()?;
+        let mut list: Vec<(f64, usize)> = Vec::with_capacity(kept.len());
+        list.extend(kept.iter().filter(|&&(_, b)| !self.changed[b]));
+        if !all && list.len() < keep {
+            return None;
+        }
+        let q = st.q_row(x.uav);
+        let mut fresh = Vec::with_capacity(self.dirty_targets.len());
+        fresh.extend(
+            self.dirty_targets
+                .iter()
+                .filter(|&&b| Some(b) != x.target && moves_to(b))
+                .map(|&b| (st.w[b] * (q[b] - 1.0), b)),
+        );
+        Some(merge(list, fresh, keep))
+    }
+}
+
 /// The `limit` cheapest of a sorted list and some fresh entries, cheapest first (ties: the
 /// lower id), as a sort of them all would give: the fresh ones are sorted, then merged.
-fn merge<T: Copy + Ord>(
+pub(super) fn merge<T: Copy + Ord>(
     kept: Vec<(f64, T)>,
     mut fresh: Vec<(f64, T)>,
     limit: usize,
@@ -329,7 +446,7 @@ mod tests {
             let s = wta(30, 1 + round % 3, &mut rng);
             let tables = Tables::new(&s);
             let reference = State::new(&s, &tables, &random_plans(&s, &mut rng));
-            let lists = Lists::new(&reference);
+            let lists = Lists::new(&reference, |_, _| true, |_| true);
             let mut near = reference.clone();
             for _ in 0..rng.random_range(1..=6) {
                 let i = rng.random_range(0..s.n_uavs());

@@ -113,11 +113,7 @@ pub(crate) fn settle(st: &mut State, dirty: &mut Vec<usize>, touched: &mut [bool
         touched[j] = true;
     }
     let mut candidates: Vec<(f64, Move)> = Vec::new();
-    // 1 / q of every task, in plan order: the random reads of the q table, once per settle.
-    let inv_of = |st: &State, i: usize| -> Vec<f64> {
-        st.plans[i].iter().map(|&a| st.inv_q(i, a)).collect()
-    };
-    let mut inv_at: Vec<Vec<f64>> = (0..st.n_uavs()).map(|i| inv_of(st, i)).collect();
+    let mut inv_at = Inverses::new(st);
     while let Some(j) = dirty.pop() {
         queued[j] = false;
         candidates.clear();
@@ -132,7 +128,7 @@ pub(crate) fn settle(st: &mut State, dirty: &mut Vec<usize>, touched: &mut [bool
             let uavs: Vec<usize> = changes.iter().map(|c| c.0).collect();
             if st.try_plans(changes, min_gain).is_some() {
                 for i in uavs {
-                    inv_at[i] = inv_of(st, i);
+                    inv_at.update(st, i);
                 }
                 for t in moved {
                     touched[t] = true;
@@ -144,6 +140,46 @@ pub(crate) fn settle(st: &mut State, dirty: &mut Vec<usize>, touched: &mut [bool
                 break;
             }
         }
+    }
+}
+
+/// 1 / q of every task, in plan order, in one array (a UAV's slots at a fixed offset): the
+/// random reads of the q table, once per settle.
+struct Inverses {
+    start: Vec<usize>,
+    inv: Vec<f64>,
+}
+
+impl Inverses {
+    fn new(st: &State) -> Self {
+        let mut start = Vec::with_capacity(st.n_uavs() + 1);
+        start.push(0);
+        for i in 0..st.n_uavs() {
+            start.push(start[i] + st.attacks(i));
+        }
+        let mut inverses = Inverses {
+            inv: vec![0.0; start[st.n_uavs()]],
+            start,
+        };
+        for i in 0..st.n_uavs() {
+            inverses.update(st, i);
+        }
+        inverses
+    }
+
+    /// After UAV i's plan changed.
+    fn update(&mut self, st: &State, i: usize) {
+        let at = self.start[i];
+        for (k, &a) in st.plans[i].iter().enumerate() {
+            self.inv[at + k] = st.inv_q(i, a);
+        }
+    }
+
+    /// UAV i's, one per task.
+    #[inline]
+    fn of(&self, st: &State, i: usize) -> &[f64] {
+        let at = self.start[i];
+        &self.inv[at..at + st.plans[i].len()]
     }
 }
 
@@ -190,14 +226,15 @@ impl Move {
 }
 
 /// Improving moves that touch target j, with their changes of the surviving value;
-/// `inv_at[i][k]` is 1 / q of UAV i's task k.
-fn moves_at(st: &State, inv_at: &[Vec<f64>], j: usize, min_gain: f64, out: &mut Vec<(f64, Move)>) {
+/// `inv_at` holds 1 / q of each UAV's tasks.
+fn moves_at(st: &State, inv_at: &Inverses, j: usize, min_gain: f64, out: &mut Vec<(f64, Move)>) {
     let nv = st.n_targets();
     let wj = st.w[j];
+    let qj = st.q_col(j);
     // Onto j: a task from elsewhere, or a spare attack (one per UAV is enough).
-    for (i, inv) in inv_at.iter().enumerate() {
-        let plan = &st.plans[i];
-        let arrive = wj * (st.q(i, j) - 1.0);
+    for (i, &qij) in qj.iter().enumerate() {
+        let (plan, inv) = (&st.plans[i], inv_at.of(st, i));
+        let arrive = wj * (qij - 1.0);
         if plan.len() < st.attacks(i) && arrive < -min_gain {
             out.push((
                 arrive,
@@ -243,12 +280,13 @@ fn moves_at(st: &State, inv_at: &[Vec<f64>], j: usize, min_gain: f64, out: &mut 
                 }
             }
             for i2 in (0..st.n_uavs()).filter(|&i2| i2 != i) {
-                let stay = wj * st.q(i2, j) * st.inv_q(i, j) - wj;
+                let stay = wj * qj[i2] * st.inv_q(i, j) - wj;
+                let inv2 = inv_at.of(st, i2);
                 for (k2, &b) in st.plans[i2].iter().enumerate() {
                     if b == j {
                         continue;
                     }
-                    let d = stay + st.w[b] * (st.q(i, b) * inv_at[i2][k2] - 1.0);
+                    let d = stay + st.w[b] * (st.q(i, b) * inv2[k2] - 1.0);
                     if d < -min_gain {
                         out.push((
                             d,

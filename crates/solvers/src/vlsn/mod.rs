@@ -15,19 +15,23 @@
 //! stops when the time budget is spent.
 //!
 //! The improvement graphs of the kicked solutions differ from the best solution's in a few
-//! targets, so the free UAVs' candidate lists of the best solution are kept and patched
-//! ([`lists`]) instead of computed afresh for every graph: the same lists, at a fraction of
-//! the cost, where they are most of a graph's.
+//! targets, so the candidate lists of the best solution are kept and patched ([`lists`])
+//! instead of computed afresh for every graph: the same lists, at a fraction of the cost,
+//! where they are most of a graph's. Where flight budgets bind, which targets a UAV's slot
+//! may move to depends on its plan alone, and these flight checks are kept per plan
+//! ([`reach`]) across graphs.
 //!
 //! Every move is checked against the UAV model before it is applied (attacks, and the flight
 //! budget in an order that fits, [`crate::polish`]'s `arrange`), and applied only if it
 //! lowers the surviving value, so E never falls and every intermediate solution is feasible.
 //! The kicks come from a ChaCha8 stream of the seed: the same seed gives the same solution
-//! whenever the search stops on its kick count rather than on its clock.
+//! whenever the search stops on its kick count rather than on its clock ([`search_kicks`]).
 
+mod budget;
 mod cycles;
 mod lists;
 mod local;
+mod reach;
 mod state;
 
 use std::time::{Duration, Instant};
@@ -38,6 +42,7 @@ use uav_model::{Scenario, Solution};
 
 use crate::{Greedy, SolveError, Solver};
 use lists::Lists;
+use reach::Reach;
 use state::{State, Tables};
 
 /// Kicks in a row without a better solution after which the search stops, per attack slot
@@ -74,6 +79,19 @@ impl Solver for Vlsn {
 
 /// Improves a feasible solution within `budget`; an infeasible one comes back unchanged.
 pub fn search(s: &Scenario, start: &Solution, budget: Duration, seed: u64) -> Solution {
+    search_kicks(s, start, budget, None, seed)
+}
+
+/// [`search`], stopped after `max_kicks` kicks where given: the same seed then gives the same
+/// solution on any machine fast enough to make them within `budget` (and the time of a fixed
+/// amount of search can be measured, as the benchmarks do).
+pub fn search_kicks(
+    s: &Scenario,
+    start: &Solution,
+    budget: Duration,
+    max_kicks: Option<usize>,
+    seed: u64,
+) -> Solution {
     if uav_model::check(s, start).is_err() {
         return start.clone();
     }
@@ -86,16 +104,25 @@ pub fn search(s: &Scenario, start: &Solution, budget: Duration, seed: u64) -> So
         && (local::relocate_pass(&mut best, min_gain) | local::swap_pass(&mut best, min_gain))
     {}
     let mut touched = vec![false; s.n_targets()];
-    by_cycles(&mut best, None, None, &mut touched, min_gain, deadline);
+    let mut reach = Reach::new(s.n_uavs());
+    by_cycles(
+        &mut best,
+        None,
+        &mut reach,
+        None,
+        &mut touched,
+        min_gain,
+        deadline,
+    );
     // The candidate lists of the best solution, for the graphs of the kicked ones near it.
-    let mut lists = Lists::new(&best);
+    let mut lists = cycles::lists_of(&best, &mut reach);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let slots: usize = s.uavs.iter().map(|u| u.attacks as usize).sum();
     let stale_limit = (STALE_KICKS_PER_SLOT * slots).max(MIN_STALE_KICKS);
     let (mut stale, mut kicks, mut restarts) = (0, 0, 0);
     // The best solution of every restart; `best` is the current restart's.
     let mut record = best.clone();
-    while Instant::now() < deadline {
+    while Instant::now() < deadline && max_kicks.is_none_or(|m| kicks < m) {
         if stale == stale_limit {
             if restarts == RESTARTS {
                 break;
@@ -108,8 +135,16 @@ pub fn search(s: &Scenario, start: &Solution, budget: Duration, seed: u64) -> So
             let mut dirty = kick(&mut best, (slots / RESTART_SHARE).max(1), &mut rng);
             touched.iter_mut().for_each(|t| *t = false);
             local::settle(&mut best, &mut dirty, &mut touched, min_gain);
-            by_cycles(&mut best, None, None, &mut touched, min_gain, deadline);
-            lists = Lists::new(&best);
+            by_cycles(
+                &mut best,
+                None,
+                &mut reach,
+                None,
+                &mut touched,
+                min_gain,
+                deadline,
+            );
+            lists = cycles::lists_of(&best, &mut reach);
             stale = 0;
         }
         let mut trial = best.clone();
@@ -124,6 +159,7 @@ pub fn search(s: &Scenario, start: &Solution, budget: Duration, seed: u64) -> So
         by_cycles(
             &mut trial,
             Some(&lists),
+            &mut reach,
             near.as_deref(),
             &mut touched,
             min_gain,
@@ -133,13 +169,14 @@ pub fn search(s: &Scenario, start: &Solution, budget: Duration, seed: u64) -> So
             by_cycles(
                 &mut trial,
                 Some(&lists),
+                &mut reach,
                 None,
                 &mut touched,
                 min_gain,
                 deadline,
             );
             best = trial;
-            lists = Lists::new(&best);
+            lists = cycles::lists_of(&best, &mut reach);
             stale = 0;
         } else {
             stale += 1;
@@ -153,17 +190,19 @@ pub fn search(s: &Scenario, start: &Solution, budget: Duration, seed: u64) -> So
 
 /// Cyclic transfers and ejection chains (through the `near` targets, where given), each
 /// followed by the cheap moves around the targets it touched, until the improvement graph
-/// has no such negative cycle left. `lists` are those of a state near `st`, where kept.
+/// has no such negative cycle left. `lists` are those of a state near `st`, where kept;
+/// `reach` keeps the flight checks of every graph for the next.
 fn by_cycles(
     st: &mut State,
     lists: Option<&Lists>,
+    reach: &mut Reach,
     near: Option<&[bool]>,
     touched: &mut [bool],
     min_gain: f64,
     deadline: Instant,
 ) {
     while Instant::now() < deadline {
-        let Some(mut dirty) = cycles::improve_by_cycle(st, lists, min_gain, near) else {
+        let Some(mut dirty) = cycles::improve_by_cycle(st, lists, reach, min_gain, near) else {
             break;
         };
         local::settle(st, &mut dirty, touched, min_gain);

@@ -28,10 +28,12 @@ enum Flight {
 
 /// What never changes during a search: q, 1 / q and ln q per pair, and how each UAV flies.
 pub(crate) struct Tables {
-    /// ln q_ij, q_ij and 1 / q_ij, row-major.
+    /// ln q_ij, q_ij and 1 / q_ij, row-major; q_ij column-major too, for the scans of all
+    /// UAVs at one target.
     lq: Vec<f64>,
     q: Vec<f64>,
     inv_q: Vec<f64>,
+    q_by_target: Vec<f64>,
     flight: Vec<Flight>,
 }
 
@@ -54,10 +56,15 @@ impl Tables {
                 if still { Flight::Free } else { Flight::Budget }
             })
             .collect();
+        let q_by_target = (0..nv)
+            .flat_map(|j| (0..nu).map(move |i| (i, j)))
+            .map(|(i, j)| q[i * nv + j])
+            .collect();
         Tables {
             lq: q.iter().map(|q| q.ln()).collect(),
             inv_q: q.iter().map(|q| 1.0 / q).collect(),
             q,
+            q_by_target,
             flight,
         }
     }
@@ -125,6 +132,13 @@ impl<'a> State<'a> {
     pub fn q_row(&self, i: usize) -> &[f64] {
         let nv = self.s.n_targets();
         &self.t.q[i * nv..(i + 1) * nv]
+    }
+
+    /// q_ij for every UAV i.
+    #[inline]
+    pub fn q_col(&self, j: usize) -> &[f64] {
+        let nu = self.s.n_uavs();
+        &self.t.q_by_target[j * nu..(j + 1) * nu]
     }
 
     #[inline]

@@ -40,7 +40,8 @@ fn finds_the_cyclic_transfer_through_a_ring_of_ten_uavs() {
     );
     let before = st.surviving();
     assert!(!local::relocate_pass(&mut st, 1e-12) && !local::swap_pass(&mut st, 1e-12));
-    let touched = cycles::improve_by_cycle(&mut st, None, 1e-12, None).expect("the ring");
+    let touched =
+        cycles::improve_by_cycle(&mut st, None, &mut Reach::new(n), 1e-12, None).expect("the ring");
     assert_eq!(
         st.plans,
         (0..n).map(|i| vec![(i + 1) % n]).collect::<Vec<_>>()
