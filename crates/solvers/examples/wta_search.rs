@@ -7,7 +7,7 @@
 //! (N s limit) runs too, for the optimum to compare with; it stops at a relative gap of
 //! `EXACT_GAP` (default 1e-6), on the surviving value for WTA instances, on E for the others.
 //! With `KICKS=N`, the search stops after N kicks (or SECONDS): the time of a fixed amount of
-//! search.
+//! search. `SEED=N` seeds its kicks (default 0).
 
 use std::time::{Duration, Instant};
 
@@ -32,7 +32,11 @@ fn main() {
         let t = Instant::now();
         let kicks = std::env::var("KICKS").ok().and_then(|x| x.parse().ok());
         let budget = Duration::from_secs_f64(seconds);
-        let found = vlsn::search_kicks(&s, &start, budget, kicks, 0);
+        let seed = std::env::var("SEED")
+            .ok()
+            .and_then(|x| x.parse().ok())
+            .unwrap_or(0);
+        let found = vlsn::search_kicks(&s, &start, budget, kicks, seed);
         let secs = t.elapsed().as_secs_f64();
         assert!(uav_model::check(&s, &found).is_ok());
         if let Some(limit) = std::env::var("EXACT_SECONDS")

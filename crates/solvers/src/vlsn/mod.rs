@@ -8,7 +8,8 @@
 //! best solution are sent to other good targets (a *kick*, larger the longer the search has
 //! gone without a better solution, [`KICK_LEVELS`]), the cheap moves settle the targets
 //! that changed, the cycles through those targets follow (every [`FULL_EVERY`]-th kick: cycles
-//! anywhere), and the better of the two solutions is kept (a better one goes through the whole
+//! anywhere, after a re-plan of each UAV on a flight budget left with a spare attack, its best
+//! plan given the others, [`replan`]), and the better of the two solutions is kept (a better one goes through the whole
 //! graph's cycles too). After [`STALE_KICKS_PER_SLOT`] kicks per attack slot in a row found
 //! nothing better, it restarts from its best solution with most attacks sent elsewhere
 //! ([`RESTARTS`] times; the best solution of all restarts is returned), then stops; or it
@@ -32,6 +33,7 @@ mod cycles;
 mod lists;
 mod local;
 mod reach;
+mod replan;
 mod state;
 
 use std::time::{Duration, Instant};
@@ -57,7 +59,8 @@ const RESTARTS: usize = 2;
 const RESTART_SHARE: usize = 7;
 
 /// One kick in this many looks for cycles anywhere in the improvement graph, the others only
-/// through the targets the kick changed (a search of the whole graph costs O(attacks^2)).
+/// through the targets the kick changed (a search of the whole graph costs O(attacks^2)),
+/// and re-plans the UAVs left with a spare attack ([`replan`]).
 const FULL_EVERY: usize = 8;
 
 /// The search from greedy's solution; `budget` bounds its time.
@@ -153,9 +156,15 @@ pub fn search_kicks(
         let mut dirty = kick(&mut trial, strength, &mut rng);
         touched.iter_mut().for_each(|t| *t = false);
         local::settle(&mut trial, &mut dirty, &mut touched, min_gain);
-        // Every FULL_EVERY-th kick, cycles anywhere; otherwise through what the kick changed.
+        // Every FULL_EVERY-th kick, re-plans and cycles anywhere; otherwise cycles through
+        // what the kick changed.
         kicks += 1;
-        let near = (kicks % FULL_EVERY != 0).then(|| touched.clone());
+        let full = kicks % FULL_EVERY == 0;
+        if full {
+            let mut dirty = replan::replan_spares(&mut trial, min_gain);
+            local::settle(&mut trial, &mut dirty, &mut touched, min_gain);
+        }
+        let near = (!full).then(|| touched.clone());
         by_cycles(
             &mut trial,
             Some(&lists),
