@@ -5,7 +5,7 @@
 //! budget UAV's differ per node, so they are read target by target, cheapest possible arc
 //! first ([`ByTarget`]), until no target left can hold one of the cheapest.
 
-use super::lists::Node;
+use super::nodes::Node;
 use super::state::State;
 
 /// The `keep` best targets for slot `k` of UAV i on a flight budget by the change of their

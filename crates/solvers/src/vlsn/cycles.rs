@@ -26,10 +26,8 @@ use std::cell::{OnceCell, RefCell};
 use std::rc::Rc;
 
 use super::budget::{ByTarget, budget_arcs, budget_sinks};
-use super::lists::{
-    Diff, Lists, Node, OUT_ARCS, SINKS, cheapest, free_sinks, merge, node_weights, nodes_of,
-    shared_arcs,
-};
+use super::lists::{Diff, Lists, OUT_ARCS, SINKS, cheapest, free_sinks, merge, shared_arcs};
+use super::nodes::{Node, node_weights, nodes_of};
 use super::reach::{Found, Reach};
 use super::state::State;
 

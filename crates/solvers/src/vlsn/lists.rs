@@ -10,11 +10,11 @@
 //! its plan is the reference's (where it may fly depends on its plan). The patched list is
 //! the list the graph would compute from scratch (ties broken alike), or it is not used.
 //!
-//! The free UAVs' lists computed from scratch are here too, with what they are made of (the
-//! graph's [`Node`]s and their weights), for [`super::cycles`] to use where nothing is kept;
-//! the budget UAVs' are in [`super::budget`].
+//! The free UAVs' lists computed from scratch are here too, for [`super::cycles`] to use
+//! where nothing is kept; the budget UAVs' are in [`super::budget`].
 
 use super::budget::{ByTarget, budget_arcs, budget_sinks};
+use super::nodes::{Node, node_weights, nodes_of};
 use super::state::State;
 
 /// Arcs kept per node, its cheapest: the paths grow only along these (a candidate list), so a
@@ -24,44 +24,6 @@ pub(super) const OUT_ARCS: usize = 32;
 /// Sink targets kept per node, best first (one more for a free UAV, whose list may hold the
 /// node's own target).
 pub(super) const SINKS: usize = 4;
-
-/// A node of the graph: attack slot `k` of `uav`, and its target (`None`: a spare attack).
-#[derive(Clone, Copy)]
-pub(super) struct Node {
-    pub uav: usize,
-    pub k: usize,
-    pub target: Option<usize>,
-}
-
-/// The nodes of a state, every attack slot of every UAV in order: the same indices in every
-/// state of one scenario.
-pub(super) fn nodes_of(st: &State) -> Vec<Node> {
-    let mut nodes = Vec::new();
-    for i in 0..st.n_uavs() {
-        for k in 0..st.attacks(i) {
-            nodes.push(Node {
-                uav: i,
-                k,
-                target: st.plans[i].get(k).copied(),
-            });
-        }
-    }
-    nodes
-}
-
-/// Per node: w_b / q_kb and w_b for a task of UAV k on b (0 for spares), so an arc into it
-/// costs one multiply.
-pub(super) fn node_weights(st: &State, nodes: &[Node]) -> (Vec<f64>, Vec<f64>) {
-    let w_over_q = nodes
-        .iter()
-        .map(|x| x.target.map_or(0.0, |b| st.w[b] * st.inv_q(x.uav, b)))
-        .collect();
-    let w_at = nodes
-        .iter()
-        .map(|x| x.target.map_or(0.0, |b| st.w[b]))
-        .collect();
-    (w_over_q, w_at)
-}
 
 /// The cost of the arc from a node of free UAV `i` (a spare one with `spare`) into node x,
 /// but the one to D: `None` where there is none.

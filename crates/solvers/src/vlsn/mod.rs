@@ -32,6 +32,7 @@ mod budget;
 mod cycles;
 mod lists;
 mod local;
+mod nodes;
 mod reach;
 mod replan;
 mod state;
@@ -106,19 +107,15 @@ pub fn search_kicks(
     while Instant::now() < deadline
         && (local::relocate_pass(&mut best, min_gain) | local::swap_pass(&mut best, min_gain))
     {}
-    let mut touched = vec![false; s.n_targets()];
-    let mut reach = Reach::new(s.n_uavs());
-    by_cycles(
-        &mut best,
-        None,
-        &mut reach,
-        None,
-        &mut touched,
+    let mut run = Run {
+        reach: Reach::new(s.n_uavs()),
+        touched: vec![false; s.n_targets()],
         min_gain,
         deadline,
-    );
+    };
+    run.by_cycles(&mut best, None, None);
     // The candidate lists of the best solution, for the graphs of the kicked ones near it.
-    let mut lists = cycles::lists_of(&best, &mut reach);
+    let mut lists = cycles::lists_of(&best, &mut run.reach);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let slots: usize = s.uavs.iter().map(|u| u.attacks as usize).sum();
     let stale_limit = (STALE_KICKS_PER_SLOT * slots).max(MIN_STALE_KICKS);
@@ -136,56 +133,32 @@ pub fn search_kicks(
                 record = best.clone();
             }
             let mut dirty = kick(&mut best, (slots / RESTART_SHARE).max(1), &mut rng);
-            touched.iter_mut().for_each(|t| *t = false);
-            local::settle(&mut best, &mut dirty, &mut touched, min_gain);
-            by_cycles(
-                &mut best,
-                None,
-                &mut reach,
-                None,
-                &mut touched,
-                min_gain,
-                deadline,
-            );
-            lists = cycles::lists_of(&best, &mut reach);
+            run.touched.iter_mut().for_each(|t| *t = false);
+            local::settle(&mut best, &mut dirty, &mut run.touched, min_gain);
+            run.by_cycles(&mut best, None, None);
+            lists = cycles::lists_of(&best, &mut run.reach);
             stale = 0;
         }
         let mut trial = best.clone();
         // The longer the search goes without a better solution, the larger its kicks.
         let strength = 1 + KICK_LEVELS * stale / stale_limit;
         let mut dirty = kick(&mut trial, strength, &mut rng);
-        touched.iter_mut().for_each(|t| *t = false);
-        local::settle(&mut trial, &mut dirty, &mut touched, min_gain);
+        run.touched.iter_mut().for_each(|t| *t = false);
+        local::settle(&mut trial, &mut dirty, &mut run.touched, min_gain);
         // Every FULL_EVERY-th kick, re-plans and cycles anywhere; otherwise cycles through
         // what the kick changed.
         kicks += 1;
         let full = kicks % FULL_EVERY == 0;
         if full {
             let mut dirty = replan::replan_spares(&mut trial, min_gain);
-            local::settle(&mut trial, &mut dirty, &mut touched, min_gain);
+            local::settle(&mut trial, &mut dirty, &mut run.touched, min_gain);
         }
-        let near = (!full).then(|| touched.clone());
-        by_cycles(
-            &mut trial,
-            Some(&lists),
-            &mut reach,
-            near.as_deref(),
-            &mut touched,
-            min_gain,
-            deadline,
-        );
+        let near = (!full).then(|| run.touched.clone());
+        run.by_cycles(&mut trial, Some(&lists), near.as_deref());
         if trial.surviving() < best.surviving() - min_gain {
-            by_cycles(
-                &mut trial,
-                Some(&lists),
-                &mut reach,
-                None,
-                &mut touched,
-                min_gain,
-                deadline,
-            );
+            run.by_cycles(&mut trial, Some(&lists), None);
             best = trial;
-            lists = cycles::lists_of(&best, &mut reach);
+            lists = cycles::lists_of(&best, &mut run.reach);
             stale = 0;
         } else {
             stale += 1;
@@ -197,24 +170,26 @@ pub fn search_kicks(
     record.solution()
 }
 
-/// Cyclic transfers and ejection chains (through the `near` targets, where given), each
-/// followed by the cheap moves around the targets it touched, until the improvement graph
-/// has no such negative cycle left. `lists` are those of a state near `st`, where kept;
-/// `reach` keeps the flight checks of every graph for the next.
-fn by_cycles(
-    st: &mut State,
-    lists: Option<&Lists>,
-    reach: &mut Reach,
-    near: Option<&[bool]>,
-    touched: &mut [bool],
+/// What every cycle search of one run shares: the flight checks kept across graphs, the
+/// targets touched since the last kick, the least gain a move must make, the deadline.
+struct Run {
+    reach: Reach,
+    touched: Vec<bool>,
     min_gain: f64,
     deadline: Instant,
-) {
-    while Instant::now() < deadline {
-        let Some(mut dirty) = cycles::improve_by_cycle(st, lists, reach, min_gain, near) else {
-            break;
-        };
-        local::settle(st, &mut dirty, touched, min_gain);
+}
+
+impl Run {
+    /// Cyclic transfers and ejection chains (through the `near` targets, where given), each
+    /// followed by the cheap moves around the targets it touched, until the improvement
+    /// graph has no such negative cycle left. `lists` are those of a state near `st`, where
+    /// kept.
+    fn by_cycles(&mut self, st: &mut State, lists: Option<&Lists>, near: Option<&[bool]>) {
+        while Instant::now() < self.deadline {
+            let found = cycles::improve_by_cycle(st, lists, &mut self.reach, self.min_gain, near);
+            let Some(mut dirty) = found else { break };
+            local::settle(st, &mut dirty, &mut self.touched, self.min_gain);
+        }
     }
 }
 
