@@ -17,7 +17,7 @@
 //!
 //! **The search** is the label-correcting one of the paper: paths grow one arc at a time up
 //! to [`MAX_NODES`] nodes, each node keeping the cheapest path of each length that ends
-//! there; only paths whose cost stays negative grow (every negative cycle has a rotation
+//! there, each level its [`BEAM`] cheapest paths; only paths whose cost stays negative grow (every negative cycle has a rotation
 //! whose partial sums are all negative), and only disjoint ones (no UAV, target or node
 //! twice). Each closing arc gives a candidate; the best candidates are re-evaluated exactly
 //! (the sink target, order-dependent budgets) and the first that improves is applied.
@@ -42,6 +42,17 @@ pub(crate) const MAX_NODES: usize = 12;
 
 /// Candidate cycles re-evaluated exactly after a search.
 const CANDIDATES: usize = 16;
+
+/// Paths kept per level of the search, the cheapest (a beam). In graphs of a thousand
+/// nodes and more, a search that starts near a few targets otherwise reaches most nodes
+/// within a few levels, each path scanning its node's [`OUT_ARCS`] arcs, and its labels are
+/// mostly the prefixes of paths that never close. With the beam the search is cheaper and
+/// finds better moves: on random WTA instances of 300 to 500 weapons at mu = 2 and 3
+/// (`random:500:3:1` and five others, kick seeds 1 and 2, 10 s) the surviving value fell
+/// from 363.58 to 363.46 in total, and on 500x100 `from-start` swarms (tuning seeds
+/// 9000-9005, 4 s) from 1431.65 to 1431.20 (a beam of 256 or 512 did about as well, one of
+/// 1024 nothing). Smaller graphs never fill it.
+const BEAM: usize = 384;
 
 #[derive(Clone, Copy)]
 struct Path {
@@ -318,6 +329,7 @@ impl<'s, 'a> Graph<'s, 'a> {
             })
             .collect();
         let mut found: Vec<Path> = Vec::new();
+        let mut costs: Vec<f64> = Vec::new();
         for len in 1..=MAX_NODES {
             let mut next: Vec<Option<Path>> = vec![None; n];
             for path in level.iter().flatten() {
@@ -343,6 +355,7 @@ impl<'s, 'a> Graph<'s, 'a> {
                     self.grow(path, n - 1, c, min_gain, &mut next);
                 }
             }
+            keep_cheapest(&mut next, BEAM, &mut costs);
             level = next;
         }
         found.sort_by(|a, b| a.cost.total_cmp(&b.cost));
@@ -395,6 +408,25 @@ impl<'s, 'a> Graph<'s, 'a> {
             changes.push((node.uav, st.changed(node.uav, node.k, to)?));
         }
         Some(changes)
+    }
+}
+
+/// Keeps the `beam` cheapest of a level's paths (ties: the lower end node); `costs` is
+/// scratch space.
+fn keep_cheapest(level: &mut [Option<Path>], beam: usize, costs: &mut Vec<f64>) {
+    costs.clear();
+    costs.extend(level.iter().flatten().map(|p| p.cost));
+    if costs.len() <= beam {
+        return;
+    }
+    let (_, &mut cut, _) = costs.select_nth_unstable_by(beam - 1, |a, b| a.total_cmp(b));
+    let mut kept = 0;
+    for slot in level.iter_mut() {
+        if slot.is_some_and(|p| p.cost.total_cmp(&cut).is_gt() || kept == beam) {
+            *slot = None;
+        } else if slot.is_some() {
+            kept += 1;
+        }
     }
 }
 
@@ -501,6 +533,34 @@ mod tests {
 
     /// Every node's list is the `OUT_ARCS` cheapest of all its arcs, ties to the lower node:
     /// the lists of the UAVs on a flight budget, read target by target, miss none.
+    #[test]
+    fn the_beam_keeps_the_cheapest_paths_and_the_lower_node_on_ties() {
+        let path = |cost: f64| {
+            Some(Path {
+                cost,
+                nodes: [0; MAX_NODES],
+                len: 1,
+            })
+        };
+        let costs = [-1.0, -3.0, -2.0, -3.0, -0.5];
+        let mut level: Vec<Option<Path>> = costs.iter().map(|&c| path(c)).collect();
+        level.insert(2, None);
+        let mut scratch = Vec::new();
+        keep_cheapest(&mut level, 2, &mut scratch);
+        let kept: Vec<usize> = (0..level.len()).filter(|&x| level[x].is_some()).collect();
+        assert_eq!(kept, vec![1, 4], "the two paths of cost -3");
+        keep_cheapest(&mut level, 3, &mut scratch);
+        assert_eq!(
+            level.iter().flatten().count(),
+            2,
+            "a level within the beam stays"
+        );
+        let mut level: Vec<Option<Path>> = costs.iter().map(|&c| path(c)).collect();
+        keep_cheapest(&mut level, 3, &mut scratch);
+        let kept: Vec<f64> = level.iter().flatten().map(|p| p.cost).collect();
+        assert_eq!(kept, vec![-3.0, -2.0, -3.0]);
+    }
+
     #[test]
     fn out_lists_are_the_cheapest_of_all_arcs() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
