@@ -17,10 +17,11 @@
 //!
 //! **The search** is the label-correcting one of the paper: paths grow one arc at a time up
 //! to [`MAX_NODES`] nodes, each node keeping the cheapest path of each length that ends
-//! there, each level its [`BEAM`] cheapest paths; only paths whose cost stays negative grow (every negative cycle has a rotation
-//! whose partial sums are all negative), and only disjoint ones (no UAV, target or node
-//! twice). Each closing arc gives a candidate; the best candidates are re-evaluated exactly
-//! (the sink target, order-dependent budgets) and the first that improves is applied.
+//! there, and each level its [`BEAM`] cheapest paths; only paths whose cost stays negative
+//! grow (every negative cycle has a rotation whose partial sums are all negative), and only
+//! disjoint ones (no UAV, target or node twice). Each closing arc gives a candidate; the best
+//! candidates are re-evaluated exactly (the sink target, order-dependent budgets) and the
+//! first that improves is applied.
 
 use std::cell::{OnceCell, RefCell};
 use std::rc::Rc;
@@ -46,12 +47,13 @@ const CANDIDATES: usize = 16;
 /// Paths kept per level of the search, the cheapest (a beam). In graphs of a thousand
 /// nodes and more, a search that starts near a few targets otherwise reaches most nodes
 /// within a few levels, each path scanning its node's [`OUT_ARCS`] arcs, and its labels are
-/// mostly the prefixes of paths that never close. With the beam the search is cheaper and
-/// finds better moves: on random WTA instances of 300 to 500 weapons at mu = 2 and 3
-/// (`random:500:3:1` and five others, kick seeds 1 and 2, 10 s) the surviving value fell
-/// from 363.58 to 363.46 in total, and on 500x100 `from-start` swarms (tuning seeds
-/// 9000-9005, 4 s) from 1431.65 to 1431.20 (a beam of 256 or 512 did about as well, one of
-/// 1024 nothing). Smaller graphs never fill it.
+/// mostly the prefixes of paths that never close. With the beam the search is cheaper: on
+/// 500x100 `from-start` swarms (tuning seeds 9000-9005, 4 s each) the surviving value fell
+/// from 1431.65 to 1431.34 and 1431.17 in two runs (in total); on random WTA instances of 300
+/// to 500 weapons at mu = 2 and 3 (`random:500:3:1` and five others, kick seeds 1 and 2,
+/// 10 s) it stayed at 363.58 (a first version that let ties at the cut crowd out cheaper
+/// paths had 363.38 to 363.46; beams of 256 and 512 did about as well as 384, one of 1024
+/// nothing). Smaller graphs never fill it.
 const BEAM: usize = 384;
 
 #[derive(Clone, Copy)]
@@ -420,12 +422,14 @@ fn keep_cheapest(level: &mut [Option<Path>], beam: usize, costs: &mut Vec<f64>) 
         return;
     }
     let (_, &mut cut, _) = costs.select_nth_unstable_by(beam - 1, |a, b| a.total_cmp(b));
-    let mut kept = 0;
+    // Every path cheaper than the cut stays; the ties at the cut fill the rest in order.
+    let mut ties = beam - costs.iter().filter(|c| c.total_cmp(&cut).is_lt()).count();
     for slot in level.iter_mut() {
-        if slot.is_some_and(|p| p.cost.total_cmp(&cut).is_gt() || kept == beam) {
-            *slot = None;
-        } else if slot.is_some() {
-            kept += 1;
+        let Some(p) = slot else { continue };
+        match p.cost.total_cmp(&cut) {
+            std::cmp::Ordering::Less => {}
+            std::cmp::Ordering::Equal if ties > 0 => ties -= 1,
+            _ => *slot = None,
         }
     }
 }
@@ -531,8 +535,6 @@ mod tests {
         }
     }
 
-    /// Every node's list is the `OUT_ARCS` cheapest of all its arcs, ties to the lower node:
-    /// the lists of the UAVs on a flight budget, read target by target, miss none.
     #[test]
     fn the_beam_keeps_the_cheapest_paths_and_the_lower_node_on_ties() {
         let path = |cost: f64| {
@@ -559,8 +561,15 @@ mod tests {
         keep_cheapest(&mut level, 3, &mut scratch);
         let kept: Vec<f64> = level.iter().flatten().map(|p| p.cost).collect();
         assert_eq!(kept, vec![-3.0, -2.0, -3.0]);
+        // Ties at the cut that come first never crowd out a cheaper path after them.
+        let mut level: Vec<Option<Path>> = [-1.0, -1.0, -2.0].iter().map(|&c| path(c)).collect();
+        keep_cheapest(&mut level, 2, &mut scratch);
+        let kept: Vec<f64> = level.iter().flatten().map(|p| p.cost).collect();
+        assert_eq!(kept, vec![-1.0, -2.0]);
     }
 
+    /// Every node's list is the `OUT_ARCS` cheapest of all its arcs, ties to the lower node:
+    /// the lists of the UAVs on a flight budget, read target by target, miss none.
     #[test]
     fn out_lists_are_the_cheapest_of_all_arcs() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
