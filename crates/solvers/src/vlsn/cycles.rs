@@ -26,6 +26,7 @@
 use std::cell::{OnceCell, RefCell};
 use std::rc::Rc;
 
+use super::beam::{BEAM, keep_cheapest};
 use super::budget::{ByTarget, budget_arcs, budget_sinks};
 use super::lists::{Diff, Lists, OUT_ARCS, SINKS, cheapest, free_sinks, merge, shared_arcs};
 use super::nodes::{Node, node_weights, nodes_of};
@@ -43,18 +44,6 @@ pub(crate) const MAX_NODES: usize = 12;
 
 /// Candidate cycles re-evaluated exactly after a search.
 const CANDIDATES: usize = 16;
-
-/// Paths kept per level of the search, the cheapest (a beam). In graphs of a thousand
-/// nodes and more, a search that starts near a few targets otherwise reaches most nodes
-/// within a few levels, each path scanning its node's [`OUT_ARCS`] arcs, and its labels are
-/// mostly the prefixes of paths that never close. With the beam the search is cheaper: on
-/// 500x100 `from-start` swarms (tuning seeds 9000-9005, 4 s each) the surviving value fell
-/// from 1431.65 to 1431.34 and 1431.17 in two runs (in total); on random WTA instances of 300
-/// to 500 weapons at mu = 2 and 3 (`random:500:3:1` and five others, kick seeds 1 and 2,
-/// 10 s) it stayed at 363.58 (a first version that let ties at the cut crowd out cheaper
-/// paths had 363.38 to 363.46; beams of 256 and 512 did about as well as 384, one of 1024
-/// nothing). Smaller graphs never fill it.
-const BEAM: usize = 384;
 
 #[derive(Clone, Copy)]
 struct Path {
@@ -357,7 +346,7 @@ impl<'s, 'a> Graph<'s, 'a> {
                     self.grow(path, n - 1, c, min_gain, &mut next);
                 }
             }
-            keep_cheapest(&mut next, BEAM, &mut costs);
+            keep_cheapest(&mut next, BEAM, |p| p.cost, &mut costs);
             level = next;
         }
         found.sort_by(|a, b| a.cost.total_cmp(&b.cost));
@@ -410,27 +399,6 @@ impl<'s, 'a> Graph<'s, 'a> {
             changes.push((node.uav, st.changed(node.uav, node.k, to)?));
         }
         Some(changes)
-    }
-}
-
-/// Keeps the `beam` cheapest of a level's paths (ties: the lower end node); `costs` is
-/// scratch space.
-fn keep_cheapest(level: &mut [Option<Path>], beam: usize, costs: &mut Vec<f64>) {
-    costs.clear();
-    costs.extend(level.iter().flatten().map(|p| p.cost));
-    if costs.len() <= beam {
-        return;
-    }
-    let (_, &mut cut, _) = costs.select_nth_unstable_by(beam - 1, |a, b| a.total_cmp(b));
-    // Every path cheaper than the cut stays; the ties at the cut fill the rest in order.
-    let mut ties = beam - costs.iter().filter(|c| c.total_cmp(&cut).is_lt()).count();
-    for slot in level.iter_mut() {
-        let Some(p) = slot else { continue };
-        match p.cost.total_cmp(&cut) {
-            std::cmp::Ordering::Less => {}
-            std::cmp::Ordering::Equal if ties > 0 => ties -= 1,
-            _ => *slot = None,
-        }
     }
 }
 
@@ -533,39 +501,6 @@ mod tests {
                 st.set_plan(i, plan);
             }
         }
-    }
-
-    #[test]
-    fn the_beam_keeps_the_cheapest_paths_and_the_lower_node_on_ties() {
-        let path = |cost: f64| {
-            Some(Path {
-                cost,
-                nodes: [0; MAX_NODES],
-                len: 1,
-            })
-        };
-        let costs = [-1.0, -3.0, -2.0, -3.0, -0.5];
-        let mut level: Vec<Option<Path>> = costs.iter().map(|&c| path(c)).collect();
-        level.insert(2, None);
-        let mut scratch = Vec::new();
-        keep_cheapest(&mut level, 2, &mut scratch);
-        let kept: Vec<usize> = (0..level.len()).filter(|&x| level[x].is_some()).collect();
-        assert_eq!(kept, vec![1, 4], "the two paths of cost -3");
-        keep_cheapest(&mut level, 3, &mut scratch);
-        assert_eq!(
-            level.iter().flatten().count(),
-            2,
-            "a level within the beam stays"
-        );
-        let mut level: Vec<Option<Path>> = costs.iter().map(|&c| path(c)).collect();
-        keep_cheapest(&mut level, 3, &mut scratch);
-        let kept: Vec<f64> = level.iter().flatten().map(|p| p.cost).collect();
-        assert_eq!(kept, vec![-3.0, -2.0, -3.0]);
-        // Ties at the cut that come first never crowd out a cheaper path after them.
-        let mut level: Vec<Option<Path>> = [-1.0, -1.0, -2.0].iter().map(|&c| path(c)).collect();
-        keep_cheapest(&mut level, 2, &mut scratch);
-        let kept: Vec<f64> = level.iter().flatten().map(|p| p.cost).collect();
-        assert_eq!(kept, vec![-1.0, -2.0]);
     }
 
     /// Every node's list is the `OUT_ARCS` cheapest of all its arcs, ties to the lower node:

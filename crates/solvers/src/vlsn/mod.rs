@@ -28,6 +28,7 @@
 //! The kicks come from a ChaCha8 stream of the seed: the same seed gives the same solution
 //! whenever the search stops on its kick count rather than on its clock ([`search_kicks`]).
 
+mod beam;
 mod budget;
 mod cycles;
 mod lists;
