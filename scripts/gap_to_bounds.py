@@ -9,7 +9,8 @@ optimum where it proved one) in the first, in percent of that bound, mean (max),
 same method's gap in the first run. Greedy, deterministic, must agree in both runs: that
 checks that the instances are the same. BOUNDS, a folder of longer exact solves of some of the
 instances (solution files named `{uavs}x{targets}-{distance model}-s{seed}.exact.json`, as in
-results/large-bounds/), lowers the bound where theirs is lower, for both columns. Standard library only.
+results/large-bounds/), lowers the bound where theirs is lower, for both columns. Standard
+library only.
 """
 
 import json
@@ -21,6 +22,11 @@ import sys
 EXTRA = re.compile(r"(\d+)x(\d+)-(sequential|from-start)-s(\d+)\.exact\.json")
 
 
+def upper_bound(solve):
+    """Exact's upper bound, or its proven optimum where it records none."""
+    return solve["upper_bound"] if solve.get("upper_bound") is not None else solve["effectiveness"]
+
+
 def extra_bounds(folder):
     """Upper bounds of longer exact solves, by (uavs, targets, distance model, seed)."""
     bounds = {}
@@ -29,9 +35,7 @@ def extra_bounds(folder):
         if not m:
             continue
         with open(os.path.join(folder, name)) as f:
-            sol = json.load(f)
-        ub = sol["upper_bound"] if sol.get("upper_bound") is not None else sol["effectiveness"]
-        bounds[(int(m[1]), int(m[2]), m[3], int(m[4]))] = ub
+            bounds[(int(m[1]), int(m[2]), m[3], int(m[4]))] = upper_bound(json.load(f))
     if not bounds:
         sys.exit(f"{folder}: no file named like 500x100-sequential-s5007.exact.json")
     return bounds
@@ -42,12 +46,12 @@ def solves(path):
         return [r for r in map(json.loads, filter(str.strip, f)) if r["kind"] == "solve"]
 
 
-def main(reference, measured, extra=None):
+def main(reference, measured, extra):
     bound, before, greedy = {}, {}, {}
     for r in solves(reference):
         key = r["instance"]
         if r["method"] == "exact":
-            bound[key] = r["upper_bound"] if r["upper_bound"] is not None else r["effectiveness"]
+            bound[key] = upper_bound(r)
         elif r["method"] == "greedy":
             greedy[key] = r["effectiveness"]
         before[(key, r["method"])] = r["effectiveness"]
@@ -61,8 +65,7 @@ def main(reference, measured, extra=None):
                 sys.exit(f"greedy differs on {key}: not the same instances")
             continue
         ub = bound[key]
-        if extra is not None:
-            ub = min(ub, extra.get((r["uavs"], r["targets"], r["distance_model"], r["seed"]), ub))
+        ub = min(ub, extra.get((r["uavs"], r["targets"], r["distance_model"], r["seed"]), ub))
         gap = lambda e: 100 * (ub - e) / ub
         old = before.get((key, method))
         cell = cells.setdefault((r["uavs"], r["targets"], r["distance_model"], method), [])
@@ -84,4 +87,4 @@ def main(reference, measured, extra=None):
 if __name__ == "__main__":
     if len(sys.argv) not in (3, 4):
         sys.exit(__doc__)
-    main(sys.argv[1], sys.argv[2], extra_bounds(sys.argv[3]) if len(sys.argv) == 4 else None)
+    main(sys.argv[1], sys.argv[2], extra_bounds(sys.argv[3]) if len(sys.argv) == 4 else {})
