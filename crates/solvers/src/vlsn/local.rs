@@ -113,11 +113,11 @@ pub(crate) fn settle(st: &mut State, dirty: &mut Vec<usize>, touched: &mut [bool
         touched[j] = true;
     }
     let mut candidates: Vec<(f64, Move)> = Vec::new();
-    let mut inv_at = Inverses::new(st);
+    let mut slots = Slots::new(st);
     while let Some(j) = dirty.pop() {
         queued[j] = false;
         candidates.clear();
-        moves_at(st, &inv_at, j, min_gain, &mut candidates);
+        moves_at(st, &slots, j, min_gain, &mut candidates);
         best_first(&mut candidates, TRIES);
         for &(_, m) in &candidates {
             let Some(changes) = m.plans(st) else { continue };
@@ -128,7 +128,7 @@ pub(crate) fn settle(st: &mut State, dirty: &mut Vec<usize>, touched: &mut [bool
             let uavs: Vec<usize> = changes.iter().map(|c| c.0).collect();
             if st.try_plans(changes, min_gain).is_some() {
                 for i in uavs {
-                    inv_at.update(st, i);
+                    slots.update(st, i);
                 }
                 for t in moved {
                     touched[t] = true;
@@ -143,41 +143,53 @@ pub(crate) fn settle(st: &mut State, dirty: &mut Vec<usize>, touched: &mut [bool
     }
 }
 
-/// 1 / q of every task, in plan order, in one array (a UAV's slots at a fixed offset): the
-/// random reads of the q table, once per settle.
-struct Inverses {
+/// Every attack slot of every UAV in one array (a UAV's slots at a fixed offset): its UAV,
+/// its task's target ([`SPARE`] for a spare attack) and 1 / q of the task, so the scans of
+/// all tasks read three flat arrays, once per settle.
+struct Slots {
     start: Vec<usize>,
+    uav: Vec<u32>,
+    target: Vec<u32>,
     inv: Vec<f64>,
 }
 
-impl Inverses {
+const SPARE: u32 = u32::MAX;
+
+impl Slots {
     fn new(st: &State) -> Self {
         let mut start = Vec::with_capacity(st.n_uavs() + 1);
         start.push(0);
         for i in 0..st.n_uavs() {
             start.push(start[i] + st.attacks(i));
         }
-        let mut inverses = Inverses {
-            inv: vec![0.0; start[st.n_uavs()]],
+        let n = start[st.n_uavs()];
+        let mut table = Slots {
+            uav: (0..st.n_uavs())
+                .flat_map(|i| std::iter::repeat_n(i as u32, st.attacks(i)))
+                .collect(),
+            target: vec![SPARE; n],
+            inv: vec![0.0; n],
             start,
         };
         for i in 0..st.n_uavs() {
-            inverses.update(st, i);
+            table.update(st, i);
         }
-        inverses
+        table
     }
 
     /// After UAV i's plan changed.
     fn update(&mut self, st: &State, i: usize) {
         let at = self.start[i];
-        for (k, &a) in st.plans[i].iter().enumerate() {
-            self.inv[at + k] = st.inv_q(i, a);
+        for k in 0..st.attacks(i) {
+            let task = st.plans[i].get(k);
+            self.target[at + k] = task.map_or(SPARE, |&a| a as u32);
+            self.inv[at + k] = task.map_or(0.0, |&a| st.inv_q(i, a));
         }
     }
 
-    /// UAV i's, one per task.
+    /// 1 / q of UAV i's tasks, in plan order.
     #[inline]
-    fn of(&self, st: &State, i: usize) -> &[f64] {
+    fn inv_of(&self, st: &State, i: usize) -> &[f64] {
         let at = self.start[i];
         &self.inv[at..at + st.plans[i].len()]
     }
@@ -226,14 +238,13 @@ impl Move {
 }
 
 /// Improving moves that touch target j, with their changes of the surviving value;
-/// `inv_at` holds 1 / q of each UAV's tasks.
-fn moves_at(st: &State, inv_at: &Inverses, j: usize, min_gain: f64, out: &mut Vec<(f64, Move)>) {
-    let nv = st.n_targets();
+/// `slots` holds every attack slot's UAV, target and 1 / q.
+fn moves_at(st: &State, slots: &Slots, j: usize, min_gain: f64, out: &mut Vec<(f64, Move)>) {
     let wj = st.w[j];
     let qj = st.q_col(j);
     // Onto j: a task from elsewhere, or a spare attack (one per UAV is enough).
     for (i, &qij) in qj.iter().enumerate() {
-        let (plan, inv) = (&st.plans[i], inv_at.of(st, i));
+        let (plan, inv) = (&st.plans[i], slots.inv_of(st, i));
         let arrive = wj * (qij - 1.0);
         if plan.len() < st.attacks(i) && arrive < -min_gain {
             out.push((
@@ -245,11 +256,11 @@ fn moves_at(st: &State, inv_at: &Inverses, j: usize, min_gain: f64, out: &mut Ve
                 },
             ));
         }
-        for (k, &a) in plan.iter().enumerate() {
+        for (k, (&a, &inv)) in plan.iter().zip(inv).enumerate() {
             if a == j {
                 continue;
             }
-            let d = st.w[a] * (inv[k] - 1.0) + arrive;
+            let d = st.w[a] * (inv - 1.0) + arrive;
             if d < -min_gain {
                 out.push((
                     d,
@@ -266,9 +277,9 @@ fn moves_at(st: &State, inv_at: &Inverses, j: usize, min_gain: f64, out: &mut Ve
     for i in 0..st.n_uavs() {
         for (k, _) in st.plans[i].iter().enumerate().filter(|&(_, &a)| a == j) {
             let leave = wj * (st.inv_q(i, j) - 1.0);
-            for b in (0..nv).filter(|&b| b != j) {
-                let d = leave + st.w[b] * (st.q(i, b) - 1.0);
-                if d < -min_gain {
+            for (b, (&wb, &qb)) in st.w.iter().zip(st.q_row(i)).enumerate() {
+                let d = leave + wb * (qb - 1.0);
+                if d < -min_gain && b != j {
                     out.push((
                         d,
                         Move::To {
@@ -279,23 +290,24 @@ fn moves_at(st: &State, inv_at: &Inverses, j: usize, min_gain: f64, out: &mut Ve
                     ));
                 }
             }
-            for i2 in (0..st.n_uavs()).filter(|&i2| i2 != i) {
-                let stay = wj * qj[i2] * st.inv_q(i, j) - wj;
-                let inv2 = inv_at.of(st, i2);
-                for (k2, &b) in st.plans[i2].iter().enumerate() {
-                    if b == j {
-                        continue;
-                    }
-                    let d = stay + st.w[b] * (st.q(i, b) * inv2[k2] - 1.0);
-                    if d < -min_gain {
-                        out.push((
-                            d,
-                            Move::Swap {
-                                a: (i, k),
-                                b: (i2, k2),
-                            },
-                        ));
-                    }
+            let (q, inv_qij) = (st.q_row(i), st.inv_q(i, j));
+            let tasks = slots.target.iter().zip(&slots.uav).zip(&slots.inv);
+            for (t, ((&b, &i2), &inv2)) in tasks.enumerate() {
+                let (b, i2) = (b as usize, i2 as usize);
+                if b == SPARE as usize || b == j || i2 == i {
+                    continue;
+                }
+                let stay = wj * qj[i2] * inv_qij - wj;
+                let d = stay + st.w[b] * (q[b] * inv2 - 1.0);
+                if d < -min_gain {
+                    let k2 = t - slots.start[i2];
+                    out.push((
+                        d,
+                        Move::Swap {
+                            a: (i, k),
+                            b: (i2, k2),
+                        },
+                    ));
                 }
             }
         }
