@@ -52,7 +52,7 @@ mod tangents;
 
 use patterns::{UavForm, UavPart, uav_form};
 pub use tangents::{DEFAULT_TANGENT_ERROR, tangent_error_in_range};
-use tangents::{add_new_tangent, initial_tangents};
+use tangents::{initial_tangents, new_tangent};
 
 /// Settings of the exact solver.
 #[derive(Debug, Clone, PartialEq)]
@@ -227,10 +227,10 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
 /// (with a counted UAV, once), and far tighter than the tangents where the LP spreads a UAV
 /// fractionally over many targets; where several attack it, it is loose, and its row (one
 /// term per column that can attack j) only slows each LP.
-fn add_union_bound(model: &mut Model, milp: &Milp, j: usize) {
+fn add_union_bound(pb: &mut RowProblem, milp: &Milp, j: usize) {
     let mut row = vec![(milp.z[j], 1.0)];
     row.extend(milp.hit_terms[j].iter().map(|&(c, q)| (c, -q)));
-    model.add_row(..=0.0, row);
+    pb.add_row(..=0.0, row);
 }
 
 /// The targets whose union bound is exact at `solution`: attacked by at most one UAV, and at
@@ -413,7 +413,26 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
         true => (0.1 * config.rel_gap * (total_value - lower)).max(1e-9),
     };
 
-    let (pb, milp) = build(s, config)?;
+    let (mut pb, milp) = build(s, config)?;
+    // The starting tangents and union bounds go into the problem before HiGHS gets it: added
+    // to a model one at a time, each row costs HiGHS a pass over its whole matrix (at
+    // 300x600x2, 15,000 rows took 14 s before the first solve).
+    // The points each target's tangents touch, so a cut is never added twice.
+    let mut tangents: Vec<Vec<f64>> = vec![Vec::new(); s.n_targets()];
+    let start_ls = log_survival_of(s, &best);
+    let grid = initial_tangents(error);
+    for (j, &l) in start_ls.iter().enumerate() {
+        for t in grid.iter().copied().chain([l]) {
+            if let Some((rhs, row)) = new_tangent((milp.z[j], milp.l[j]), &mut tangents[j], t) {
+                pb.add_row(..=rhs, row);
+            }
+        }
+    }
+    for (j, exact) in union_exact_at(&milp, &best).into_iter().enumerate() {
+        if exact {
+            add_union_bound(&mut pb, &milp, j);
+        }
+    }
     let mut model = pb.optimise(Sense::Maximise);
     model.make_quiet();
     let highs_rel_gap = if config.gap_on_surviving {
@@ -423,20 +442,6 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     };
     model.set_option("mip_rel_gap", highs_rel_gap);
     model.set_option("random_seed", 0);
-    // The points each target's tangents touch, so a cut is never added twice.
-    let mut tangents: Vec<Vec<f64>> = vec![Vec::new(); s.n_targets()];
-    let start_ls = log_survival_of(s, &best);
-    let grid = initial_tangents(error);
-    for (j, &l) in start_ls.iter().enumerate() {
-        for t in grid.iter().copied().chain([l]) {
-            add_new_tangent(&mut model, (milp.z[j], milp.l[j]), &mut tangents[j], t);
-        }
-    }
-    for (j, exact) in union_exact_at(&milp, &best).into_iter().enumerate() {
-        if exact {
-            add_union_bound(&mut model, &milp, j);
-        }
-    }
 
     let mut iterations = 0;
     // Whether a solve has been stopped at its share of the time ([`SOLVE_SHARE`]): from
@@ -522,7 +527,11 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
         for j in 0..s.n_targets() {
             let zj = values[milp.parts_cols() + 2 * j + 1];
             if zj > 1.0 - ls[j].exp() + 1e-12 {
-                cut |= add_new_tangent(&mut model, (milp.z[j], milp.l[j]), &mut tangents[j], ls[j]);
+                let tangent = new_tangent((milp.z[j], milp.l[j]), &mut tangents[j], ls[j]);
+                if let Some((rhs, row)) = tangent {
+                    model.add_row(..=rhs, row);
+                    cut = true;
+                }
             }
         }
         if !cut && !stopped {

@@ -1,7 +1,7 @@
 //! The tangent cuts that bound each target's chance of destruction 1 - e^L from above: the
 //! starting grid, and the cuts added at a solution's L.
 
-use highs::{Col, Model};
+use highs::Col;
 
 /// How far the starting tangents may lie above 1 - e^L, per unit of a target's value, by
 /// default.
@@ -49,20 +49,19 @@ fn tangent_rhs(t: f64) -> f64 {
     1.0 - t.exp() + t * t.exp()
 }
 
-/// Adds the tangent at `t` of a target's z <= 1 - e^L (its columns `z` and `l`) unless one
-/// at the same point is among its `points`; says if it added.
-pub(super) fn add_new_tangent(
-    model: &mut Model,
+/// The tangent at `t` of a target's z <= 1 - e^L (its columns `z` and `l`) as a row, its
+/// upper bound and its terms, unless one at the same point is among its `points` (else `t`
+/// joins them).
+pub(super) fn new_tangent(
     (z, l): (Col, Col),
     points: &mut Vec<f64>,
     t: f64,
-) -> bool {
+) -> Option<(f64, [(Col, f64); 2])> {
     if points.iter().any(|&p| (p - t).abs() <= 1e-12) {
-        return false;
+        return None;
     }
     points.push(t);
-    model.add_row(..=tangent_rhs(t), [(z, 1.0), (l, t.exp())]);
-    true
+    Some((tangent_rhs(t), [(z, 1.0), (l, t.exp())]))
 }
 
 #[cfg(test)]
