@@ -415,8 +415,8 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
 
     let (mut pb, milp) = build(s, config)?;
     // The starting tangents and union bounds go into the problem before HiGHS gets it: added
-    // to a model one at a time, each row costs HiGHS a pass over its whole matrix (at
-    // 300x600x2, 15,000 rows took 14 s before the first solve).
+    // to a model one at a time, each row costs HiGHS a pass over its whole matrix (on
+    // `random:500:2:7`, 26,000 rows: the first solve began at 54 s instead of 6 s).
     // The points each target's tangents touch, so a cut is never added twice.
     let mut tangents: Vec<Vec<f64>> = vec![Vec::new(); s.n_targets()];
     let start_ls = log_survival_of(s, &best);
