@@ -187,6 +187,13 @@ impl Slots {
         }
     }
 
+    /// The UAV of slot t and its position in the UAV's plan.
+    #[inline]
+    fn task(&self, t: usize) -> (usize, usize) {
+        let i = self.uav[t] as usize;
+        (i, t - self.start[i])
+    }
+
     /// 1 / q of UAV i's tasks, in plan order.
     #[inline]
     fn inv_of(&self, st: &State, i: usize) -> &[f64] {
@@ -274,41 +281,43 @@ fn moves_at(st: &State, slots: &Slots, j: usize, min_gain: f64, out: &mut Vec<(f
         }
     }
     // Off j: each task on j to its best target, or swapped with a task elsewhere.
-    for i in 0..st.n_uavs() {
-        for (k, _) in st.plans[i].iter().enumerate().filter(|&(_, &a)| a == j) {
-            let leave = wj * (st.inv_q(i, j) - 1.0);
-            for (b, (&wb, &qb)) in st.w.iter().zip(st.q_row(i)).enumerate() {
-                let d = leave + wb * (qb - 1.0);
-                if d < -min_gain && b != j {
-                    out.push((
-                        d,
-                        Move::To {
-                            uav: i,
-                            k,
-                            target: b,
-                        },
-                    ));
-                }
+    let on_j = slots
+        .target
+        .iter()
+        .enumerate()
+        .filter(|&(_, &b)| b as usize == j);
+    for (i, k) in on_j.map(|(t, _)| slots.task(t)) {
+        let (q, inv_qij) = (st.q_row(i), st.inv_q(i, j));
+        let leave = wj * (inv_qij - 1.0);
+        for (b, (&wb, &qb)) in st.w.iter().zip(q).enumerate() {
+            let d = leave + wb * (qb - 1.0);
+            if d < -min_gain && b != j {
+                out.push((
+                    d,
+                    Move::To {
+                        uav: i,
+                        k,
+                        target: b,
+                    },
+                ));
             }
-            let (q, inv_qij) = (st.q_row(i), st.inv_q(i, j));
-            let tasks = slots.target.iter().zip(&slots.uav).zip(&slots.inv);
-            for (t, ((&b, &i2), &inv2)) in tasks.enumerate() {
-                let (b, i2) = (b as usize, i2 as usize);
-                if b == SPARE as usize || b == j || i2 == i {
-                    continue;
-                }
-                let stay = wj * qj[i2] * inv_qij - wj;
-                let d = stay + st.w[b] * (q[b] * inv2 - 1.0);
-                if d < -min_gain {
-                    let k2 = t - slots.start[i2];
-                    out.push((
-                        d,
-                        Move::Swap {
-                            a: (i, k),
-                            b: (i2, k2),
-                        },
-                    ));
-                }
+        }
+        let tasks = slots.target.iter().zip(&slots.uav).zip(&slots.inv);
+        for (t, ((&b, &i2), &inv2)) in tasks.enumerate() {
+            let (b, i2) = (b as usize, i2 as usize);
+            if b == SPARE as usize || b == j || i2 == i {
+                continue;
+            }
+            let stay = wj * qj[i2] * inv_qij - wj;
+            let d = stay + st.w[b] * (q[b] * inv2 - 1.0);
+            if d < -min_gain {
+                out.push((
+                    d,
+                    Move::Swap {
+                        a: (i, k),
+                        b: slots.task(t),
+                    },
+                ));
             }
         }
     }
