@@ -7,7 +7,8 @@
 //! (N s limit) runs too, for the optimum to compare with; it stops at a relative gap of
 //! `EXACT_GAP` (default 1e-6), on the surviving value for WTA instances, on E for the others.
 //! With `KICKS=N`, the search stops after N kicks (or SECONDS): the time of a fixed amount of
-//! search. `SEED=N` seeds its kicks (default 0).
+//! search. `SEED=N` seeds its kicks (default 0). `CHAINS=N` runs N searches at once, a
+//! thread each, the best kept (default 1).
 
 use std::time::{Duration, Instant};
 
@@ -36,7 +37,11 @@ fn main() {
             .ok()
             .and_then(|x| x.parse().ok())
             .unwrap_or(0);
-        let found = vlsn::search_kicks(&s, &start, budget, kicks, seed);
+        let chains = std::env::var("CHAINS")
+            .ok()
+            .and_then(|x| x.parse().ok())
+            .unwrap_or(1);
+        let found = vlsn::search_chains(&s, &start, budget, kicks, seed, chains);
         let secs = t.elapsed().as_secs_f64();
         assert!(uav_model::check(&s, &found).is_ok());
         if let Some(limit) = std::env::var("EXACT_SECONDS")

@@ -127,6 +127,8 @@ pub struct SolverOptions {
     pub exact: ExactConfig,
     /// Time budget of the local search of `+polish` methods and of `vlsn`.
     pub polish_budget: std::time::Duration,
+    /// `vlsn`'s searches at once, a thread each ([`vlsn::search_chains`]).
+    pub search_chains: usize,
 }
 
 impl Default for SolverOptions {
@@ -135,6 +137,7 @@ impl Default for SolverOptions {
             ga: GaConfig::default(),
             exact: ExactConfig::default(),
             polish_budget: std::time::Duration::from_secs(10),
+            search_chains: 1,
         }
     }
 }

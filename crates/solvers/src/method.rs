@@ -109,6 +109,7 @@ pub const REGISTRY: &[Classical] = &[
         build: |o| {
             Box::new(Vlsn {
                 budget: o.polish_budget,
+                chains: o.search_chains,
             })
         },
     },

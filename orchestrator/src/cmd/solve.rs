@@ -74,6 +74,11 @@ pub struct Args {
     /// Local search (`+polish`) and `vlsn`: time budget per solve, s.
     #[arg(long, default_value_t = 10.0)]
     polish_seconds: f64,
+    /// `vlsn`: independent searches at once, a thread each, the best kept (0: one per core).
+    /// Instances are solved one at a time, so each can have the whole machine; the same
+    /// seed, chain count and kick count give the same solution.
+    #[arg(long, default_value_t = 0)]
+    search_chains: usize,
     /// Instance files (`.json`), or public WTA files (`.txt`).
     #[arg(required = true)]
     instances: Vec<PathBuf>,
@@ -131,6 +136,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             ..ExactConfig::default()
         },
         polish_budget: Duration::from_secs_f64(args.polish_seconds),
+        search_chains: match args.search_chains {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
+        },
     };
     let methods = args
         .methods

@@ -208,6 +208,8 @@ impl SolveJob {
                 .point
                 .search_seconds
                 .map_or(defaults.polish_budget, Duration::from_secs_f64),
+            // A grid's jobs already run side by side on the cores: one search each.
+            search_chains: 1,
         }
     }
 

@@ -65,10 +65,12 @@ const RESTART_SHARE: usize = 7;
 /// and re-plans the UAVs left with a spare attack ([`replan`]).
 const FULL_EVERY: usize = 8;
 
-/// The search from greedy's solution; `budget` bounds its time.
+/// The search from greedy's solution; `budget` bounds its time. `chains` searches run at
+/// once, each on a thread of its own ([`search_chains`]); 1 is the single search.
 #[derive(Debug, Clone)]
 pub struct Vlsn {
     pub budget: Duration,
+    pub chains: usize,
 }
 
 impl Solver for Vlsn {
@@ -78,8 +80,65 @@ impl Solver for Vlsn {
 
     fn solve(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError> {
         let start = Greedy.solve(scenario, seed)?;
-        Ok(search(scenario, &start, self.budget, seed))
+        Ok(search_chains(
+            scenario,
+            &start,
+            self.budget,
+            None,
+            seed,
+            self.chains,
+        ))
     }
+}
+
+/// [`search_kicks`] as `chains` independent searches at once, each on a thread of its own,
+/// from the same `start` with kicks of its own seed (the first chain's is `seed`, so one
+/// chain is [`search_kicks`]); the best solution is kept (ties: the earlier chain's). The
+/// same seed, kick limit and chain count give the same solution.
+///
+/// The search's progress is luck: its large steps come from rare kicks, at about the same
+/// rate all along (on random 250x500 and 350x700 instances with mu = 3, the better of two
+/// 5 s searches was as good on the mean as one of 10 s). So on a machine with a core for each,
+/// `chains` searches of `budget` do about as well as one of `chains` x `budget`. Where the
+/// cores are already busy (a grid's solve jobs run side by side), one chain is right.
+pub fn search_chains(
+    s: &Scenario,
+    start: &Solution,
+    budget: Duration,
+    max_kicks: Option<usize>,
+    seed: u64,
+    chains: usize,
+) -> Solution {
+    if chains <= 1 {
+        return search_kicks(s, start, budget, max_kicks, seed);
+    }
+    let found: Vec<Solution> = std::thread::scope(|scope| {
+        let others: Vec<_> = (1..chains)
+            .map(|c| {
+                scope.spawn(move || search_kicks(s, start, budget, max_kicks, chain_seed(seed, c)))
+            })
+            .collect();
+        let first = search_kicks(s, start, budget, max_kicks, seed);
+        let others = others.into_iter().map(|h| {
+            h.join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+        });
+        std::iter::once(first).chain(others).collect()
+    });
+    let mut best: Option<(f64, Solution)> = None;
+    for solution in found {
+        let e = uav_model::effectiveness(s, &solution);
+        if best.as_ref().is_none_or(|(b, _)| e > *b) {
+            best = Some((e, solution));
+        }
+    }
+    best.map(|(_, solution)| solution)
+        .unwrap_or_else(|| start.clone())
+}
+
+/// The kick seed of chain c of [`search_chains`] (chain 0: the seed itself).
+fn chain_seed(seed: u64, c: usize) -> u64 {
+    seed.wrapping_add((c as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
 }
 
 /// Improves a feasible solution within `budget`; an infeasible one comes back unchanged.

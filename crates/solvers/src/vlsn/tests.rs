@@ -49,3 +49,19 @@ fn finds_the_cyclic_transfer_through_a_ring_of_ten_uavs() {
     assert!((before - st.surviving() - n as f64 * (next - own)).abs() < 1e-9);
     assert!((0..n).all(|j| touched.contains(&j)));
 }
+
+/// Chains at a fixed kick count: the same solution on every run, feasible, and never worse
+/// than the first chain alone, which is the single search.
+#[test]
+fn chains_are_reproducible_and_never_worse_than_the_single_search() {
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(7);
+    let s = uav_model::generator::random_wta("random:40:3:7", 40, 3, &mut rng);
+    let start = Greedy.solve(&s, 0).unwrap();
+    let budget = Duration::from_secs(600);
+    let single = search_kicks(&s, &start, budget, Some(60), 3);
+    let chains = search_chains(&s, &start, budget, Some(60), 3, 3);
+    assert!(check(&s, &chains).is_ok());
+    assert!(effectiveness(&s, &chains) >= effectiveness(&s, &single));
+    assert_eq!(chains, search_chains(&s, &start, budget, Some(60), 3, 3));
+    assert_eq!(single, search_chains(&s, &start, budget, Some(60), 3, 1));
+}
