@@ -297,6 +297,8 @@ fn solve_reads_a_public_wta_file_directly() {
         "solve",
         "--method",
         "exact,vlsn",
+        "--search-chains",
+        "3",
         "--out",
         p(&out),
         p(&examples().join("wta_3x4x2.txt")),
@@ -307,7 +309,13 @@ fn solve_reads_a_public_wta_file_directly() {
     // The same known optimum as through import-wta: surviving value 35.4125.
     assert!(exact.contains("surviving =    35.4125"), "{exact}");
     assert!(out.join("wta_3x4x2.exact.json").exists());
-    assert!(out.join("wta_3x4x2.vlsn.json").exists());
+    // vlsn's file says how many searches ran at once (its seconds are their wall time).
+    let vlsn: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("wta_3x4x2.vlsn.json")).unwrap())
+            .unwrap();
+    assert_eq!(vlsn["chains"], 3);
+    let vlsn_line = stdout.lines().find(|l| l.contains(" vlsn ")).unwrap();
+    assert!(vlsn_line.contains("surviving =    35.4125"), "{vlsn_line}");
 }
 
 #[test]

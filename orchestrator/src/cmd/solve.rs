@@ -240,7 +240,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 continue;
             }
             let out = args.out.join(format!("{stem}.{name}.json"));
-            let file = solution_file(&scenario.name, &name, &solved, solver.batches());
+            let mut file = solution_file(&scenario.name, &name, &solved, solver.batches());
+            if name == "vlsn" {
+                // Its `seconds` are wall time with this many searches at once, a core each.
+                let chains = options.search_chains;
+                file.extra.insert("chains".into(), chains.into());
+            }
             write_solution(&out, &file)?;
             let proof = solved.bounds.as_ref().map(describe).unwrap_or_default();
             let batch = if solved.batch > 1 {
