@@ -296,7 +296,7 @@ fn solve_reads_a_public_wta_file_directly() {
     let o = orchestrator(&[
         "solve",
         "--method",
-        "exact,vlsn",
+        "exact,vlsn,vlsn+polish",
         "--search-chains",
         "3",
         "--out",
@@ -314,6 +314,12 @@ fn solve_reads_a_public_wta_file_directly() {
         serde_json::from_str(&std::fs::read_to_string(out.join("wta_3x4x2.vlsn.json")).unwrap())
             .unwrap();
     assert_eq!(vlsn["chains"], 3);
+    // Under +polish too: the chains run first.
+    let polished: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("wta_3x4x2.vlsn+polish.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(polished["chains"], 3);
     let vlsn_line = stdout.lines().find(|l| l.contains(" vlsn ")).unwrap();
     assert!(vlsn_line.contains("surviving =    35.4125"), "{vlsn_line}");
 }

@@ -63,6 +63,12 @@ pub trait Solver: Send + Sync {
         false
     }
 
+    /// For a method that runs several searches at once, a thread each, how many (its wall
+    /// time is theirs): `vlsn`'s chains, also under `+polish`. Solution files record it.
+    fn chains(&self) -> Option<usize> {
+        None
+    }
+
     /// Solves `scenarios[i]` with `seeds[i]`, each giving what [`Solver::solve`] would.
     fn solve_batch(
         &self,

@@ -45,6 +45,10 @@ impl Solver for Polished {
         self.inner.batches()
     }
 
+    fn chains(&self) -> Option<usize> {
+        self.inner.chains()
+    }
+
     /// The inner method's batch, then the local search on each solution.
     fn solve_batch(
         &self,

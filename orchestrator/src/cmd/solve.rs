@@ -241,9 +241,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
             let out = args.out.join(format!("{stem}.{name}.json"));
             let mut file = solution_file(&scenario.name, &name, &solved, solver.batches());
-            if name == "vlsn" {
+            if let Some(chains) = solver.chains() {
                 // Its `seconds` are wall time with this many searches at once, a core each.
-                let chains = options.search_chains;
                 file.extra.insert("chains".into(), chains.into());
             }
             write_solution(&out, &file)?;

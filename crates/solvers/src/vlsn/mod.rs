@@ -89,6 +89,10 @@ impl Solver for Vlsn {
             self.chains,
         ))
     }
+
+    fn chains(&self) -> Option<usize> {
+        Some(self.chains)
+    }
 }
 
 /// [`search_kicks`] as `chains` independent searches at once, each on a thread of its own,
