@@ -116,28 +116,25 @@ pub fn search_chains(
     if chains <= 1 {
         return search_kicks(s, start, budget, max_kicks, seed);
     }
-    let found: Vec<Solution> = std::thread::scope(|scope| {
+    std::thread::scope(|scope| {
         let others: Vec<_> = (1..chains)
             .map(|c| {
                 scope.spawn(move || search_kicks(s, start, budget, max_kicks, chain_seed(seed, c)))
             })
             .collect();
-        let first = search_kicks(s, start, budget, max_kicks, seed);
-        let others = others.into_iter().map(|h| {
-            h.join()
-                .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
-        });
-        std::iter::once(first).chain(others).collect()
-    });
-    let mut best: Option<(f64, Solution)> = None;
-    for solution in found {
-        let e = uav_model::effectiveness(s, &solution);
-        if best.as_ref().is_none_or(|(b, _)| e > *b) {
-            best = Some((e, solution));
+        let mut best = search_kicks(s, start, budget, max_kicks, seed);
+        let mut best_e = uav_model::effectiveness(s, &best);
+        for chain in others {
+            let found = chain
+                .join()
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            let e = uav_model::effectiveness(s, &found);
+            if e > best_e {
+                (best, best_e) = (found, e);
+            }
         }
-    }
-    best.map(|(_, solution)| solution)
-        .unwrap_or_else(|| start.clone())
+        best
+    })
 }
 
 /// The kick seed of chain c of [`search_chains`] (chain 0: the seed itself).
