@@ -21,6 +21,9 @@ fn main() {
         .next()
         .and_then(|s| s.parse().ok())
         .expect("SECONDS FILE...");
+    let kicks = env("KICKS");
+    let seed = env("SEED").unwrap_or(0);
+    let chains = env("CHAINS").unwrap_or(1);
     for file in args {
         // WTA instances: random ones and the files `read_any_instance` reads as WTA.
         let wta = file.starts_with("random:") || is_wta_file(&file);
@@ -31,27 +34,12 @@ fn main() {
         let total: f64 = s.targets.iter().map(|t| t.value).sum();
         let start = Greedy.solve(&s, 0).unwrap();
         let t = Instant::now();
-        let kicks = std::env::var("KICKS").ok().and_then(|x| x.parse().ok());
         let budget = Duration::from_secs_f64(seconds);
-        let seed = std::env::var("SEED")
-            .ok()
-            .and_then(|x| x.parse().ok())
-            .unwrap_or(0);
-        let chains = std::env::var("CHAINS")
-            .ok()
-            .and_then(|x| x.parse().ok())
-            .unwrap_or(1);
         let found = vlsn::search_chains(&s, &start, budget, kicks, seed, chains);
         let secs = t.elapsed().as_secs_f64();
         assert!(uav_model::check(&s, &found).is_ok());
-        if let Some(limit) = std::env::var("EXACT_SECONDS")
-            .ok()
-            .and_then(|x| x.parse().ok())
-        {
-            let rel_gap = std::env::var("EXACT_GAP")
-                .ok()
-                .and_then(|x| x.parse().ok())
-                .unwrap_or(1e-6);
+        if let Some(limit) = env("EXACT_SECONDS") {
+            let rel_gap = env("EXACT_GAP").unwrap_or(1e-6);
             let config = uav_solvers::ExactConfig {
                 time_limit_s: limit,
                 rel_gap,
@@ -77,6 +65,11 @@ fn main() {
             total - uav_model::effectiveness(&s, &found),
         );
     }
+}
+
+/// The environment variable `name`, parsed, where it is set.
+fn env<T: std::str::FromStr>(name: &str) -> Option<T> {
+    std::env::var(name).ok().and_then(|x| x.parse().ok())
 }
 
 fn random(spec: &str) -> uav_model::Scenario {
