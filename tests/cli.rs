@@ -374,19 +374,31 @@ fn train_then_solve_with_the_rl_decoders() {
     assert!(o.status.success(), "{}", text(&o.stderr));
     let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
     assert_eq!(curve.lines().count(), 1 + 8, "{curve}");
-    // Resuming from the run's own checkpoint continues its episodes and its curve.
-    let o = orchestrator(&[
-        "train",
-        p(&config),
-        "--out",
-        p(&out),
-        "--device",
-        "cpu",
-        "--resume",
-        "--episodes",
-        "4",
-    ]);
+    // Resuming from the run's own checkpoint continues its episodes and its curve up to
+    // the run's total; a run that has its total trains nothing more.
+    let resume = |total: &str| {
+        orchestrator(&[
+            "train",
+            p(&config),
+            "--out",
+            p(&out),
+            "--device",
+            "cpu",
+            "--resume",
+            "--episodes",
+            total,
+        ])
+    };
+    let o = resume("12");
     assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(curve_episodes(&out), (1..=12).collect::<Vec<_>>());
+    let o = resume("12");
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stdout).contains("nothing to train"),
+        "{}",
+        text(&o.stdout)
+    );
     assert_eq!(curve_episodes(&out), (1..=12).collect::<Vec<_>>());
     let checkpoint = out.join("policy.safetensors");
     let sol = dir.path().join("sol");

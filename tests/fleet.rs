@@ -215,10 +215,12 @@ fn ctrl_c_stops_the_fleet_keeps_the_checkpoint_and_resumes() {
     assert!(pids_of(&plan).is_empty(), "no process of the run is left");
     let done = curve_rows(&out);
     assert!(done >= 32 && out.join("policy.safetensors").exists());
+    // --episodes is the run's total: the resumed run trains what it lacks.
+    let total = (done + 16).to_string();
     let o = train(
         &config,
         &out,
-        &["--workers", "2", "--resume", "--episodes", "16"],
+        &["--workers", "2", "--resume", "--episodes", &total],
     );
     assert!(o.status.success(), "{}", text(&o.stderr));
     let episodes = curve_episodes(&out);
@@ -227,5 +229,5 @@ fn ctrl_c_stops_the_fleet_keeps_the_checkpoint_and_resumes() {
         *episodes.last().unwrap(),
         "each episode once"
     );
-    assert!(episodes.len() >= done + 16);
+    assert_eq!(episodes.len(), done + 16);
 }

@@ -299,8 +299,11 @@ pub fn train_checkpointed<R: Rollouts>(
     let target = state.episode + config.episodes;
     let mut rows = Vec::new();
     while state.episode < target && !stop.load(Ordering::Relaxed) {
+        // Chunks end on multiples of `chunk`, also after a resume from a Ctrl-C mid-chunk,
+        // so that every validation falls on a chunk's last update and can be kept.
+        let end = (state.episode / chunk + 1) * chunk;
         let part = TrainConfig {
-            episodes: chunk.min(target - state.episode),
+            episodes: end.min(target) - state.episode,
             ..config.clone()
         };
         let chunk_rows = train_with(policy, &part, state, curve, stop, rollouts)?;

@@ -390,3 +390,68 @@ fn keep_best_saves_the_best_validated_policy_and_its_ratio_survives_a_resume() {
     assert!(!best_beside(&last.join("policy.safetensors")).exists());
     assert_eq!(state.best_ratio, None);
 }
+
+#[test]
+fn a_run_stopped_mid_chunk_keeps_every_later_best_validation_after_its_resume() {
+    use std::sync::atomic::Ordering;
+    tch::set_num_threads(1);
+    let dir = tempfile::tempdir().unwrap();
+    let checkpoint = dir.path().join("policy.safetensors");
+    let config = TrainConfig {
+        episodes: 10,
+        episodes_per_update: 2,
+        lr_policy: 3e-3,
+        validation_instances: 2,
+        validate_every: 4,
+        validation_scales: vec![(4, 3)],
+        keep: Keep::Best,
+        seed: 5,
+        ..TrainConfig::default()
+    };
+    // Ctrl-C after the first update: the checkpoint holds episode 2, inside the first chunk.
+    let stop = AtomicBool::new(false);
+    let mut policy = Policy::seeded(tiny(), Device::Cpu, 5);
+    let mut state = TrainState::new(&policy, &config);
+    let mut play = PlayHere::new(&config).each_update(|updates| {
+        if updates == 1 {
+            stop.store(true, Ordering::Relaxed);
+        }
+    });
+    let first = train_checkpointed(
+        &mut policy,
+        &config,
+        &mut state,
+        &mut Vec::new(),
+        &stop,
+        &mut play,
+        &checkpoint,
+    )
+    .unwrap();
+    drop(play);
+    assert_eq!(state.episode, 2);
+    assert!(first.iter().all(|r| r.validation_ratio.is_none()));
+    // The resume trains the 8 episodes left; its validations (episodes 4 and 8) must still
+    // fall on a chunk's last update, or none of them could be kept.
+    let mut policy = Policy::load(&checkpoint, Device::Cpu).unwrap();
+    let rest = TrainConfig {
+        episodes: 8,
+        ..config.clone()
+    };
+    let mut state = TrainState::resume(&policy, &rest, &checkpoint).unwrap();
+    let rows = train_checkpointed(
+        &mut policy,
+        &rest,
+        &mut state,
+        &mut Vec::new(),
+        &GO_ON,
+        &mut PlayHere::new(&rest),
+        &checkpoint,
+    )
+    .unwrap();
+    assert_eq!(state.episode, 10);
+    let ratios: Vec<f64> = rows.iter().filter_map(|r| r.validation_ratio).collect();
+    assert_eq!(ratios.len(), 2, "validations at episodes 4 and 8");
+    let best = ratios.iter().copied().fold(f64::MIN, f64::max);
+    assert_eq!(state.best_ratio, Some(best));
+    assert!(best_beside(&checkpoint).exists());
+}

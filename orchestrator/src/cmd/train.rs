@@ -9,6 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use uav_plan::{RunFolder, read_curve};
+use uav_policy::state::episodes_done;
 
 use crate::device::Choice;
 use crate::export::{Export, export, may_replace};
@@ -18,7 +19,8 @@ use crate::training::{Ended, RemoteWorkers, Runner, TrainFile, cores, train};
 pub struct Args {
     /// The training file, e.g. experiments/train-10x3.toml.
     config: PathBuf,
-    /// Override the number of training episodes.
+    /// Override the number of training episodes (the run's total, resumed episodes
+    /// included).
     #[arg(long)]
     episodes: Option<usize>,
     /// Override the seed.
@@ -37,10 +39,12 @@ pub struct Args {
     #[arg(long)]
     force: bool,
     /// Resume the run in OUT from its checkpoint `OUT/policy.safetensors`: the episode
-    /// count, the optimizers' moments and the curve continue from it.
+    /// count, the optimizers' moments and the curve continue from it, and it trains the
+    /// episodes the run lacks of its total (the file's `episodes`, or --episodes).
     #[arg(long)]
     resume: bool,
-    /// Resume from this checkpoint instead (one saved by `train`, with its state).
+    /// Resume from this checkpoint instead (one saved by `train`, with its state); its
+    /// episodes count towards the total as with --resume.
     #[arg(long, value_name = "CHECKPOINT")]
     resume_from: Option<PathBuf>,
     /// cpu or cuda (default: cuda when available). The fleet trains on CPU.
@@ -177,14 +181,28 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             .context("installing the Ctrl-C handler")?;
     }
     let started = std::time::Instant::now();
-    let episodes = match train(
-        &config,
-        network,
-        &runner,
-        &out,
-        resume_from.as_deref(),
-        &stop,
-    )? {
+    // `episodes` is the run's total: a resumed run trains only what it lacks.
+    let done = match &resume_from {
+        Some(path) => episodes_done(path)
+            .with_context(|| format!("reading the episode count of {}", path.display()))?,
+        None => 0,
+    };
+    let total = config.episodes;
+    config.episodes = total.saturating_sub(done);
+    let ended = if config.episodes == 0 {
+        println!("{done} episodes already trained, of {total}: nothing to train");
+        Ended::Finished { episodes: done }
+    } else {
+        train(
+            &config,
+            network,
+            &runner,
+            &out,
+            resume_from.as_deref(),
+            &stop,
+        )?
+    };
+    let episodes = match ended {
         Ended::Stopped { episodes } => {
             println!(
                 "stopped after {episodes} episodes; the checkpoint and curve so far are in {} (continue with --resume)",
@@ -201,10 +219,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .collect();
     let last = validated.last();
     println!(
-        "{} episodes in {:.1} s ({:.1} episodes/s); last validation greedy E {} (ratio to greedy marginal return {}); wrote {} and {}",
+        "{} episodes ({} in this run, {:.1} s, {:.1} episodes/s); last validation greedy E {} (ratio to greedy marginal return {}); wrote {} and {}",
         episodes,
+        episodes - done,
         secs,
-        episodes as f64 / secs,
+        (episodes - done) as f64 / secs,
         last.and_then(|p| p.validation_greedy)
             .map_or("-".into(), |v| format!("{v:.3}")),
         last.and_then(|p| p.validation_ratio)
