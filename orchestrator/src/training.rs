@@ -421,8 +421,35 @@ pub fn train(
     Ok(Ended::Finished { episodes })
 }
 
-/// Trains `config.episodes` episodes in all into `out`: from scratch, or, when `out`
-/// holds the checkpoint of an interrupted run, only the episodes it lacks.
+/// Trains up to `config.episodes` episodes in all into `out`: from scratch, or from
+/// `resume_from` (a checkpoint with its training state) only the episodes it lacks. Also
+/// returns how many episodes that checkpoint held.
+pub fn train_up_to(
+    config: &TrainConfig,
+    network: NetworkConfig,
+    runner: &Runner,
+    out: &Path,
+    resume_from: Option<&Path>,
+    stop: &AtomicBool,
+) -> anyhow::Result<(Ended, usize)> {
+    let done = match resume_from {
+        Some(path) => episodes_done(path)
+            .with_context(|| format!("reading the episode count of {}", path.display()))?,
+        None => 0,
+    };
+    if done >= config.episodes {
+        return Ok((Ended::Finished { episodes: done }, done));
+    }
+    let rest = TrainConfig {
+        episodes: config.episodes - done,
+        ..config.clone()
+    };
+    let ended = train(&rest, network, runner, out, resume_from, stop)?;
+    Ok((ended, done))
+}
+
+/// [`train_up_to`] into `out`, continuing the interrupted run there when `out` holds its
+/// checkpoint.
 pub fn train_to_total(
     config: &TrainConfig,
     network: NetworkConfig,
@@ -431,18 +458,8 @@ pub fn train_to_total(
     stop: &AtomicBool,
 ) -> anyhow::Result<Ended> {
     let checkpoint = RunFolder::new(out).checkpoint();
-    if !checkpoint.exists() {
-        return train(config, network, runner, out, None, stop);
-    }
-    let done = episodes_done(&checkpoint)?;
-    if done >= config.episodes {
-        return Ok(Ended::Finished { episodes: done });
-    }
-    let rest = TrainConfig {
-        episodes: config.episodes - done,
-        ..config.clone()
-    };
-    train(&rest, network, runner, out, Some(&checkpoint), stop)
+    let resume_from = checkpoint.exists().then_some(checkpoint.as_path());
+    Ok(train_up_to(config, network, runner, out, resume_from, stop)?.0)
 }
 
 #[cfg(test)]

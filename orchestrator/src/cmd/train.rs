@@ -9,11 +9,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use uav_plan::{RunFolder, read_curve};
-use uav_policy::state::episodes_done;
 
 use crate::device::Choice;
 use crate::export::{Export, export, may_replace};
-use crate::training::{Ended, RemoteWorkers, Runner, TrainFile, cores, train};
+use crate::training::{Ended, RemoteWorkers, Runner, TrainFile, cores, train_up_to};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -182,26 +181,20 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let started = std::time::Instant::now();
     // `episodes` is the run's total: a resumed run trains only what it lacks.
-    let done = match &resume_from {
-        Some(path) => episodes_done(path)
-            .with_context(|| format!("reading the episode count of {}", path.display()))?,
-        None => 0,
-    };
-    let total = config.episodes;
-    config.episodes = total.saturating_sub(done);
-    let ended = if config.episodes == 0 {
-        println!("{done} episodes already trained, of {total}: nothing to train");
-        Ended::Finished { episodes: done }
-    } else {
-        train(
-            &config,
-            network,
-            &runner,
-            &out,
-            resume_from.as_deref(),
-            &stop,
-        )?
-    };
+    let (ended, done) = train_up_to(
+        &config,
+        network,
+        &runner,
+        &out,
+        resume_from.as_deref(),
+        &stop,
+    )?;
+    if done >= config.episodes {
+        println!(
+            "{done} episodes already trained, of {}: nothing to train",
+            config.episodes
+        );
+    }
     let episodes = match ended {
         Ended::Stopped { episodes } => {
             println!(
