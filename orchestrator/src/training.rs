@@ -421,9 +421,8 @@ pub fn train(
     Ok(Ended::Finished { episodes })
 }
 
-/// Trains up to `config.episodes` episodes in all into `out`: from scratch, or from
-/// `resume_from` (a checkpoint with its training state) only the episodes it lacks. Also
-/// returns how many episodes that checkpoint held.
+/// Trains up to `config.episodes` in all into `out`, from scratch or from `resume_from` (a
+/// checkpoint with its state); also returns how many episodes that checkpoint held.
 pub fn train_up_to(
     config: &TrainConfig,
     network: NetworkConfig,
@@ -444,12 +443,10 @@ pub fn train_up_to(
         episodes: config.episodes - done,
         ..config.clone()
     };
-    let ended = train(&rest, network, runner, out, resume_from, stop)?;
-    Ok((ended, done))
+    Ok((train(&rest, network, runner, out, resume_from, stop)?, done))
 }
 
-/// [`train_up_to`] into `out`, continuing the interrupted run there when `out` holds its
-/// checkpoint.
+/// [`train_up_to`] into `out`, continuing the run there when `out` holds its checkpoint.
 pub fn train_to_total(
     config: &TrainConfig,
     network: NetworkConfig,
