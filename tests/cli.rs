@@ -361,34 +361,17 @@ fn train_then_solve_with_the_rl_decoders() {
          out = \"unused\"\n[network]\nhidden = 16\nstacks = 1\nheads = 2\nff = 32\n",
     )
     .unwrap();
-    let o = orchestrator(&[
-        "train",
-        p(&config),
-        "--out",
-        p(&out),
-        "--device",
-        "cpu",
-        "--workers",
-        "0",
-    ]);
+    let train = |extra: &[&str]| {
+        let args = ["train", p(&config), "--out", p(&out), "--device", "cpu"];
+        orchestrator(&[&args[..], extra].concat())
+    };
+    let o = train(&["--workers", "0"]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
     assert_eq!(curve.lines().count(), 1 + 8, "{curve}");
     // Resuming from the run's own checkpoint continues its episodes and its curve up to
     // the run's total; a run that has its total trains nothing more.
-    let resume = |total: &str| {
-        orchestrator(&[
-            "train",
-            p(&config),
-            "--out",
-            p(&out),
-            "--device",
-            "cpu",
-            "--resume",
-            "--episodes",
-            total,
-        ])
-    };
+    let resume = |total: &str| train(&["--resume", "--episodes", total]);
     let o = resume("12");
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert_eq!(curve_episodes(&out), (1..=12).collect::<Vec<_>>());
