@@ -375,6 +375,7 @@ fn train_then_solve_with_the_rl_decoders() {
     let o = resume("12");
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert_eq!(curve_episodes(&out), (1..=12).collect::<Vec<_>>());
+    assert!(text(&o.stdout).contains("12 episodes (4 in this run"));
     let o = resume("12");
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert!(

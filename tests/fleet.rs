@@ -230,4 +230,6 @@ fn ctrl_c_stops_the_fleet_keeps_the_checkpoint_and_resumes() {
         "each episode once"
     );
     assert_eq!(episodes.len(), done + 16);
+    let said = format!("{} episodes (16 in this run", done + 16);
+    assert!(text(&o.stdout).contains(&said), "{}", text(&o.stdout));
 }

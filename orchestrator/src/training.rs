@@ -121,7 +121,6 @@ fn default_play_chunk() -> usize {
     TrainConfig::default().play_chunk
 }
 
-/// Keys a training file never takes from its `base`: where its own results go.
 /// The keys a training file never takes from its `base`: where its own results go.
 pub const OWN_KEYS: &[&str] = &["out", "checkpoint"];
 
@@ -307,8 +306,7 @@ impl Runner {
     }
 }
 
-/// The cores this process may use: a Slurm task's `SLURM_CPUS_PER_TASK`, else the
-/// machine's.
+/// The cores this process may use: a Slurm task's `SLURM_CPUS_PER_TASK`, else the machine's.
 pub fn cores() -> usize {
     std::env::var("SLURM_CPUS_PER_TASK")
         .ok()
@@ -317,7 +315,7 @@ pub fn cores() -> usize {
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
 }
 
-/// How a training run ended.
+/// How a training run ended, with the run's episodes in all (a resumed run's included).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Ended {
     Finished {
@@ -395,8 +393,10 @@ pub fn train(
         resume_from: resume_from.map(Path::to_path_buf),
         learner_threads: runner.threads,
     };
+    // The learner counts this run's episodes; `Ended` counts the run's total.
+    let before = resume_from.map(episodes_done).transpose()?.unwrap_or(0);
     let outcome = run_fleet(&plan, runner.hang_timeout, stop, config.episodes as u64)?;
-    let episodes = outcome.last.episodes as usize;
+    let episodes = before + outcome.last.episodes as usize;
     if outcome.stopped {
         return Ok(Ended::Stopped { episodes });
     }
