@@ -85,8 +85,8 @@ pub struct Args {
 }
 
 /// Where `solve` looks for the policy when no checkpoint is named: the mixed-scale policy
-/// (experiments/train-mixed-balanced.toml), meant for every scale.
-pub const DEFAULT_CHECKPOINT: &str = "checkpoints/policy-mixed-balanced.safetensors";
+/// (experiments/train-mixed-balanced-lr5e-5.toml), meant for every scale.
+pub const DEFAULT_CHECKPOINT: &str = "checkpoints/policy-mixed-balanced-lr5e-5.safetensors";
 
 /// One instance solved by one method.
 struct Record {
