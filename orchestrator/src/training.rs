@@ -327,14 +327,14 @@ pub enum Ended {
     },
 }
 
-/// Trains into `out` (`curve.csv`, `policy.safetensors` with the training state),
-/// continuing from `resume_from` when given, until done or `stop`.
-pub fn train(
+/// Trains `config.episodes` more into `out` (`curve.csv`, `policy.safetensors` with the
+/// training state), continuing from `resume_from` (holding `done` episodes) when given.
+fn train(
     config: &TrainConfig,
     network: NetworkConfig,
     runner: &Runner,
     out: &Path,
-    resume_from: Option<&Path>,
+    (resume_from, done): (Option<&Path>, usize),
     stop: &AtomicBool,
 ) -> anyhow::Result<Ended> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -393,10 +393,9 @@ pub fn train(
         resume_from: resume_from.map(Path::to_path_buf),
         learner_threads: runner.threads,
     };
-    // The learner counts this run's episodes; `Ended` counts the run's total.
-    let before = resume_from.map(episodes_done).transpose()?.unwrap_or(0);
     let outcome = run_fleet(&plan, runner.hang_timeout, stop, config.episodes as u64)?;
-    let episodes = before + outcome.last.episodes as usize;
+    // The learner counts this run's episodes; `Ended` counts the run's total.
+    let episodes = done + outcome.last.episodes as usize;
     if outcome.stopped {
         return Ok(Ended::Stopped { episodes });
     }
@@ -443,7 +442,8 @@ pub fn train_up_to(
         episodes: config.episodes - done,
         ..config.clone()
     };
-    Ok((train(&rest, network, runner, out, resume_from, stop)?, done))
+    let ended = train(&rest, network, runner, out, (resume_from, done), stop)?;
+    Ok((ended, done))
 }
 
 /// [`train_up_to`] into `out`, continuing the run there when `out` holds its checkpoint.
