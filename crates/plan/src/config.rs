@@ -12,6 +12,9 @@ pub struct TrainConfig {
     pub episodes_per_update: usize,
     pub lr_policy: f64,
     pub lr_critic: f64,
+    /// How both learning rates change over the run.
+    #[serde(default)]
+    pub lr_schedule: LrSchedule,
     pub gamma: f64,
     pub baseline: Baseline,
     /// How the shared baseline's advantages are scaled.
@@ -96,6 +99,7 @@ impl Default for TrainConfig {
             episodes_per_update: 1,
             lr_policy: 1e-5,
             lr_critic: 1e-5,
+            lr_schedule: LrSchedule::Constant,
             gamma: 0.98,
             baseline: Baseline::Critic,
             advantage: Advantage::Raw,
@@ -124,6 +128,57 @@ impl TrainConfig {
             self.scales.iter().take(1).copied().collect()
         } else {
             self.validation_scales.clone()
+        }
+    }
+}
+
+/// How the learning rates change over a run. The schedule spans the run's total episodes,
+/// held here because a resumed run's `episodes` counts only those it lacks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LrSchedule {
+    /// `lr_policy` and `lr_critic` throughout.
+    #[default]
+    Constant,
+    /// Cosine decay: the rates times (1 + cos(pi e / episodes)) / 2 for the update that starts
+    /// at episode e, from the full rates at the first update down towards 0 at the end.
+    Cosine { episodes: usize },
+}
+
+impl LrSchedule {
+    /// The names a training file's `lr_schedule` takes.
+    pub const NAMES: [&str; 2] = ["constant", "cosine"];
+
+    /// The schedule `name` over a run of `episodes` in all.
+    pub fn named(name: &str, episodes: usize) -> Option<LrSchedule> {
+        match name {
+            "constant" => Some(LrSchedule::Constant),
+            "cosine" => Some(LrSchedule::Cosine { episodes }),
+            _ => None,
+        }
+    }
+
+    /// Its name in training files.
+    pub fn name(self) -> &'static str {
+        match self {
+            LrSchedule::Constant => "constant",
+            LrSchedule::Cosine { .. } => "cosine",
+        }
+    }
+
+    /// The same schedule over a run of `episodes` in all.
+    pub fn over(self, episodes: usize) -> LrSchedule {
+        LrSchedule::named(self.name(), episodes).expect("a schedule's own name")
+    }
+
+    /// The factor of the learning rates for the update that starts at `episode`, in [0, 1].
+    pub fn factor(self, episode: usize) -> f64 {
+        match self {
+            LrSchedule::Constant => 1.0,
+            LrSchedule::Cosine { episodes } => {
+                let done = episode.min(episodes) as f64 / episodes.max(1) as f64;
+                0.5 * (1.0 + (std::f64::consts::PI * done).cos())
+            }
         }
     }
 }
@@ -200,6 +255,24 @@ impl Default for NetworkConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_cosine_schedule_falls_from_one_to_zero_over_the_run() {
+        let s = LrSchedule::named("cosine", 100).unwrap();
+        assert_eq!(s.factor(0), 1.0);
+        assert!((s.factor(50) - 0.5).abs() < 1e-12);
+        assert!(s.factor(100).abs() < 1e-12);
+        assert!(s.factor(1000).abs() < 1e-12, "past the end it stays at 0");
+        let f: Vec<f64> = (0..=100).map(|e| s.factor(e)).collect();
+        assert!(f.windows(2).all(|w| w[1] <= w[0]), "it never rises");
+        assert_eq!(s.over(40), LrSchedule::Cosine { episodes: 40 });
+        assert_eq!(LrSchedule::Constant.over(40), LrSchedule::Constant);
+        assert!((0..1000).all(|e| LrSchedule::Constant.factor(e) == 1.0));
+        for name in LrSchedule::NAMES {
+            assert_eq!(LrSchedule::named(name, 7).unwrap().name(), name);
+        }
+        assert_eq!(LrSchedule::named("linear", 7), None);
+    }
 
     #[test]
     fn a_baseline_has_one_name_in_files_curves_and_flags() {

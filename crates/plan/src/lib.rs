@@ -13,7 +13,9 @@ pub mod run_folder;
 pub mod task;
 pub mod window;
 
-pub use config::{Advantage, Baseline, Keep, NetworkConfig, TrainConfig, TrainPrecision};
+pub use config::{
+    Advantage, Baseline, Keep, LrSchedule, NetworkConfig, TrainConfig, TrainPrecision,
+};
 pub use curve::{CURVE_HEADER, CurveError, CurvePoint, open_curve, read_curve};
 pub use fleet_plan::{FleetPlan, RemotePlan};
 pub use run_folder::RunFolder;

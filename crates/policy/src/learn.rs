@@ -330,6 +330,10 @@ pub fn update(
             start += len as usize;
         }
     }
+    // The learning rates of this update, on the run's schedule.
+    let factor = config.lr_schedule.factor(state.episode);
+    state.opt_policy.lr = config.lr_policy * factor;
+    state.opt_critic.lr = config.lr_critic * factor;
     match &state.bf16 {
         Some(c) => {
             c.store_statistics(policy);

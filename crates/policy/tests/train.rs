@@ -3,7 +3,7 @@
 use std::sync::atomic::AtomicBool;
 
 use tch::Device;
-use uav_plan::{CURVE_HEADER, Keep};
+use uav_plan::{CURVE_HEADER, Keep, LrSchedule};
 use uav_policy::Baseline;
 use uav_policy::train::{PlayHere, Validation, best_beside, train_checkpointed};
 use uav_policy::{NetworkConfig, Policy, TrainConfig, TrainPrecision, TrainState, train};
@@ -141,7 +141,14 @@ fn the_chunk_size_changes_the_batches_not_the_draws() {
 
 #[test]
 fn a_resumed_run_continues_exactly() {
+    for lr_schedule in [LrSchedule::Constant, LrSchedule::Cosine { episodes: 8 }] {
+        a_resumed_run_continues_exactly_with(lr_schedule);
+    }
+}
+
+fn a_resumed_run_continues_exactly_with(lr_schedule: LrSchedule) {
     let config = TrainConfig {
+        lr_schedule,
         episodes: 8,
         episodes_per_update: 2,
         lr_policy: 1e-3,
@@ -165,11 +172,45 @@ fn a_resumed_run_continues_exactly() {
     assert_eq!(state.episode, 4);
     let mut second = Vec::new();
     train(&mut policy, &half, &mut state, &mut second, &GO_ON).unwrap();
-    assert_eq!(whole, first + &String::from_utf8(second).unwrap());
+    assert_eq!(
+        whole,
+        first + &String::from_utf8(second).unwrap(),
+        "{lr_schedule:?}"
+    );
     // A checkpoint saved for inference only has no state to resume.
     policy.save(&path).unwrap();
     let e = TrainState::resume(&policy, &half, &path).err().unwrap();
     assert!(e.to_string().contains("train.episode"), "{e}");
+}
+
+#[test]
+fn the_cosine_schedule_takes_the_full_step_first_and_smaller_ones_after() {
+    let constant = TrainConfig {
+        episodes: 8,
+        episodes_per_update: 2,
+        lr_policy: 3e-3,
+        validate_every: 0,
+        seed: 2,
+        ..TrainConfig::default()
+    };
+    let cosine = TrainConfig {
+        lr_schedule: LrSchedule::Cosine { episodes: 8 },
+        ..constant.clone()
+    };
+    let (a, rows_a) = run(&constant);
+    let (b, rows_b) = run(&cosine);
+    // The first two updates play from the same weights (the first step is the full one);
+    // from the third on, the second's smaller step shows.
+    let lines = |c: &str| c.lines().map(String::from).collect::<Vec<_>>();
+    assert_eq!(lines(&a)[..4], lines(&b)[..4]);
+    assert!((4..8).all(|e| rows_a[e] != rows_b[e]));
+    // The last update (from episode 6) ran at (1 + cos(3 pi / 4)) / 2 of the rate.
+    tch::set_num_threads(1);
+    let mut policy = Policy::seeded(tiny(), Device::Cpu, 2);
+    let mut state = TrainState::new(&policy, &cosine);
+    train(&mut policy, &cosine, &mut state, &mut Vec::new(), &GO_ON).unwrap();
+    let last = 0.5 * (1.0 + (3.0 * std::f64::consts::PI / 4.0).cos());
+    assert!((state.opt_policy.lr - 3e-3 * last).abs() < 1e-15);
 }
 
 #[test]

@@ -109,6 +109,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (mut config, network) = file.config().expect("checked by read");
     if let Some(episodes) = args.episodes {
         config.episodes = episodes;
+        config.lr_schedule = config.lr_schedule.over(episodes);
     }
     if let Some(seed) = args.seed {
         config.seed = seed;
