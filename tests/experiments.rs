@@ -403,3 +403,71 @@ fn a_grid_over_instance_files_reports_them_beside_the_published_table() {
     let err = text(&out.stderr);
     assert!(err.contains("solve.scale") && err.contains("file"), "{err}");
 }
+
+#[test]
+fn every_committed_experiment_and_training_file_checks_out_in_a_dry_run() {
+    let listing = |dir: &Path| -> Vec<PathBuf> {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map(|d| d.filter_map(|e| e.ok().map(|e| e.path())).collect())
+            .unwrap_or_default();
+        v.sort();
+        v
+    };
+    let results = listing(&root().join("results"));
+    let checkpoints = listing(&root().join("checkpoints"));
+    let files: Vec<PathBuf> = listing(&root().join("experiments"))
+        .into_iter()
+        .filter(|f| f.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    assert!(files.len() >= 10, "{files:?}");
+    let dir = tempfile::tempdir().unwrap();
+    for file in &files {
+        let name = file.file_name().unwrap().to_str().unwrap();
+        let relative = format!("experiments/{name}");
+        // Training files are named train-*.toml; every other file is an experiment grid.
+        let command = if name.starts_with("train-") {
+            "train"
+        } else {
+            "run"
+        };
+        // A training file may leave `out` to its caller (train-quick.toml does).
+        let nowhere = dir.path().join("never-written");
+        let mut args = vec![command, &relative, "--dry-run"];
+        if command == "train" {
+            args.extend(["--out", p(&nowhere)]);
+        }
+        let o = run(&args);
+        assert!(
+            !nowhere.exists(),
+            "{relative}: the dry run wrote {nowhere:?}"
+        );
+        assert!(
+            o.status.success(),
+            "orchestrator {command} {relative} --dry-run: {}",
+            text(&o.stderr)
+        );
+        let out = text(&o.stdout);
+        let want = if command == "train" {
+            "episodes in updates of"
+        } else {
+            "solve jobs"
+        };
+        assert!(out.contains(want), "{relative}: {out}");
+    }
+    // A dry run writes nothing.
+    assert_eq!(listing(&root().join("results")), results);
+    assert_eq!(listing(&root().join("checkpoints")), checkpoints);
+    // And a broken file fails it with the file and the key.
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(
+        &bad,
+        "base = \"experiments/train-10x3.toml\"\nlr_schedule = \"linear\"\n",
+    )
+    .unwrap();
+    let o = run(&["train", p(&bad), "--dry-run"]);
+    let err = text(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("bad.toml") && err.contains("lr_schedule"),
+        "{err}"
+    );
+}

@@ -11,8 +11,11 @@ use anyhow::Context;
 use uav_plan::{RunFolder, read_curve};
 
 use crate::device::Choice;
+use crate::experiment::p_mode_name;
 use crate::export::{Export, export, may_replace};
 use crate::training::{Ended, RemoteWorkers, Runner, TrainFile, cores, train_up_to};
+use uav_plan::{Keep, TrainConfig};
+use uav_policy::state::episodes_done;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -87,6 +90,10 @@ pub struct Args {
     /// other host must see both (a shared filesystem).
     #[arg(long = "remote-launch", value_name = "PREFIX", requires = "listen")]
     remote_launch: Vec<String>,
+    /// Check the file and the options and print what the run would do; train nothing and
+    /// write nothing.
+    #[arg(long)]
+    dry_run: bool,
 }
 
 /// The best validation of a curve, in words.
@@ -168,6 +175,28 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         args.export.as_deref(),
         overrides,
     );
+    if args.dry_run {
+        let done = match &resume_from {
+            Some(path) => episodes_done(path)
+                .with_context(|| format!("reading the episode count of {}", path.display()))?,
+            None => 0,
+        };
+        let start = match (&resume_from, &config.init_from) {
+            (Some(path), _) => format!("resumes {} ({done} episodes done)", path.display()),
+            (None, Some(init)) => format!("starts from the weights of {}", init.display()),
+            (None, None) => "starts from random weights".into(),
+        };
+        let plan = Plan {
+            file: &file,
+            config: &config,
+            runner: &runner,
+            start,
+            out: &out,
+            export: &export_to,
+        };
+        print!("{}: {plan}", args.config.display());
+        return Ok(ExitCode::SUCCESS);
+    }
     // Decided before the run writes anything: a quick try never replaces a policy it did
     // not start from.
     let replace = match &export_to {
@@ -244,4 +273,92 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         println!("{note}");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// What a training run would do (`--dry-run`), in words.
+struct Plan<'a> {
+    file: &'a TrainFile,
+    config: &'a TrainConfig,
+    runner: &'a Runner,
+    /// Where its weights come from.
+    start: String,
+    out: &'a std::path::Path,
+    export: &'a Export,
+}
+
+impl std::fmt::Display for Plan<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (file, c, r) = (self.file, self.config, self.runner);
+        let names = |v: Vec<&str>| v.join(", ");
+        writeln!(
+            f,
+            "{} episodes in updates of {} ({} rollouts per instance), seed {}; {}",
+            c.episodes, c.episodes_per_update, c.samples_per_instance, c.seed, self.start
+        )?;
+        writeln!(
+            f,
+            "  scales (in turn): {}; p modes: {}; distance models: {}",
+            file.scales.join(", "),
+            names(c.p_modes.iter().map(|&m| p_mode_name(m)).collect()),
+            names(c.distance_models.iter().map(|d| d.as_str()).collect())
+        )?;
+        writeln!(
+            f,
+            "  Adam {} (policy), {} (critic), {} schedule; baseline {} ({} advantages), entropy {}, \
+             {} precision, step fraction {}",
+            c.lr_policy,
+            c.lr_critic,
+            c.lr_schedule.name(),
+            c.baseline.as_str(),
+            c.advantage.as_str(),
+            c.entropy,
+            c.precision.as_str(),
+            c.step_fraction
+        )?;
+        let scales: Vec<String> = c
+            .validation_scales()
+            .iter()
+            .map(|(u, t)| format!("{u}x{t}"))
+            .collect();
+        writeln!(
+            f,
+            "  validates every {} episodes on {} instances at each of {}; exports its {} policy",
+            c.validate_every,
+            c.validation_instances,
+            scales.join(", "),
+            if c.keep == Keep::Best {
+                "best validated"
+            } else {
+                "last"
+            }
+        )?;
+        if r.workers == 0 {
+            writeln!(f, "  trains in this process on {} threads", r.threads)?;
+        } else {
+            writeln!(
+                f,
+                "  trains on a fleet of {} workers (lag {}) and a learner on {} threads",
+                r.workers, r.max_policy_lag, r.threads
+            )?;
+        }
+        let export = match self.export {
+            Export::To(t) if t.exists() => format!(
+                "exports to {}, which exists (the run refuses to replace it unless it resumes \
+                 from it, or with --force)",
+                t.display()
+            ),
+            Export::To(t) => format!("exports to {}", t.display()),
+            Export::Withheld { target, because } => format!(
+                "does not export to {} ({} changed the configuration)",
+                target.display(),
+                because.join(", ")
+            ),
+            Export::Nowhere => "exports nowhere else".into(),
+        };
+        writeln!(
+            f,
+            "  writes {} (curve.csv, policy.safetensors); {export}",
+            self.out.display()
+        )
+    }
 }

@@ -12,6 +12,7 @@
 //! the jobs as a Slurm job array of `--shard K/N` processes (`slurm/`), waits for them and
 //! draws the reports.
 
+mod dry_run;
 mod stages;
 
 use std::path::{Path, PathBuf};
@@ -81,6 +82,10 @@ pub struct Args {
     /// runs ahead of its shards).
     #[arg(long)]
     policies_only: bool,
+    /// Check the file and print what the run would do (its jobs, where each policy comes
+    /// from, missing instance files); run nothing and write nothing.
+    #[arg(long, conflicts_with_all = ["resume", "dir", "shard", "policies_only"])]
+    dry_run: bool,
     #[command(flatten)]
     slurm: SlurmArgs,
 }
@@ -135,6 +140,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let exp = Experiment::read_with(&args.config, &overrides)?;
+    if args.dry_run {
+        print!("{}", dry_run::describe(&exp));
+        return Ok(ExitCode::SUCCESS);
+    }
     let dir = match (&args.dir, args.resume) {
         (Some(dir), _) => dir.clone(),
         (None, true) => newest_run(&args.out, &exp.name)?,
