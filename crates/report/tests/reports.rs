@@ -194,7 +194,7 @@ fn every_report_is_drawn_and_redrawn_identically() {
     let readme = std::fs::read_to_string(dir.join("README.md")).unwrap();
     assert!(
         readme.contains(
-            "- policy 10x3, rl-greedy: within 1% of the optimum at none; beyond it at 10x3 (2.00%)"
+            "- policy 10x3, rl-greedy: beyond 1% of the optimum at every scale: 10x3 (2.00%)"
         ),
         "{readme}"
     );

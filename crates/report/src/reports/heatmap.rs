@@ -93,17 +93,21 @@ impl Report for Heatmap {
                         .filter(|(_, g)| (*g <= GENERALIZES) == within)
                         .map(|(s, g)| format!("{s} ({g:.2}%)"))
                         .collect();
-                    if picked.is_empty() {
-                        "none".to_string()
-                    } else {
-                        picked.join(", ")
-                    }
+                    picked.join(", ")
                 };
-                lines.push(format!(
-                    "- policy {p}, {m}: within {GENERALIZES}% of the optimum at {}; beyond it at {}",
-                    list(true),
-                    list(false)
-                ));
+                let (within, beyond) = (list(true), list(false));
+                let line = match (within.is_empty(), beyond.is_empty()) {
+                    (false, true) => {
+                        format!("within {GENERALIZES}% of the optimum at every scale: {within}")
+                    }
+                    (true, false) => {
+                        format!("beyond {GENERALIZES}% of the optimum at every scale: {beyond}")
+                    }
+                    _ => format!(
+                        "within {GENERALIZES}% of the optimum at {within}; beyond it at {beyond}"
+                    ),
+                };
+                lines.push(format!("- policy {p}, {m}: {line}"));
             }
         }
         let versus = versus_paper(&diagonal, &off);
