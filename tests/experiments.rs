@@ -441,6 +441,20 @@ fn every_committed_experiment_and_training_file_checks_out_in_a_dry_run() {
             !nowhere.exists(),
             "{relative}: the dry run wrote {nowhere:?}"
         );
+        // The public WTA instances live outside the repository (../shared/wta, never
+        // committed): on a machine without them, a file that reads them must fail its dry
+        // run by naming the missing file, once.
+        let wta = std::fs::read_to_string(root().join(&relative)).unwrap();
+        if wta.contains("../shared/wta/") && !root().join("../shared/wta").is_dir() {
+            let err = text(&o.stderr);
+            assert!(
+                !o.status.success()
+                    && err.contains("../shared/wta/")
+                    && err.matches("No such file").count() == 1,
+                "{relative}: {err}"
+            );
+            continue;
+        }
         assert!(
             o.status.success(),
             "orchestrator {command} {relative} --dry-run: {}",

@@ -281,7 +281,7 @@ pub fn solve_jobs(
                     ));
                 }
                 let s = read_instance_file(Path::new(file))
-                    .map_err(|e| r.fail(at("file"), "solve.file", format!("{e:#}")))?;
+                    .map_err(|e| r.fail(at("file"), "solve.file", e.to_string()))?;
                 Some((s.n_uavs(), s.n_targets()))
             }
             None => None,
