@@ -168,7 +168,10 @@ impl LrSchedule {
 
     /// The same schedule over a run of `episodes` in all.
     pub fn over(self, episodes: usize) -> LrSchedule {
-        LrSchedule::named(self.name(), episodes).expect("a schedule's own name")
+        match self {
+            LrSchedule::Constant => LrSchedule::Constant,
+            LrSchedule::Cosine { .. } => LrSchedule::Cosine { episodes },
+        }
     }
 
     /// The factor of the learning rates for the update that starts at `episode`, in [0, 1].

@@ -8,13 +8,12 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
-use uav_plan::{RunFolder, read_curve};
+use uav_plan::{Keep, RunFolder, TrainConfig, read_curve};
 
 use crate::device::Choice;
 use crate::experiment::p_mode_name;
 use crate::export::{Export, export, may_replace};
 use crate::training::{Ended, RemoteWorkers, Runner, TrainFile, cores, train_up_to};
-use uav_plan::{Keep, TrainConfig};
 use uav_policy::state::episodes_done;
 
 #[derive(clap::Args)]
