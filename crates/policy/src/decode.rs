@@ -13,7 +13,7 @@ use tch::{Device, Tensor};
 use uav_model::sim::{EnvBatch, Pair};
 use uav_model::{Scenario, Solution, effectiveness};
 pub use uav_solvers::Decoding;
-use uav_solvers::{BuildError, BuildRl, Method, SolveError, Solver};
+use uav_solvers::{BuildError, BuildRl, Method, SolveError, Solver, best_first};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -27,16 +27,22 @@ pub struct RlSolver {
     pub decoding: Decoding,
 }
 
+impl RlSolver {
+    fn locked(&self) -> Result<std::sync::MutexGuard<'_, Policy>, SolveError> {
+        self.policy.lock().map_err(|_| SolveError {
+            method: self.name(),
+            message: "the policy's lock is poisoned".into(),
+        })
+    }
+}
+
 impl Solver for RlSolver {
     fn name(&self) -> String {
         Method::rl(self.decoding).name()
     }
 
     fn solve(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError> {
-        let policy = self.policy.lock().map_err(|_| SolveError {
-            method: self.name(),
-            message: "the policy's lock is poisoned".into(),
-        })?;
+        let policy = self.locked()?;
         Ok(decode(&policy, scenario, self.decoding, seed))
     }
 
@@ -49,11 +55,22 @@ impl Solver for RlSolver {
         scenarios: &[&Scenario],
         seeds: &[u64],
     ) -> Result<Vec<Solution>, SolveError> {
-        let policy = self.policy.lock().map_err(|_| SolveError {
-            method: self.name(),
-            message: "the policy's lock is poisoned".into(),
-        })?;
+        let policy = self.locked()?;
         Ok(decode_batch(&policy, scenarios, self.decoding, seeds))
+    }
+
+    fn candidates_batch(
+        &self,
+        scenarios: &[&Scenario],
+        seeds: &[u64],
+    ) -> Result<Vec<Vec<Solution>>, SolveError> {
+        let policy = self.locked()?;
+        Ok(decode_candidates_batch(
+            &policy,
+            scenarios,
+            self.decoding,
+            seeds,
+        ))
     }
 }
 
@@ -131,9 +148,43 @@ pub fn decode_batch(
     decoding: Decoding,
     seeds: &[u64],
 ) -> Vec<Solution> {
+    decode_rollouts_batch(policy, scenarios, decoding, seeds)
+        .into_iter()
+        .map(|rollouts| {
+            rollouts
+                .into_iter()
+                .max_by(|a, b| a.0.total_cmp(&b.0))
+                .expect("at least one rollout")
+                .1
+        })
+        .collect()
+}
+
+/// Every scenario's distinct rollouts, best first, the first being [`decode_batch`]'s
+/// solution: what `+polish` starts from.
+pub fn decode_candidates_batch(
+    policy: &Policy,
+    scenarios: &[&Scenario],
+    decoding: Decoding,
+    seeds: &[u64],
+) -> Vec<Vec<Solution>> {
+    decode_rollouts_batch(policy, scenarios, decoding, seeds)
+        .into_iter()
+        // Reversed: among equal E, decode_batch keeps the last rollout.
+        .map(|rollouts| best_first(rollouts.into_iter().rev()))
+        .collect()
+}
+
+/// Every scenario's rollouts in order, each with its E ([`decode_batch`]'s batching).
+fn decode_rollouts_batch(
+    policy: &Policy,
+    scenarios: &[&Scenario],
+    decoding: Decoding,
+    seeds: &[u64],
+) -> Vec<Vec<(f64, Solution)>> {
     assert_eq!(scenarios.len(), seeds.len(), "one seed per scenario");
     let sizes = sizes_in_order(scenarios.iter().map(|s| (s.n_uavs(), s.n_targets())));
-    let mut out: Vec<Option<Solution>> = vec![None; scenarios.len()];
+    let mut out: Vec<Option<Vec<(f64, Solution)>>> = vec![None; scenarios.len()];
     for size in sizes {
         let members: Vec<usize> = (0..scenarios.len())
             .filter(|&i| (scenarios[i].n_uavs(), scenarios[i].n_targets()) == size)
@@ -142,9 +193,9 @@ pub fn decode_batch(
         for chunk in members.chunks((MAX_BATCH_ROWS / rows).max(1)) {
             let group: Vec<&Scenario> = chunk.iter().map(|&i| scenarios[i]).collect();
             let group_seeds: Vec<u64> = chunk.iter().map(|&i| seeds[i]).collect();
-            let solutions = decode_one_size(policy, &group, decoding, &group_seeds);
-            for (&i, solution) in chunk.iter().zip(solutions) {
-                out[i] = Some(solution);
+            let rollouts = decode_one_size(policy, &group, decoding, &group_seeds);
+            for (&i, rollouts) in chunk.iter().zip(rollouts) {
+                out[i] = Some(rollouts);
             }
         }
     }
@@ -160,13 +211,13 @@ pub fn decode_batch(
 /// (`orchestrator bench decode --batch ...`).
 pub const MAX_BATCH_ROWS: usize = 2048;
 
-/// [`decode_batch`] of scenarios that all have the same size.
+/// [`decode_rollouts_batch`] of scenarios that all have the same size.
 fn decode_one_size(
     policy: &Policy,
     scenarios: &[&Scenario],
     decoding: Decoding,
     seeds: &[u64],
-) -> Vec<Solution> {
+) -> Vec<Vec<(f64, Solution)>> {
     let n = scenarios.len();
     let n_targets = scenarios[0].n_targets();
     let pairs = scenarios[0].n_uavs() * n_targets;
@@ -257,9 +308,11 @@ fn decode_one_size(
         .map(|(rollouts, s)| {
             envs.by_ref()
                 .take(rollouts.len())
-                .map(|e| e.solution())
-                .max_by(|a, b| effectiveness(s, a).total_cmp(&effectiveness(s, b)))
-                .expect("at least one rollout")
+                .map(|e| {
+                    let solution = e.solution();
+                    (effectiveness(s, &solution), solution)
+                })
+                .collect()
         })
         .collect()
 }

@@ -16,7 +16,9 @@ pub mod state;
 pub mod throughput;
 pub mod train;
 
-pub use decode::{Decoding, PolicyCheckpoint, RlSolver, decode, decode_batch};
+pub use decode::{
+    Decoding, PolicyCheckpoint, RlSolver, decode, decode_batch, decode_candidates_batch,
+};
 pub use hardware::native_bf16;
 pub use network::{CriticNet, PolicyNet};
 pub use policy::{Policy, PolicyError, Precision};

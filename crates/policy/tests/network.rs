@@ -305,3 +305,39 @@ fn multi_start_rollouts_start_from_distinct_feasible_pairs() {
         assert!(multi >= greedy - 1e-9, "{multi} < {greedy}");
     }
 }
+
+/// The rollouts `+polish` starts from: distinct, feasible, best first, the first being the
+/// decoder's own solution; and `rl-sample-K+polish` is never below its best rollout polished.
+#[test]
+fn polish_starts_from_every_distinct_rollout_best_first() {
+    use uav_policy::decode_candidates_batch;
+    use uav_solvers::{polish, polish_starts};
+    let mut p = Policy::seeded(small(), Device::Cpu, 3);
+    p.set_precision(Precision::F32).unwrap();
+    let scenarios = mixed();
+    let refs: Vec<&Scenario> = scenarios.iter().collect();
+    let seeds: Vec<u64> = (0..scenarios.len() as u64).map(|k| 3 * k + 2).collect();
+    let budget = std::time::Duration::from_secs(3600);
+    for decoding in [
+        Decoding::Greedy,
+        Decoding::Sample(6),
+        Decoding::MultiStart(4),
+    ] {
+        let best = decode_batch(&p, &refs, decoding, &seeds);
+        let candidates = decode_candidates_batch(&p, &refs, decoding, &seeds);
+        for ((s, best), starts) in scenarios.iter().zip(&best).zip(&candidates) {
+            assert_eq!(&starts[0], best, "{decoding:?}");
+            assert!(starts.len() <= decoding.rollouts());
+            if decoding == Decoding::Greedy {
+                assert_eq!(starts.len(), 1);
+            }
+            for (k, start) in starts.iter().enumerate() {
+                assert!(check(s, start).is_ok());
+                assert!(!starts[..k].contains(start), "distinct");
+                assert!(k == 0 || effectiveness(s, start) <= effectiveness(s, &starts[k - 1]));
+            }
+            let all = effectiveness(s, &polish_starts(s, starts, budget));
+            assert!(all >= effectiveness(s, &polish(s, best, budget)));
+        }
+    }
+}

@@ -34,7 +34,7 @@ pub use method::{
     Base, BuildError, BuildRl, Decoding, Method, NoPolicy, Param, UnknownMethod, classical_names,
 };
 pub use multistart::MultiStartGreedy;
-pub use polish::{Polished, polish};
+pub use polish::{Polished, polish, polish_starts};
 pub use rsa::{Rsa, random_episode};
 pub use vlsn::Vlsn;
 
@@ -69,6 +69,22 @@ pub trait Solver: Send + Sync {
         None
     }
 
+    /// The distinct solutions the method ends with for each scenario, best first, the first
+    /// being what [`Solver::solve_batch`] returns: a multi-rollout decoder's rollouts,
+    /// multi-start's starts. What `+polish` starts from ([`polish::polish_starts`]). By
+    /// default the one solution of [`Solver::solve_batch`].
+    fn candidates_batch(
+        &self,
+        scenarios: &[&Scenario],
+        seeds: &[u64],
+    ) -> Result<Vec<Vec<Solution>>, SolveError> {
+        Ok(self
+            .solve_batch(scenarios, seeds)?
+            .into_iter()
+            .map(|s| vec![s])
+            .collect())
+    }
+
     /// Solves `scenarios[i]` with `seeds[i]`, each giving what [`Solver::solve`] would.
     fn solve_batch(
         &self,
@@ -81,6 +97,19 @@ pub trait Solver: Send + Sync {
             .map(|(s, &seed)| self.solve(s, seed))
             .collect()
     }
+}
+
+/// Scored solutions (E, solution) without repeats, best E first; among equal E the earlier
+/// keeps its place. A solution must have the same score wherever it repeats.
+pub fn best_first(scored: impl IntoIterator<Item = (f64, Solution)>) -> Vec<Solution> {
+    let mut distinct: Vec<(f64, Solution)> = Vec::new();
+    for (e, solution) in scored {
+        if !distinct.iter().any(|(_, d)| *d == solution) {
+            distinct.push((e, solution));
+        }
+    }
+    distinct.sort_by(|a, b| b.0.total_cmp(&a.0));
+    distinct.into_iter().map(|(_, s)| s).collect()
 }
 
 /// Whether the exact solver proved its solution optimal.

@@ -1,5 +1,6 @@
 //! Local search after any method: first-improvement moves until none improves E or the
-//! time budget runs out.
+//! time budget runs out, from each of a multi-start method's best distinct solutions in turn
+//! ([`polish_starts`]).
 //!
 //! Moves, tried in this order, the first improving one applied, then back to the start:
 //!
@@ -26,6 +27,11 @@ use uav_model::{BUDGET_TOLERANCE_KM, DistanceModel, Scenario, Solution, plan_fit
 use crate::{SolveError, Solver};
 
 /// A method followed by the local search; named `{method}+polish`.
+///
+/// The search starts from each of the method's distinct final solutions
+/// ([`Solver::candidates_batch`]: a decoder's rollouts, multi-start's starts), best first, up
+/// to [`POLISH_STARTS`] of them, within one time budget; the best result is kept. A method
+/// with one solution is polished from it alone.
 pub struct Polished {
     pub inner: Box<dyn Solver>,
     pub budget: Duration,
@@ -37,8 +43,8 @@ impl Solver for Polished {
     }
 
     fn solve(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError> {
-        let start = self.inner.solve(scenario, seed)?;
-        Ok(polish(scenario, &start, self.budget))
+        let starts = self.inner.candidates_batch(&[scenario], &[seed])?;
+        Ok(polish_starts(scenario, &starts[0], self.budget))
     }
 
     fn batches(&self) -> bool {
@@ -49,19 +55,42 @@ impl Solver for Polished {
         self.inner.chains()
     }
 
-    /// The inner method's batch, then the local search on each solution.
+    /// The inner method's batch, then the local search on each instance's starts.
     fn solve_batch(
         &self,
         scenarios: &[&Scenario],
         seeds: &[u64],
     ) -> Result<Vec<Solution>, SolveError> {
-        let starts = self.inner.solve_batch(scenarios, seeds)?;
+        let starts = self.inner.candidates_batch(scenarios, seeds)?;
         Ok(scenarios
             .iter()
             .zip(&starts)
-            .map(|(s, start)| polish(s, start, self.budget))
+            .map(|(s, starts)| polish_starts(s, starts, self.budget))
             .collect())
     }
+}
+
+/// The most starts `+polish` searches from: a multi-start method's [`POLISH_STARTS`] best
+/// distinct solutions (all 16 of `rl-sample-16` and `rl-multistart`).
+pub const POLISH_STARTS: usize = 16;
+
+/// [`polish`] from each of the first [`POLISH_STARTS`] of `starts` in turn, all within one
+/// `budget`, keeping the best result (ties: the earlier start's). A start the budget has no
+/// time left for is skipped, except the first, which is always searched.
+pub fn polish_starts(s: &Scenario, starts: &[Solution], budget: Duration) -> Solution {
+    let deadline = Instant::now() + budget;
+    let mut best: Option<(f64, Solution)> = None;
+    for start in starts.iter().take(POLISH_STARTS) {
+        if best.is_some() && Instant::now() >= deadline {
+            break;
+        }
+        let polished = polish_until(s, start, deadline);
+        let e = uav_model::effectiveness(s, &polished);
+        if best.as_ref().is_none_or(|(b, _)| e > *b) {
+            best = Some((e, polished));
+        }
+    }
+    best.map_or_else(|| Solution::new(vec![Vec::new(); s.n_uavs()]), |(_, s)| s)
 }
 
 /// Improves a feasible solution by local search; returns it unchanged if it is not feasible.
@@ -70,10 +99,14 @@ impl Solver for Polished {
 /// targets, from a fixed-seed stream so the result is reproducible) are each followed by
 /// the local search again, and the best solution seen is kept (iterated local search).
 pub fn polish(s: &Scenario, solution: &Solution, budget: Duration) -> Solution {
+    polish_until(s, solution, Instant::now() + budget)
+}
+
+/// [`polish`] until `deadline`.
+fn polish_until(s: &Scenario, solution: &Solution, deadline: Instant) -> Solution {
     if uav_model::check(s, solution).is_err() {
         return solution.clone();
     }
-    let deadline = Instant::now() + budget;
     let mut search = Search::new(s, solution.clone());
     while search.improve_once(deadline) {}
     let mut best = (search.effectiveness(), search.plans.clone());
@@ -425,6 +458,27 @@ mod tests {
             let better = polish(&s, &start, Duration::from_secs(10));
             assert!(check(&s, &better).is_ok());
             assert!(effectiveness(&s, &better) >= effectiveness(&s, &start));
+        }
+    }
+
+    #[test]
+    fn one_start_is_polished_as_alone_and_more_starts_keep_the_best() {
+        let budget = Duration::from_secs(3600);
+        for seed in 0..5 {
+            let s = generate(&GeneratorConfig::paper(10, 6), seed);
+            let starts: Vec<Solution> = (0..4)
+                .map(|k| Rsa.solve(&s, 10 * seed + k).unwrap())
+                .collect();
+            assert_eq!(
+                polish_starts(&s, &starts[..1], budget),
+                polish(&s, &starts[0], budget)
+            );
+            let best = polish_starts(&s, &starts, budget);
+            assert!(check(&s, &best).is_ok());
+            let each = starts
+                .iter()
+                .map(|st| effectiveness(&s, &polish(&s, st, budget)));
+            assert_eq!(effectiveness(&s, &best), each.fold(f64::MIN, f64::max));
         }
     }
 

@@ -5,7 +5,9 @@ use proptest::prelude::*;
 use uav_model::generator::{Formation, GeneratorConfig, PMode, generate};
 use uav_model::sim::Env;
 use uav_model::{DistanceModel, Scenario, check, effectiveness};
-use uav_solvers::{ExactConfig, SolverOptions, by_name, classical_names, greedy_episode};
+use uav_solvers::{
+    ExactConfig, SolverOptions, by_name, classical_names, greedy_episode, polish, polish_starts,
+};
 
 fn scenarios() -> impl Strategy<Value = Scenario> {
     (
@@ -84,6 +86,34 @@ proptest! {
         let ret = greedy_episode(&mut env);
         let e = effectiveness(&s, &env.solution());
         prop_assert!((ret - e).abs() <= 1e-9 * e.max(1.0));
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(8))]
+
+    /// A multi-start method's candidates are distinct, feasible and best first, the first
+    /// being its solution; `+polish` from all of them is feasible and at least as good as the
+    /// search from the first alone.
+    #[test]
+    fn polish_from_every_start_is_never_below_polish_from_the_best(s in scenarios()) {
+        let budget = std::time::Duration::from_secs(3600);
+        let options = SolverOptions { polish_budget: budget, ..SolverOptions::default() };
+        let multistart = by_name("greedy-multistart", &options).unwrap();
+        let starts = multistart.candidates_batch(&[&s], &[0]).unwrap().pop().unwrap();
+        prop_assert_eq!(&starts[0], &multistart.solve(&s, 0).unwrap());
+        for (k, start) in starts.iter().enumerate() {
+            prop_assert!(check(&s, start).is_ok());
+            prop_assert!(!starts[..k].contains(start));
+            if k > 0 {
+                prop_assert!(effectiveness(&s, start) <= effectiveness(&s, &starts[k - 1]) + 1e-9);
+            }
+        }
+        let all = by_name("greedy-multistart+polish", &options).unwrap().solve(&s, 0).unwrap();
+        prop_assert!(check(&s, &all).is_ok());
+        prop_assert_eq!(&all, &polish_starts(&s, &starts, budget));
+        let first = polish(&s, &starts[0], budget);
+        prop_assert!(effectiveness(&s, &all) >= effectiveness(&s, &first));
     }
 }
 
