@@ -1,16 +1,20 @@
-//! RL greedy and RL sampling (K) (Sec. 3.3), and multi-start greedy (K), as solvers.
+//! RL greedy and RL sampling (K) (Sec. 3.3), multi-start greedy (K) and greedy in K
+//! symmetric views (augmentation), as solvers.
 //!
-//! All run under no-grad with batch norm in evaluation mode. Sampling and multi-start play
-//! their K rollouts as one batch: one forward pass per step for all K. Multi-start forces
-//! rollout j to start with the policy's j-th most probable feasible first pair and goes on
-//! greedily, so its K rollouts are K distinct greedy solutions.
+//! All run under no-grad with batch norm in evaluation mode. Sampling, multi-start and
+//! augmentation play their K rollouts as one batch: one forward pass per step for all K.
+//! Multi-start forces rollout j to start with the policy's j-th most probable feasible first
+//! pair and goes on greedily, so its K rollouts are K distinct greedy solutions.
+//! Augmentation writes rollout j's positions in view j ([`View`]: the instance reflected or
+//! turned, every distance the same), so the policy sees K orientations of one instance and
+//! its K greedy rollouts differ where its choices depend on the orientation.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
 use tch::{Device, Tensor};
-use uav_model::sim::{EnvBatch, Pair};
+use uav_model::sim::{EnvBatch, Pair, View};
 use uav_model::{Scenario, Solution, effectiveness};
 pub use uav_solvers::Decoding;
 use uav_solvers::{BuildError, BuildRl, Method, SolveError, Solver, best_first};
@@ -245,7 +249,16 @@ fn decode_one_size(
         .iter()
         .map(|&s| ChaCha8Rng::seed_from_u64(s))
         .collect();
-    let mut batch = EnvBatch::new(owner.iter().map(|&i| scenarios[i]));
+    // Each rollout's view: its turn among its instance's rollouts under `rl-augment`, the
+    // plane as it is otherwise.
+    let views: Vec<View> = match decoding {
+        Decoding::Augment(_) => starts
+            .iter()
+            .flat_map(|rollouts| (0..rollouts.len()).map(View::nth))
+            .collect(),
+        _ => vec![View::default(); owner.len()],
+    };
+    let mut batch = EnvBatch::new(owner.iter().map(|&i| scenarios[i])).in_views(&views);
     let mut rewards = vec![0.0; owner.len()];
     let mut actions = vec![pair_at(0); owner.len()];
     let mut open: Vec<Vec<usize>> = vec![Vec::new(); n];
@@ -276,7 +289,7 @@ fn decode_one_size(
                     row_of[r] = k;
                 }
                 match decoding {
-                    Decoding::Greedy | Decoding::MultiStart(_) => {
+                    Decoding::Greedy | Decoding::MultiStart(_) | Decoding::Augment(_) => {
                         let picked = pairs_of(&log_p.argmax(-1, false), n_targets);
                         for &i in members {
                             for &r in &open[i] {
@@ -320,9 +333,9 @@ fn decode_one_size(
 /// The rollouts of `open[i]` in distinct states, for each instance i, and `same_as[r]`: the
 /// first rollout of its instance in the state of rollout r.
 ///
-/// Rollouts of an instance that took the same actions in the same order are in the same
-/// state (the environment is deterministic), so the policy gives them the same
-/// probabilities and runs once for all of them. Sampling with K rollouts starts all K in
+/// Rollouts of an instance that took the same actions in the same order, and see it in the
+/// same view, are in the same state (the environment is deterministic), so the policy gives
+/// them the same probabilities and runs once for all of them. Sampling with K rollouts starts all K in
 /// one state, and a confident policy keeps many together for several steps. Each rollout
 /// still draws from its instance's stream in its own turn, so the plans are those of one
 /// forward pass per rollout, up to the last bits of libtorch's arithmetic over a batch of
@@ -333,13 +346,14 @@ fn distinct_states(
     same_as: &mut [usize],
 ) -> Vec<Vec<usize>> {
     let envs = batch.envs();
-    let mut first: HashMap<&[Pair], usize> = HashMap::new();
+    let mut first: HashMap<(View, &[Pair]), usize> = HashMap::new();
     open.iter()
         .map(|rollouts| {
             first.clear();
             let mut distinct = Vec::new();
             for &r in rollouts {
-                let stand_in = *first.entry(envs[r].actions()).or_insert_with(|| {
+                let state = (batch.view(r), envs[r].actions());
+                let stand_in = *first.entry(state).or_insert_with(|| {
                     distinct.push(r);
                     r
                 });

@@ -209,6 +209,7 @@ fn decoders_never_pick_an_infeasible_pair() {
             Decoding::Greedy,
             Decoding::Sample(4),
             Decoding::MultiStart(5),
+            Decoding::Augment(8),
         ] {
             let sol = decode(&p, &s, decoding, 1);
             assert!(check(&s, &sol).is_ok());
@@ -258,6 +259,7 @@ fn batched_decoding_gives_the_plans_of_single_decoding() {
             Decoding::Greedy,
             Decoding::Sample(4),
             Decoding::MultiStart(3),
+            Decoding::Augment(5),
         ] {
             let batched = decode_batch(&p, &refs, decoding, &seeds);
             for ((s, &seed), plan) in scenarios.iter().zip(&seeds).zip(&batched) {
@@ -322,6 +324,7 @@ fn polish_starts_from_every_distinct_rollout_best_first() {
         Decoding::Greedy,
         Decoding::Sample(6),
         Decoding::MultiStart(4),
+        Decoding::Augment(8),
     ] {
         let best = decode_batch(&p, &refs, decoding, &seeds);
         let candidates = decode_candidates_batch(&p, &refs, decoding, &seeds);
@@ -340,4 +343,27 @@ fn polish_starts_from_every_distinct_rollout_best_first() {
             assert!(all >= effectiveness(s, &polish(s, best, budget)));
         }
     }
+}
+
+/// Augmentation's first view is the plane as it is, so its rollouts include rl-greedy's
+/// plan; the other views give other plans where the policy's choices depend on the
+/// orientation (an untrained policy's do).
+#[test]
+fn augmented_decoding_includes_the_greedy_plan_and_others() {
+    use uav_policy::decode_candidates_batch;
+    let mut p = Policy::seeded(small(), Device::Cpu, 5);
+    p.set_precision(Precision::F32).unwrap();
+    let mut other_plans = 0;
+    for s in &instances() {
+        let greedy = decode(&p, s, Decoding::Greedy, 0);
+        let views = decode_candidates_batch(&p, &[s], Decoding::Augment(8), &[0])
+            .pop()
+            .unwrap();
+        assert!(views.contains(&greedy));
+        assert!(views.len() <= 8);
+        other_plans += views.len() - 1;
+        let augmented = effectiveness(s, &decode(&p, s, Decoding::Augment(8), 0));
+        assert!(augmented >= effectiveness(s, &greedy) - 1e-9);
+    }
+    assert!(other_plans > 0, "the views gave no other plan");
 }

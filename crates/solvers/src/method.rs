@@ -145,6 +145,10 @@ pub enum Decoding {
     /// ones (all of them where fewer are feasible), the best kept: `rl-multistart-K`
     /// (POMO's multiple starts, Kwon et al. 2020).
     MultiStart(usize),
+    /// Greedy rollouts in K of the eight symmetric views of the instance (reflections and
+    /// quarter turns of the plane, which keep every distance), the best kept:
+    /// `rl-augment-K` (POMO's instance augmentation; at most 8).
+    Augment(usize),
 }
 
 impl Decoding {
@@ -153,9 +157,14 @@ impl Decoding {
         match self {
             Decoding::Greedy => 1,
             Decoding::Sample(k) | Decoding::MultiStart(k) => k.max(1),
+            Decoding::Augment(k) => k.clamp(1, VIEWS),
         }
     }
 }
+
+/// The symmetric views of an instance `rl-augment` decodes in (and K of a bare
+/// `rl-augment`): the eight symmetries of the square.
+pub const VIEWS: usize = 8;
 
 /// K of a bare `rl-multistart`: as many rollouts as `rl-sample-16`.
 pub const DEFAULT_STARTS: usize = 16;
@@ -249,15 +258,18 @@ impl Method {
             Base::Rl(Decoding::Sample(samples.max(1)))
         } else if base == "rl-multistart" {
             Base::Rl(Decoding::MultiStart(DEFAULT_STARTS))
+        } else if base == "rl-augment" {
+            Base::Rl(Decoding::Augment(VIEWS))
         } else {
             let k = |prefix: &str| {
                 base.strip_prefix(prefix)
                     .and_then(|k| k.parse::<usize>().ok())
                     .filter(|&k| k > 0)
             };
-            match (k("rl-sample-"), k("rl-multistart-")) {
-                (Some(k), _) => Base::Rl(Decoding::Sample(k)),
-                (_, Some(k)) => Base::Rl(Decoding::MultiStart(k)),
+            match (k("rl-sample-"), k("rl-multistart-"), k("rl-augment-")) {
+                (Some(k), _, _) => Base::Rl(Decoding::Sample(k)),
+                (_, Some(k), _) => Base::Rl(Decoding::MultiStart(k)),
+                (_, _, Some(k)) if k <= VIEWS => Base::Rl(Decoding::Augment(k)),
                 _ => return Err(unknown()),
             }
         };
@@ -272,6 +284,8 @@ impl Method {
             Base::Rl(Decoding::Sample(k)) => format!("rl-sample-{k}"),
             Base::Rl(Decoding::MultiStart(k)) if k == DEFAULT_STARTS => "rl-multistart".into(),
             Base::Rl(Decoding::MultiStart(k)) => format!("rl-multistart-{k}"),
+            Base::Rl(Decoding::Augment(k)) if k == VIEWS => "rl-augment".into(),
+            Base::Rl(Decoding::Augment(k)) => format!("rl-augment-{k}"),
         };
         if self.polish {
             format!("{base}+polish")
@@ -283,7 +297,7 @@ impl Method {
     /// What the names look like, for error messages and `--help`.
     pub fn known() -> String {
         format!(
-            "{}, rl-greedy, rl-sample-K, rl-multistart(-K); each also as `name+polish`",
+            "{}, rl-greedy, rl-sample-K, rl-multistart(-K), rl-augment(-K, K <= 8); each also as `name+polish`",
             classical_names().join(", ")
         )
     }
@@ -387,6 +401,8 @@ mod tests {
             "rl-sample-128",
             "rl-multistart",
             "rl-multistart-64+polish",
+            "rl-augment",
+            "rl-augment-2+polish",
         ] {
             let m: Method = name.parse().unwrap();
             assert_eq!(m.name(), name);
@@ -402,11 +418,16 @@ mod tests {
         let m = "rl-multistart-16".parse::<Method>().unwrap();
         assert_eq!(m.base, Base::Rl(Decoding::MultiStart(16)));
         assert_eq!(m.name(), "rl-multistart");
+        let m = "rl-augment-8".parse::<Method>().unwrap();
+        assert_eq!(m.base, Base::Rl(Decoding::Augment(8)));
+        assert_eq!(m.name(), "rl-augment");
         for bad in [
             "magic",
             "rl-sample-0",
             "rl-sample-x",
             "rl-multistart-0",
+            "rl-augment-0",
+            "rl-augment-9",
             "greedy+polish+polish",
             "",
         ] {

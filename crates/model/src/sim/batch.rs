@@ -3,7 +3,7 @@
 use rayon::prelude::*;
 
 use super::env::{Env, InfeasibleAction, Pair};
-use super::features::{FEATURES, FeatureScale};
+use super::features::{FEATURES, FeatureScale, View};
 use crate::Scenario;
 
 /// A batch of environments, each on its own scenario (or the same one many times).
@@ -22,6 +22,21 @@ impl<'a> EnvBatch<'a> {
             .map(|s| (Env::new(s), FeatureScale::of(s)))
             .unzip();
         EnvBatch { envs, scales }
+    }
+
+    /// The same batch with environment k's features written in `views[k]` (decoding an
+    /// instance in several orientations: [`View`]).
+    pub fn in_views(mut self, views: &[View]) -> Self {
+        assert_eq!(views.len(), self.envs.len(), "one view per environment");
+        for (scale, &view) in self.scales.iter_mut().zip(views) {
+            *scale = scale.in_view(view);
+        }
+        self
+    }
+
+    /// The view environment k's features are written in.
+    pub fn view(&self, k: usize) -> View {
+        self.scales[k].view
     }
 
     /// `k` copies of one scenario (for sampling K rollouts as a batch).

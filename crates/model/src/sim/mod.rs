@@ -13,5 +13,5 @@ pub mod record;
 
 pub use batch::EnvBatch;
 pub use env::{Env, InfeasibleAction, Pair};
-pub use features::{FEATURES, FeatureScale};
+pub use features::{FEATURES, FeatureScale, View};
 pub use record::{Record, RecordBuf, RecordMut, RecordShape};
