@@ -23,13 +23,13 @@ use uav_policy::learn::UpdateStats;
 use uav_policy::rollout::chunk_of;
 use uav_policy::train::{HoldsRecord, Rollouts};
 use uav_policy::{Policy, PolicyError};
-use uav_remote::{RemoteHub, Secret};
+use uav_remote::{PooledWords, RemoteHub, Secret};
 
 /// An episode from a local worker (borrowed in shared memory) or a remote one (copied
 /// out of its Zenoh message, already checked).
 pub enum Episode {
     Local(ReceivedEpisode),
-    Remote(EpisodeHeader, Vec<u64>),
+    Remote(EpisodeHeader, PooledWords),
 }
 
 impl Episode {

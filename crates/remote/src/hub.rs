@@ -5,7 +5,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
-use uav_fleet::{EpisodeHeader, Heartbeat, WeightsHeader};
+use uav_fleet::{Heartbeat, WeightsHeader};
 use uav_plan::FleetPlan;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::{Publisher, Subscriber};
@@ -14,8 +14,8 @@ use zenoh::query::{Query, Queryable};
 use zenoh::sample::Sample;
 use zenoh::{Session, Wait as _};
 
-use crate::wire::{decode_episode, decode_heartbeat, encode_weights};
-use crate::{Malformed, RemoteError, Result, Secret, keys, session};
+use crate::wire::{Decoded, decode_episode, decode_heartbeat, encode_weights};
+use crate::{RecordPool, RemoteError, Result, Secret, keys, session};
 
 /// The answer to a join: the run's plan and the slot to play, or why not.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -38,6 +38,8 @@ pub struct RemoteHub {
     heartbeats: Subscriber<FifoChannelHandler<Sample>>,
     weights: Publisher<'static>,
     plan: FleetPlan,
+    /// The buffers episodes are decoded into, as many kept as the learner may hold.
+    pool: RecordPool,
     /// The remote slots no worker has joined yet.
     free: VecDeque<u32>,
     latest: Option<Vec<u8>>,
@@ -86,6 +88,7 @@ impl RemoteHub {
             episodes,
             heartbeats,
             weights,
+            pool: RecordPool::new(plan.outstanding_tasks()),
             plan,
             free: slots.into_iter().collect(),
             latest: None,
@@ -150,10 +153,10 @@ impl RemoteHub {
 
     /// The episodes that arrived, decoded and checked (`wire::decode_episode`); a
     /// malformed one is counted here and returned as its error.
-    pub fn episodes(&mut self) -> Vec<std::result::Result<(EpisodeHeader, Vec<u64>), Malformed>> {
-        let mut out = Vec::new();
+    pub fn episodes(&mut self) -> Vec<Decoded> {
+        let (mut out, max_words) = (Vec::new(), self.plan.max_record_words());
         while let Ok(Some(sample)) = self.episodes.try_recv() {
-            let decoded = decode_episode(&sample.payload().to_bytes());
+            let decoded = decode_episode(&sample.payload().to_bytes(), max_words, &self.pool);
             self.malformed += decoded.is_err() as u64;
             out.push(decoded);
         }

@@ -12,20 +12,24 @@
 //! - `uav/fleet/weights`, learner -> workers: each weight version with the task window it
 //!   opens (also put again when a worker joins, and every second);
 //! - `uav/fleet/episodes`, workers -> learner: one message per played task, its header and
-//!   record with a checksum (`wire.rs`); a message that does not decode is counted and
+//!   the played part of its record (`compact.rs`) under a checksum (`wire.rs`), decoded
+//!   into buffers used again (`pool.rs`); a message that does not decode is counted and
 //!   dropped;
 //! - `uav/fleet/heartbeats`, workers -> learner: liveness and counters, which the learner
 //!   passes on to the orchestrator's heartbeat service, so a remote worker is watched like a
 //!   local one.
 
+pub mod compact;
 mod hub;
 mod link;
+mod pool;
 mod secret;
 pub mod session;
 pub mod wire;
 
 pub use hub::{Join, RemoteHub};
 pub use link::{Joined, RemoteBeats, RemoteLink};
+pub use pool::{PooledWords, RecordPool};
 pub use secret::Secret;
 
 /// The key expressions of the run.

@@ -3,18 +3,27 @@
 //! length and range and the episode's checksum, so a malformed message is an error, never
 //! a panic or a record of the wrong shape.
 
-use uav_fleet::{EpisodeHeader, Heartbeat, WeightsHeader, checksum, checksum_of, weights_checksum};
+use uav_fleet::{EpisodeHeader, Heartbeat, WeightsHeader, checksum_of, weights_checksum};
+use uav_model::sim::Record;
 
-use crate::Malformed;
+use crate::compact::{compact, expand};
+use crate::{Malformed, PooledWords, RecordPool};
 
 /// The first word of each message: what it is, and the wire format's version.
-const EPISODE: u64 = 0x5541_5645_5049_0001; // "UAVEPI" 1
+const EPISODE: u64 = 0x5541_5645_5049_0002; // "UAVEPI" 2: the compact record
 const WEIGHTS: u64 = 0x5541_5657_4754_0001; // "UAVWGT" 1
 const HEARTBEAT: u64 = 0x5541_5648_4254_0001; // "UAVHBT" 1
 
 const EPISODE_WORDS: usize = 13;
 const WEIGHTS_WORDS: usize = 8;
 const HEARTBEAT_WORDS: usize = 18;
+
+/// The little-endian 64-bit words of `bytes` (a whole number of them).
+fn words_le(bytes: &[u8]) -> impl Iterator<Item = u64> + '_ {
+    bytes
+        .chunks_exact(8)
+        .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
+}
 
 fn bytes_of(words: &[u64]) -> Vec<u8> {
     words.iter().flat_map(|w| w.to_le_bytes()).collect()
@@ -51,8 +60,12 @@ fn split<'a>(
     Ok(words.split_at(header))
 }
 
-/// An episode: its header and its record's words. The checksum is always set.
+/// An episode: its header, then its record's played part in the compact form of
+/// [`compact`](crate::compact), whose words the checksum covers. `record` holds the shape's
+/// words, as the worker filled them.
 pub fn encode_episode(h: &EpisodeHeader, record: &[u64]) -> Vec<u8> {
+    let payload = compact(&Record::new(h.shape(), h.steps as usize, record));
+    let sum = checksum_of(words_le(&payload));
     let head = [
         EPISODE,
         h.worker as u64,
@@ -66,21 +79,31 @@ pub fn encode_episode(h: &EpisodeHeader, record: &[u64]) -> Vec<u8> {
         h.n_uavs as u64,
         h.n_targets as u64,
         1,
-        checksum(record),
+        sum,
     ];
-    let mut out = bytes_of(&head);
-    out.extend(bytes_of(record));
+    let mut out = Vec::with_capacity(head.len() * 8 + payload.len());
+    out.extend(bytes_of(&head));
+    out.extend(payload);
     out
 }
 
-/// An episode's header and record, checked: the record has its shape's length, the steps
-/// fit the cap, and the checksum matches.
-pub fn decode_episode(bytes: &[u8]) -> Result<(EpisodeHeader, Vec<u64>), Malformed> {
-    let head_bytes = EPISODE_WORDS * 8;
-    if bytes.len() < head_bytes {
-        return Err(Malformed("episode: no episode header".into()));
+/// A decoded episode, or why it was refused.
+pub type Decoded = Result<(EpisodeHeader, PooledWords), Malformed>;
+
+/// An episode's header and record (`shape.words()` words from `pool`, the unplayed steps
+/// as the buffer held them), checked: the shape holds at most `max_words` words (the run's largest record, so a
+/// small message cannot make the learner allocate a large one), the steps fit the cap,
+/// the checksum matches, and the payload is one that [`encode_episode`] could have written.
+pub fn decode_episode(bytes: &[u8], max_words: usize, pool: &RecordPool) -> Decoded {
+    let head = EPISODE_WORDS * 8;
+    if bytes.len() < head || !bytes.len().is_multiple_of(8) {
+        return Err(Malformed(format!(
+            "episode: {} bytes, not a header and whole words",
+            bytes.len()
+        )));
     }
-    let words = words_of(&bytes[..head_bytes], "episode")?;
+    let (head, payload) = bytes.split_at(head);
+    let words: Vec<u64> = words_le(head).collect();
     let (w, _) = split(&words, EPISODE, EPISODE_WORDS, "episode")?;
     let h = EpisodeHeader {
         worker: u32_of(w[1], "worker")?,
@@ -98,17 +121,13 @@ pub fn decode_episode(bytes: &[u8]) -> Result<(EpisodeHeader, Vec<u64>), Malform
     };
     let shape = h.shape();
     // The shape's size, computed without overflow from untrusted numbers.
-    let fits = [shape.rollouts, shape.n_uavs, shape.n_targets]
+    let size = [shape.rollouts, shape.n_uavs, shape.n_targets]
         .iter()
-        .fold(shape.steps_cap as u128, |n, &k| n * k as u128)
-        <= 1 << 32;
-    let payload = &bytes[head_bytes..];
-    if !fits || payload.len() != shape.words() * 8 {
+        .fold(shape.steps_cap as u128, |n, &k| n * k as u128);
+    if size > 1 << 32 || shape.words() > max_words {
         return Err(Malformed(format!(
-            "episode of task {}: {} bytes for a shape of {:?}",
-            h.task,
-            payload.len(),
-            shape
+            "episode of task {}: a shape of {shape:?}, larger than the run's records",
+            h.task
         )));
     }
     if h.steps > h.steps_cap {
@@ -117,20 +136,15 @@ pub fn decode_episode(bytes: &[u8]) -> Result<(EpisodeHeader, Vec<u64>), Malform
             h.task, h.steps, h.steps_cap
         )));
     }
-    // One pass: the words copied out and their checksum.
-    let mut record = Vec::with_capacity(shape.words());
-    let sum = checksum_of(
-        payload
-            .chunks_exact(8)
-            .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
-            .inspect(|&w| record.push(w)),
-    );
-    if h.checked != 1 || sum != h.checksum {
+    if h.checked != 1 || checksum_of(words_le(payload)) != h.checksum {
         return Err(Malformed(format!(
             "episode of task {}: the checksum does not match",
             h.task
         )));
     }
+    let mut record = pool.take(shape.words());
+    expand(shape, h.steps as usize, payload, record.as_mut_slice())
+        .map_err(|Malformed(m)| Malformed(format!("{m} (task {})", h.task)))?;
     Ok((h, record))
 }
 
@@ -252,18 +266,36 @@ mod tests {
             checked: 1,
             checksum: 0,
         };
-        let words = (0..h.shape().words() as u64).map(|i| i * 31 + 5).collect();
+        let mut words: Vec<u64> = (0..h.shape().words() as u64).map(|i| i * 31 + 5).collect();
+        let mut w = uav_model::sim::RecordMut::new(h.shape(), &mut words);
+        for t in 0..3 {
+            w.mask_mut(t).iter_mut().for_each(|m| *m &= 1);
+        }
         (h, words)
     }
 
     #[test]
     fn an_episode_round_trips_and_every_corruption_is_caught() {
         let (h, words) = episode();
+        let max = h.shape().words();
         let bytes = encode_episode(&h, &words);
-        let (got, record) = decode_episode(&bytes).unwrap();
-        assert_eq!(record, words);
+        assert!(bytes.len() < max * 8, "the unplayed step is not sent");
+        let pool = RecordPool::new(4);
+        let (got, record) = decode_episode(&bytes, max, &pool).unwrap();
         assert_eq!((got.task, got.seq, got.shape()), (h.task, h.seq, h.shape()));
-        // A flipped payload bit, a cut, a wrong tag, an inflated shape: all refused.
+        let (sent, back) = (
+            Record::new(h.shape(), 2, &words),
+            Record::new(got.shape(), got.steps as usize, &record),
+        );
+        let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(sent.features()), bits(back.features()));
+        assert_eq!(sent.mask(), back.mask());
+        assert_eq!(sent.actions(), back.actions());
+        assert_eq!(bits(sent.rewards()), bits(back.rewards()));
+        assert_eq!(bits(sent.log_probs()), bits(back.log_probs()));
+        assert_eq!(sent.effectiveness(), back.effectiveness());
+        // A flipped payload bit, a cut, a wrong tag, an inflated shape, a shape beyond the
+        // run's largest record: all refused.
         let mut flipped = bytes.clone();
         *flipped.last_mut().unwrap() ^= 1;
         let mut tag = bytes.clone();
@@ -278,8 +310,9 @@ mod tests {
             shape,
             Vec::new(),
         ] {
-            assert!(decode_episode(&bad).is_err());
+            assert!(decode_episode(&bad, max, &pool).is_err());
         }
+        assert!(decode_episode(&bytes, max - 1, &pool).is_err());
     }
 
     #[test]

@@ -42,6 +42,9 @@ pub fn episode(u: usize, v: usize, seed: u64) -> RecordBuf {
 pub struct Measured {
     pub seconds: f64,
     pub bytes: u64,
+    /// Bytes of the messages that carried them: the records themselves, but for Zenoh,
+    /// whose messages hold only what the learner reads (`uav_remote::compact`).
+    pub wire_bytes: u64,
     pub receiver_cpu: f64,
 }
 

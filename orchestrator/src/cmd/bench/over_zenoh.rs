@@ -1,8 +1,9 @@
-//! `bench transport`'s Zenoh rows: episodes as the remote workers send them (encoded with
-//! their checksum, `uav_remote::wire`), over Zenoh TCP with the run's user-password
-//! authentication, decoded and checked by the receiver as the learner does. On loopback in
-//! this process; with `--namespaces` (root), between two processes in two network
-//! namespaces joined by a veth pair, which the bench makes and removes.
+//! `bench transport`'s Zenoh rows: episodes as the remote workers send them (the played
+//! part of each record under its checksum, `uav_remote::wire`), over Zenoh TCP with the
+//! run's user-password authentication, decoded, checked and held by the receiver as the
+//! learner does (into a pool of buffers, a window at a time). On loopback in this process;
+//! with `--namespaces` (root), between two processes in two network namespaces joined by a
+//! veth pair, which the bench makes and removes.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -12,7 +13,7 @@ use anyhow::{Context, bail};
 use uav_fleet::EpisodeHeader;
 use uav_model::sim::RecordBuf;
 use uav_remote::wire::{decode_episode, encode_episode};
-use uav_remote::{Secret, keys, session};
+use uav_remote::{RecordPool, Secret, keys, session};
 
 use super::measure::{Measured, episode, process_cpu, tempfile_dir, thread_cpu};
 use zenoh::Wait as _;
@@ -31,13 +32,19 @@ fn secret_in(dir: &Path) -> anyhow::Result<(Secret, PathBuf, PathBuf)> {
     Ok((secret, path, users))
 }
 
-/// Receives `n` episodes on `endpoint`, decoding and checking each; the clock starts at
-/// the first. `ready` is called once the listener is up.
+/// Episodes the receiver holds before it drops them all, as the learner holds an update's
+/// (the default training file's 64), decoded into buffers it then uses again.
+const HELD: usize = 64;
+
+/// Receives `n` episodes on `endpoint`, decoding and checking each, and holds them in
+/// windows of [`HELD`]. The first window only fills the pool of buffers: the clock starts
+/// with the message after it, so what is measured is the steady state of a long run.
+/// `ready` is called once the listener is up.
 fn receive(
     endpoint: &str,
     secret: &Secret,
     users: &Path,
-    n: usize,
+    (n, max_words): (usize, usize),
     cpu: fn() -> f64,
     ready: impl FnOnce(),
 ) -> anyhow::Result<Measured> {
@@ -47,24 +54,34 @@ fn receive(
         .wait()
         .map_err(|e| anyhow::anyhow!("subscribing: {e}"))?;
     ready();
-    let (mut start, mut cpu0, mut bytes) = (Instant::now(), 0.0, 0u64);
-    for k in 0..n {
+    let (mut start, mut cpu0) = (Instant::now(), 0.0);
+    let (mut received, mut bytes, mut wire) = (0, 0u64, 0u64);
+    let (pool, mut held) = (RecordPool::new(HELD), Vec::with_capacity(HELD));
+    let mut counting = false;
+    while received < n {
         let sample = sub
             .recv_timeout(Duration::from_secs(60))
             .map_err(|e| anyhow::anyhow!("receiving: {e}"))?
             .context("no episode for 60 s")?;
-        if k == 0 {
-            (start, cpu0) = (Instant::now(), cpu());
+        if !counting && received >= HELD {
+            (start, cpu0, counting) = (Instant::now(), cpu(), true);
         }
-        let (_, words) = decode_episode(&sample.payload().to_bytes())?;
-        bytes += words.len() as u64 * 8;
+        let (_, words) = decode_episode(&sample.payload().to_bytes(), max_words, &pool)?;
         std::hint::black_box(words.iter().step_by(512).fold(0, |a, &w| a ^ w));
+        if counting {
+            bytes += words.len() as u64 * 8;
+            wire += sample.payload().len() as u64;
+        }
+        received += 1;
+        held.push(words);
+        if held.len() == HELD {
+            held.clear();
+        }
     }
-    // The first episode only starts the clock.
-    let per = bytes / n as u64;
     Ok(Measured {
         seconds: start.elapsed().as_secs_f64(),
-        bytes: bytes - per,
+        bytes,
+        wire_bytes: wire,
         receiver_cpu: cpu() - cpu0,
     })
 }
@@ -105,9 +122,14 @@ pub fn loopback(rec: &RecordBuf, n: usize) -> anyhow::Result<Measured> {
     let (tx, rx) = std::sync::mpsc::channel();
     let m = std::thread::scope(|scope| {
         let receiver = scope.spawn(|| {
-            receive(&endpoint, &secret, &users, n, thread_cpu, || {
-                tx.send(()).unwrap()
-            })
+            receive(
+                &endpoint,
+                &secret,
+                &users,
+                (n, rec.shape.words()),
+                thread_cpu,
+                || tx.send(()).unwrap(),
+            )
         });
         rx.recv().context("the receiver never listened")?;
         send(&endpoint, &secret, rec, n)?;
@@ -139,17 +161,22 @@ pub fn peer(a: PeerArgs) -> anyhow::Result<()> {
         "receive" => {
             let users = a.secret_file.with_extension("users");
             let ready = a.secret_file.with_extension("ready");
+            let (u, v) = uav_model::generator::parse_scale(&a.scale).context("--scale")?;
+            let max_words = episode(u, v, 1).shape.words();
             let m = receive(
                 &a.endpoint,
                 &secret,
                 &users,
-                a.episodes,
+                (a.episodes, max_words),
                 process_cpu,
                 || {
                     let _ = std::fs::write(&ready, "");
                 },
             )?;
-            println!("{} {} {}", m.seconds, m.bytes, m.receiver_cpu);
+            println!(
+                "{} {} {} {}",
+                m.seconds, m.bytes, m.wire_bytes, m.receiver_cpu
+            );
         }
         "send" => {
             let (u, v) = uav_model::generator::parse_scale(&a.scale).context("--scale")?;
@@ -259,10 +286,11 @@ pub fn across_namespaces(scale: &str, n: usize) -> anyhow::Result<Measured> {
         .map(|w| w.parse())
         .collect::<Result<_, _>>()
         .with_context(|| format!("the receiver printed `{}`", text.trim()))?;
-    anyhow::ensure!(v.len() == 3, "the receiver printed `{}`", text.trim());
+    anyhow::ensure!(v.len() == 4, "the receiver printed `{}`", text.trim());
     Ok(Measured {
         seconds: v[0],
         bytes: v[1] as u64,
-        receiver_cpu: v[2],
+        wire_bytes: v[2] as u64,
+        receiver_cpu: v[3],
     })
 }
