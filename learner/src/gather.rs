@@ -25,8 +25,8 @@ use uav_policy::train::{HoldsRecord, Rollouts};
 use uav_policy::{Policy, PolicyError};
 use uav_remote::{PooledWords, RemoteHub, Secret};
 
-/// An episode from a local worker (borrowed in shared memory) or a remote one (copied
-/// out of its Zenoh message, already checked).
+/// An episode from a local worker (borrowed in shared memory) or a remote one (its
+/// compact words copied out of its Zenoh message, already checked).
 pub enum Episode {
     Local(ReceivedEpisode),
     Remote(EpisodeHeader, PooledWords),
@@ -55,7 +55,8 @@ impl HoldsRecord for Held {
     fn record(&self) -> Record<'_> {
         match &self.0 {
             Episode::Local(ep) => ep.record(),
-            Episode::Remote(h, words) => Record::new(h.shape(), h.steps as usize, words),
+            Episode::Remote(h, words) => Record::from_compact(h.shape(), h.steps as usize, words)
+                .expect("a remote episode's words are checked when it arrives"),
         }
     }
 }

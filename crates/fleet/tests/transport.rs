@@ -68,9 +68,9 @@ fn episodes_of_several_shapes_arrive_whole_and_in_order() {
         let rec = ep.record();
         assert_eq!(rec.steps, shape.steps_cap - 1);
         if rec.steps > 0 {
-            assert_eq!(rec.features()[0], k as f32);
+            assert_eq!(rec.features().unwrap()[0], k as f32);
             assert_eq!(
-                *rec.features().last().unwrap(),
+                *rec.features().unwrap().last().unwrap(),
                 k as f32 + rec.steps as f32 - 1.0
             );
         }

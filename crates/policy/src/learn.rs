@@ -180,7 +180,8 @@ fn update_stream(config: &TrainConfig, update: u64) -> ChaCha8Rng {
 
 /// The live states of `records` (all of one N_U x N_V) that `keep` (one flag per live row)
 /// selects, as one batch: features `[L, N_U, N_V, 12]` and masks `[L, N_U * N_V]`, copied
-/// once from where the records lie (shared memory, in the fleet) into the batch. A finished
+/// once from where the records lie (shared memory, in the fleet; a remote episode's
+/// compact words, expanded a step at a time) into the batch. A finished
 /// rollout's rows are left out: they carry no action, so they add nothing to the loss, and
 /// leaving them out keeps them from the batch-norm statistics and the compute.
 pub fn stack_states(records: &[&Record], keep: &[bool], device: Device) -> (Tensor, Tensor) {
@@ -208,19 +209,21 @@ pub fn stack_states(records: &[&Record], keep: &[bool], device: Device) -> (Tens
             (rec.shape.n_uavs, rec.shape.n_targets),
             (shape.n_uavs, shape.n_targets)
         );
-        let (features, masks) = (rec.features(), rec.mask());
-        for (k, &a) in rec.actions().iter().enumerate() {
-            if a < 0 {
-                continue;
+        let (actions, r) = (rec.actions(), rec.shape.rollouts);
+        rec.states(|t, features, masks| {
+            for (j, &a) in actions[t * r..(t + 1) * r].iter().enumerate() {
+                if a < 0 {
+                    continue;
+                }
+                seen += 1;
+                if !keep[seen - 1] {
+                    continue;
+                }
+                xs[row * f..(row + 1) * f].copy_from_slice(&features[j * f..(j + 1) * f]);
+                ms[row * p..(row + 1) * p].copy_from_slice(&masks[j * p..(j + 1) * p]);
+                row += 1;
             }
-            seen += 1;
-            if !keep[seen - 1] {
-                continue;
-            }
-            xs[row * f..(row + 1) * f].copy_from_slice(&features[k * f..(k + 1) * f]);
-            ms[row * p..(row + 1) * p].copy_from_slice(&masks[k * p..(k + 1) * p]);
-            row += 1;
-        }
+        });
     }
     if device != Device::Cpu {
         x = x.to_device(device);

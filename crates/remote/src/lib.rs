@@ -12,14 +12,13 @@
 //! - `uav/fleet/weights`, learner -> workers: each weight version with the task window it
 //!   opens (also put again when a worker joins, and every second);
 //! - `uav/fleet/episodes`, workers -> learner: one message per played task, its header and
-//!   the played part of its record (`compact.rs`) under a checksum (`wire.rs`), decoded
-//!   into buffers used again (`pool.rs`); a message that does not decode is counted and
-//!   dropped;
+//!   the played part of its record in compact form (`uav_model::sim::compact`) under a
+//!   checksum (`wire.rs`), checked and held as it came, in buffers used again (`pool.rs`);
+//!   a message that does not decode is counted and dropped;
 //! - `uav/fleet/heartbeats`, workers -> learner: liveness and counters, which the learner
 //!   passes on to the orchestrator's heartbeat service, so a remote worker is watched like a
 //!   local one.
 
-pub mod compact;
 mod hub;
 mod link;
 mod pool;

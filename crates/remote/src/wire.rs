@@ -3,10 +3,9 @@
 //! length and range and the episode's checksum, so a malformed message is an error, never
 //! a panic or a record of the wrong shape.
 
-use uav_fleet::{EpisodeHeader, Heartbeat, WeightsHeader, checksum_of, weights_checksum};
+use uav_fleet::{EpisodeHeader, Heartbeat, WeightsHeader, checksum, checksum_of, weights_checksum};
 use uav_model::sim::Record;
 
-use crate::compact::{compact, expand};
 use crate::{Malformed, PooledWords, RecordPool};
 
 /// The first word of each message: what it is, and the wire format's version.
@@ -60,12 +59,11 @@ fn split<'a>(
     Ok(words.split_at(header))
 }
 
-/// An episode: its header, then its record's played part in the compact form of
-/// [`compact`](crate::compact), whose words the checksum covers. `record` holds the shape's
+/// An episode: its header, then its record's played part in compact form
+/// ([`Record::compact`]), whose words the checksum covers. `record` holds the shape's
 /// words, as the worker filled them.
 pub fn encode_episode(h: &EpisodeHeader, record: &[u64]) -> Vec<u8> {
-    let payload = compact(&Record::new(h.shape(), h.steps as usize, record));
-    let sum = checksum_of(words_le(&payload));
+    let payload = Record::new(h.shape(), h.steps as usize, record).compact();
     let head = [
         EPISODE,
         h.worker as u64,
@@ -79,19 +77,19 @@ pub fn encode_episode(h: &EpisodeHeader, record: &[u64]) -> Vec<u8> {
         h.n_uavs as u64,
         h.n_targets as u64,
         1,
-        sum,
+        checksum(&payload),
     ];
-    let mut out = Vec::with_capacity(head.len() * 8 + payload.len());
+    let mut out = Vec::with_capacity((head.len() + payload.len()) * 8);
     out.extend(bytes_of(&head));
-    out.extend(payload);
+    out.extend(bytes_of(&payload));
     out
 }
 
 /// A decoded episode, or why it was refused.
 pub type Decoded = Result<(EpisodeHeader, PooledWords), Malformed>;
 
-/// An episode's header and record (`shape.words()` words from `pool`, the unplayed steps
-/// as the buffer held them), checked: the shape holds at most `max_words` words (the run's largest record, so a
+/// An episode's header and its record's compact words (in a buffer of `pool`; read them
+/// with [`Record::from_compact`]), checked: the shape holds at most `max_words` words (the run's largest record, so a
 /// small message cannot make the learner allocate a large one), the steps fit the cap,
 /// the checksum matches, and the payload is one that [`encode_episode`] could have written.
 pub fn decode_episode(bytes: &[u8], max_words: usize, pool: &RecordPool) -> Decoded {
@@ -136,15 +134,22 @@ pub fn decode_episode(bytes: &[u8], max_words: usize, pool: &RecordPool) -> Deco
             h.task, h.steps, h.steps_cap
         )));
     }
-    if h.checked != 1 || checksum_of(words_le(payload)) != h.checksum {
+    // One pass: the words copied into a buffer of the pool and their checksum.
+    let mut record = pool.take(payload.len() / 8);
+    let mut into = record.as_mut_slice().iter_mut();
+    let sum = checksum_of(words_le(payload).inspect(|&w| {
+        if let Some(d) = into.next() {
+            *d = w;
+        }
+    }));
+    if h.checked != 1 || sum != h.checksum {
         return Err(Malformed(format!(
             "episode of task {}: the checksum does not match",
             h.task
         )));
     }
-    let mut record = pool.take(shape.words());
-    expand(shape, h.steps as usize, payload, record.as_mut_slice())
-        .map_err(|Malformed(m)| Malformed(format!("{m} (task {})", h.task)))?;
+    Record::from_compact(shape, h.steps as usize, &record)
+        .map_err(|e| Malformed(format!("episode of task {}: {e}", h.task)))?;
     Ok((h, record))
 }
 
@@ -285,11 +290,15 @@ mod tests {
         assert_eq!((got.task, got.seq, got.shape()), (h.task, h.seq, h.shape()));
         let (sent, back) = (
             Record::new(h.shape(), 2, &words),
-            Record::new(got.shape(), got.steps as usize, &record),
+            Record::from_compact(got.shape(), got.steps as usize, &record).unwrap(),
         );
         let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(sent.features()), bits(back.features()));
-        assert_eq!(sent.mask(), back.mask());
+        let states = |r: &Record| {
+            let mut all = Vec::new();
+            r.states(|_, f, m| all.push((bits(f), m.to_vec())));
+            all
+        };
+        assert_eq!(states(&sent), states(&back));
         assert_eq!(sent.actions(), back.actions());
         assert_eq!(bits(sent.rewards()), bits(back.rewards()));
         assert_eq!(bits(sent.log_probs()), bits(back.log_probs()));

@@ -7,11 +7,15 @@
 //! many environments at once across threads.
 
 mod batch;
+pub mod compact;
 mod env;
 pub mod features;
 pub mod record;
+mod shape;
 
 pub use batch::EnvBatch;
+pub use compact::CompactError;
 pub use env::{Env, InfeasibleAction, Pair};
 pub use features::{FEATURES, FeatureScale, View};
-pub use record::{Record, RecordBuf, RecordMut, RecordShape};
+pub use record::{Record, RecordBuf, RecordMut};
+pub use shape::RecordShape;

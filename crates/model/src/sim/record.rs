@@ -19,86 +19,8 @@
 //! the swarm's attacks is enough ([`RecordShape::of`]).
 
 use super::batch::EnvBatch;
-use super::features::FEATURES;
-use crate::Scenario;
-
-/// The sizes a record is laid out by.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct RecordShape {
-    pub steps_cap: usize,
-    pub rollouts: usize,
-    pub n_uavs: usize,
-    pub n_targets: usize,
-}
-
-/// Byte offsets of the sections and the total size in words.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Layout {
-    mask: usize,
-    actions: usize,
-    rewards: usize,
-    log_probs: usize,
-    effectiveness: usize,
-    words: usize,
-}
-
-fn round8(bytes: usize) -> usize {
-    bytes.div_ceil(8) * 8
-}
-
-impl RecordShape {
-    /// The shape for `rollouts` rollouts of `s`.
-    pub fn of(s: &Scenario, rollouts: usize) -> Self {
-        RecordShape {
-            steps_cap: s
-                .uavs
-                .iter()
-                .map(|u| u.attacks as usize)
-                .sum::<usize>()
-                .max(1),
-            rollouts,
-            n_uavs: s.n_uavs(),
-            n_targets: s.n_targets(),
-        }
-    }
-
-    pub fn pairs(&self) -> usize {
-        self.n_uavs * self.n_targets
-    }
-
-    /// (step, rollout) rows.
-    fn rows(&self) -> usize {
-        self.steps_cap * self.rollouts
-    }
-
-    fn layout(&self) -> Layout {
-        let rows = self.rows();
-        let mask = round8(rows * self.pairs() * FEATURES * 4);
-        let actions = mask + round8(rows * self.pairs());
-        let rewards = actions + round8(rows * 4);
-        let log_probs = rewards + round8(rows * 4);
-        let effectiveness = log_probs + round8(rows * 4);
-        let end = effectiveness + self.rollouts * 8;
-        Layout {
-            mask,
-            actions,
-            rewards,
-            log_probs,
-            effectiveness,
-            words: end / 8,
-        }
-    }
-
-    /// The record's size in `u64` words.
-    pub fn words(&self) -> usize {
-        self.layout().words
-    }
-
-    /// Features per (step, rollout) row.
-    pub fn features_per_row(&self) -> usize {
-        self.pairs() * FEATURES
-    }
-}
+use super::compact::{self, CompactError, Read, Sections};
+use super::shape::RecordShape;
 
 /// A record being written: `steps` says how many steps are filled in so far.
 pub struct RecordMut<'a> {
@@ -106,12 +28,21 @@ pub struct RecordMut<'a> {
     bytes: &'a mut [u8],
 }
 
-/// A finished record: its first `steps` steps are played.
+/// A finished record: its first `steps` steps are played. It lies whole (in shared
+/// memory, or a buffer of its own) or in compact form ([`super::compact`]); either reads
+/// the same.
 #[derive(Clone, Copy)]
 pub struct Record<'a> {
     pub shape: RecordShape,
     pub steps: usize,
-    bytes: &'a [u8],
+    form: Form<'a>,
+}
+
+/// Where a record's values lie.
+#[derive(Clone, Copy)]
+pub(super) enum Form<'a> {
+    Whole(&'a [u8]),
+    Compact(&'a [u64], Sections),
 }
 
 impl<'a> RecordMut<'a> {
@@ -208,11 +139,7 @@ impl<'a> RecordMut<'a> {
             steps <= self.shape.steps_cap,
             "more steps than the record holds"
         );
-        Record {
-            shape: self.shape,
-            steps,
-            bytes: self.bytes,
-        }
+        Record::with_form(self.shape, steps, Form::Whole(self.bytes))
     }
 }
 
@@ -221,67 +148,129 @@ impl<'a> Record<'a> {
     pub fn new(shape: RecordShape, steps: usize, words: &'a [u64]) -> Self {
         assert_eq!(words.len(), shape.words(), "record buffer size");
         assert!(steps <= shape.steps_cap, "more steps than the record holds");
-        Record {
+        Record::with_form(shape, steps, Form::Whole(bytemuck::cast_slice(words)))
+    }
+
+    pub(super) fn with_form(shape: RecordShape, steps: usize, form: Form<'a>) -> Self {
+        Record { shape, steps, form }
+    }
+
+    /// The record of `shape` with `steps` played that `words` (from [`Record::compact`])
+    /// holds, read where it lies; checked first ([`CompactError`] for words
+    /// [`Record::compact`] could not have written).
+    pub fn from_compact(
+        shape: RecordShape,
+        steps: usize,
+        words: &'a [u64],
+    ) -> Result<Record<'a>, CompactError> {
+        let sections = compact::check(shape, steps, words)?;
+        Ok(Record::with_form(
             shape,
             steps,
-            bytes: bytemuck::cast_slice(words),
+            Form::Compact(words, sections),
+        ))
+    }
+
+    /// The record in compact form ([`super::compact`]): only its played steps, each step's
+    /// features as the words that changed since the step before.
+    pub fn compact(&self) -> Vec<u64> {
+        match self.form {
+            Form::Whole(_) => compact::encode(
+                self.shape,
+                [
+                    bytemuck::cast_slice(self.actions()),
+                    bytemuck::cast_slice(self.rewards()),
+                    bytemuck::cast_slice(self.log_probs()),
+                ],
+                self.effectiveness(),
+                |visit| self.states(visit),
+            ),
+            Form::Compact(words, _) => words.to_vec(),
         }
     }
 
-    fn section<T: bytemuck::Pod>(&self, start: usize, len: usize) -> &'a [T] {
-        let n = len * std::mem::size_of::<T>();
-        bytemuck::cast_slice(&self.bytes[start..start + n])
+    /// A compact record's reader, or the bytes of a whole one.
+    fn form(&self) -> Result<&'a [u8], Read<'a>> {
+        match self.form {
+            Form::Whole(bytes) => Ok(bytes),
+            Form::Compact(words, sections) => {
+                Err(Read::new(self.shape, self.steps, words, sections))
+            }
+        }
     }
 
-    /// All the record's memory, played or not.
-    pub fn words(&self) -> &'a [u64] {
-        bytemuck::cast_slice(self.bytes)
+    /// The played steps' features, `[steps, R, N_U, N_V, 12]` flat, where the record lies
+    /// whole (`None` in compact form: [`Record::states`] reads both).
+    pub fn features(&self) -> Option<&'a [f32]> {
+        let n = self.steps * self.shape.rollouts * self.shape.features_per_row();
+        self.form().ok().map(|b| section(b, 0, n))
     }
 
-    /// The played steps' features, `[steps, R, N_U, N_V, 12]` flat.
-    pub fn features(&self) -> &'a [f32] {
-        self.section(
-            0,
-            self.steps * self.shape.rollouts * self.shape.features_per_row(),
-        )
+    /// The played steps' masks, `[steps, R, N_U * N_V]` flat, where the record lies whole.
+    pub fn mask(&self) -> Option<&'a [u8]> {
+        let n = self.steps * self.shape.rollouts * self.shape.pairs();
+        self.form()
+            .ok()
+            .map(|b| section(b, self.shape.layout().mask, n))
     }
 
-    /// The played steps' masks, `[steps, R, N_U * N_V]` flat.
-    pub fn mask(&self) -> &'a [u8] {
-        self.section(
-            self.shape.layout().mask,
-            self.steps * self.shape.rollouts * self.shape.pairs(),
-        )
+    /// Visits each played step `t` with its features `[R, N_U, N_V, 12]` and masks
+    /// `[R, N_U * N_V]`, in order.
+    pub fn states(&self, mut visit: impl FnMut(usize, &[f32], &[u8])) {
+        match self.form() {
+            Ok(bytes) => {
+                let r = self.shape.rollouts;
+                let (f, p) = (r * self.shape.features_per_row(), r * self.shape.pairs());
+                let features: &[f32] = section(bytes, 0, self.steps * f);
+                let masks: &[u8] = section(bytes, self.shape.layout().mask, self.steps * p);
+                for t in 0..self.steps {
+                    visit(t, &features[t * f..(t + 1) * f], &masks[t * p..(t + 1) * p]);
+                }
+            }
+            Err(compact) => compact.states(visit),
+        }
     }
 
     /// `[steps, R]` flat.
     pub fn actions(&self) -> &'a [i32] {
-        self.section(
-            self.shape.layout().actions,
-            self.steps * self.shape.rollouts,
-        )
+        let n = self.steps * self.shape.rollouts;
+        match self.form() {
+            Ok(b) => section(b, self.shape.layout().actions, n),
+            Err(compact) => compact.actions(),
+        }
     }
 
     /// `[steps, R]` flat.
     pub fn rewards(&self) -> &'a [f32] {
-        self.section(
-            self.shape.layout().rewards,
-            self.steps * self.shape.rollouts,
-        )
+        let n = self.steps * self.shape.rollouts;
+        match self.form() {
+            Ok(b) => section(b, self.shape.layout().rewards, n),
+            Err(compact) => compact.rewards(),
+        }
     }
 
     /// `[steps, R]` flat.
     pub fn log_probs(&self) -> &'a [f32] {
-        self.section(
-            self.shape.layout().log_probs,
-            self.steps * self.shape.rollouts,
-        )
+        let n = self.steps * self.shape.rollouts;
+        match self.form() {
+            Ok(b) => section(b, self.shape.layout().log_probs, n),
+            Err(compact) => compact.log_probs(),
+        }
     }
 
     /// `[R]`.
     pub fn effectiveness(&self) -> &'a [f64] {
-        self.section(self.shape.layout().effectiveness, self.shape.rollouts)
+        match self.form() {
+            Ok(b) => section(b, self.shape.layout().effectiveness, self.shape.rollouts),
+            Err(compact) => compact.effectiveness(),
+        }
     }
+}
+
+/// `len` values of `T` from byte `start` of a whole record.
+fn section<T: bytemuck::Pod>(bytes: &[u8], start: usize, len: usize) -> &[T] {
+    let n = len * std::mem::size_of::<T>();
+    bytemuck::cast_slice(&bytes[start..start + n])
 }
 
 /// A record in memory of its own (the single-process trainer's, and tests').
@@ -336,11 +325,19 @@ mod tests {
         buf.steps = 4;
         let rec = buf.record();
         let per_step = 3 * 12 * 12;
-        assert_eq!(rec.features().len(), 4 * per_step);
-        assert!(rec.features()[..per_step].iter().all(|&x| x == 0.5));
-        assert!(rec.features()[3 * per_step..].iter().all(|&x| x == 3.5));
-        assert_eq!(rec.mask().len(), 4 * 3 * 12);
-        assert_eq!(rec.mask()[3 * 36], 4);
+        assert_eq!(rec.features().unwrap().len(), 4 * per_step);
+        assert!(
+            rec.features().unwrap()[..per_step]
+                .iter()
+                .all(|&x| x == 0.5)
+        );
+        assert!(
+            rec.features().unwrap()[3 * per_step..]
+                .iter()
+                .all(|&x| x == 3.5)
+        );
+        assert_eq!(rec.mask().unwrap().len(), 4 * 3 * 12);
+        assert_eq!(rec.mask().unwrap()[3 * 36], 4);
         assert_eq!(
             rec.actions(),
             &[0, 0, 0, 10, 10, 10, 20, 20, 20, 30, 30, 30]
@@ -393,12 +390,12 @@ mod properties {
             buf.steps = steps;
             let rec = buf.record();
             let per_step = rollouts * n_uavs * n_targets * crate::sim::FEATURES;
-            prop_assert_eq!(rec.features().len(), steps * per_step);
-            for (i, &x) in rec.features().iter().enumerate() {
+            prop_assert_eq!(rec.features().unwrap().len(), steps * per_step);
+            for (i, &x) in rec.features().unwrap().iter().enumerate() {
                 prop_assert_eq!(x, ((i / per_step) * 1000 + i % per_step) as f32);
             }
             let pairs = rollouts * n_uavs * n_targets;
-            for (i, &m) in rec.mask().iter().enumerate() {
+            for (i, &m) in rec.mask().unwrap().iter().enumerate() {
                 prop_assert_eq!(m, ((i / pairs + i % pairs) % 2) as u8);
             }
             for (i, &a) in rec.actions().iter().enumerate() {

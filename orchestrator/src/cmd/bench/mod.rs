@@ -293,6 +293,38 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
         }
     }
     csv::write_csv(a.csv.as_deref(), &rows)?;
+    read_states(&a.scales)
+}
+
+/// What a held episode costs the learner when it learns from it: every step's state copied
+/// into a batch (`uav_policy::learn::stack_states`), from the record whole, as a local one
+/// lies in shared memory, and from its compact form, as a remote one is held.
+fn read_states(scales: &[String]) -> anyhow::Result<()> {
+    println!();
+    println!("| scale | record | µs / episode, states into a batch |");
+    println!("|---|---|---|");
+    for s in scales {
+        let (u, v) = parse_scale(s).with_context(|| format!("--scales: `{s}`"))?;
+        let rec = episode(u, v, 1);
+        let words = rec.record().compact();
+        let compact = uav_model::sim::Record::from_compact(rec.shape, rec.steps, &words)?;
+        let n = (200_000_000 / (rec.shape.words() * 8)).clamp(20, 20_000);
+        for (form, record) in [("whole", rec.record()), ("compact", compact)] {
+            let (mut xs, mut ms) = (Vec::new(), Vec::new());
+            let start = Instant::now();
+            for _ in 0..n {
+                xs.clear();
+                ms.clear();
+                record.states(|_, f, m| {
+                    xs.extend_from_slice(f);
+                    ms.extend_from_slice(m);
+                });
+                std::hint::black_box((&xs, &ms));
+            }
+            let us = start.elapsed().as_secs_f64() / n as f64 * 1e6;
+            println!("| {s} | {form} | {us:.1} |");
+        }
+    }
     Ok(())
 }
 

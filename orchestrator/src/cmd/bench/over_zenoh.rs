@@ -66,10 +66,10 @@ fn receive(
         if !counting && received >= HELD {
             (start, cpu0, counting) = (Instant::now(), cpu(), true);
         }
-        let (_, words) = decode_episode(&sample.payload().to_bytes(), max_words, &pool)?;
+        let (h, words) = decode_episode(&sample.payload().to_bytes(), max_words, &pool)?;
         std::hint::black_box(words.iter().step_by(512).fold(0, |a, &w| a ^ w));
         if counting {
-            bytes += words.len() as u64 * 8;
+            bytes += h.shape().words() as u64 * 8;
             wire += sample.payload().len() as u64;
         }
         received += 1;

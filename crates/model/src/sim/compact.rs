@@ -1,0 +1,247 @@
+//! A record in compact form: only what a learner reads, each step's features as a change
+//! from the step before. It is how a record crosses a network (`uav-remote`) and how the
+//! learner holds one that did: [`Record::from_compact`](super::Record::from_compact) reads
+//! it where it lies, like a whole record, and expands each step's state only as it visits
+//! it ([`Record::states`](super::Record::states)).
+//!
+//! A whole record is sized for the most steps any rollout could take, and from one step to
+//! the next only the acting UAV's and the struck target's features change. The compact
+//! form keeps, as 32-bit words, for the `steps` played steps only:
+//!
+//! | part | words |
+//! |---|---|
+//! | the rollouts' E | `2 R` (f64) |
+//! | actions, rewards, log-probabilities | `steps * R` each |
+//! | the masks, one bit per pair (1 = feasible) | `ceil(R * N_U * N_V / 32)` per step |
+//! | step 0's features | `R * N_U * N_V * 12` |
+//! | each later step's features | `k`, then the `k` indices (ascending) of the feature words that differ from the step before, then their `k` new values |
+//!
+//! padded with a zero to whole 64-bit words. The words lie in the machine's order (the
+//! wire is little-endian, like every machine this runs on). It is exact: every value a
+//! learner reads comes back bit for bit.
+
+use super::features::FEATURES;
+use super::shape::RecordShape;
+
+/// Why a compact record does not hold together.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("compact record: {0}")]
+pub struct CompactError(pub String);
+
+/// Where the sections of a compact record start, in 32-bit words.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct Sections {
+    actions: usize,
+    rewards: usize,
+    log_probs: usize,
+    masks: usize,
+    features: usize,
+}
+
+/// Sizes per step.
+struct PerStep {
+    rows: usize,
+    pairs: usize,
+    features: usize,
+    mask_words: usize,
+}
+
+impl PerStep {
+    fn of(shape: RecordShape) -> Self {
+        let pairs = shape.rollouts * shape.pairs();
+        PerStep {
+            rows: shape.rollouts,
+            pairs,
+            features: pairs * FEATURES,
+            mask_words: pairs.div_ceil(32),
+        }
+    }
+
+    fn sections(&self, steps: usize) -> Sections {
+        let actions = 2 * self.rows;
+        let n = steps * self.rows;
+        let masks = actions + 3 * n;
+        Sections {
+            actions,
+            rewards: actions + n,
+            log_probs: actions + 2 * n,
+            masks,
+            features: masks + steps * self.mask_words,
+        }
+    }
+}
+
+fn halves(words: &[u64]) -> &[u32] {
+    bytemuck::cast_slice(words)
+}
+
+/// The compact form of a record of `shape`: its `[actions, rewards, log-probabilities]`
+/// (`[steps, R]` each, as bits), its rollouts' E, and its played steps' states, which
+/// `states` visits in order (features `[R, N_U, N_V, 12]`, masks `[R, N_U * N_V]`).
+pub(super) fn encode(
+    shape: RecordShape,
+    rows: [&[u32]; 3],
+    effectiveness: &[f64],
+    states: impl FnOnce(&mut dyn FnMut(usize, &[f32], &[u8])),
+) -> Vec<u64> {
+    let per = PerStep::of(shape);
+    let mut out: Vec<u32> = effectiveness
+        .iter()
+        .flat_map(|x| bytemuck::cast::<u64, [u32; 2]>(x.to_bits()))
+        .collect();
+    for r in rows {
+        out.extend_from_slice(r);
+    }
+    let (mut masks, mut features) = (Vec::new(), Vec::with_capacity(per.features));
+    let mut last: Vec<u32> = Vec::new();
+    states(&mut |t, f, mask| {
+        masks.extend(mask.chunks(32).map(|bits| {
+            bits.iter()
+                .enumerate()
+                .fold(0u32, |w, (b, &m)| w | (((m != 0) as u32) << b))
+        }));
+        let step: &[u32] = bytemuck::cast_slice(f);
+        if t == 0 {
+            features.extend_from_slice(step);
+        } else {
+            let at = features.len();
+            features.push(0);
+            // Blocks of 16 compared at once; only a block that differs is scanned.
+            for (b, (x, y)) in step.chunks(16).zip(last.chunks(16)).enumerate() {
+                if x != y {
+                    let changed = (0..x.len()).filter(|&i| x[i] != y[i]);
+                    features.extend(changed.map(|i| (b * 16 + i) as u32));
+                }
+            }
+            let k = features.len() - at - 1;
+            features[at] = k as u32;
+            for n in at + 1..at + 1 + k {
+                let i = features[n] as usize;
+                features.push(step[i]);
+            }
+        }
+        last.clear();
+        last.extend_from_slice(step);
+    });
+    out.extend(masks);
+    out.extend(features);
+    if out.len() % 2 == 1 {
+        out.push(0);
+    }
+    out.chunks_exact(2)
+        .map(|w| bytemuck::cast([w[0], w[1]]))
+        .collect()
+}
+
+/// Checks that `words` is a compact record of `shape` with `steps` played, as [`compact`]
+/// writes one: every length, and every step's changed indices ascending and in range.
+pub(super) fn check(
+    shape: RecordShape,
+    steps: usize,
+    words: &[u64],
+) -> Result<Sections, CompactError> {
+    let per = PerStep::of(shape);
+    let sections = per.sections(steps);
+    let w = halves(words);
+    let short = || CompactError(format!("{} words for {steps} steps of {shape:?}", w.len()));
+    let mut at = sections.features;
+    for t in 0..steps {
+        if t == 0 {
+            at += per.features;
+            continue;
+        }
+        let k = *w.get(at).ok_or_else(short)? as usize;
+        if k > per.features {
+            return Err(CompactError(format!(
+                "{k} changed features in a step of {}",
+                per.features
+            )));
+        }
+        let index = w.get(at + 1..at + 1 + k).ok_or_else(short)?;
+        let ascending = index.windows(2).all(|p| p[0] < p[1]);
+        if !ascending || index.last().is_some_and(|&i| i as usize >= per.features) {
+            return Err(CompactError(format!(
+                "step {t}'s changed indices are out of order or range"
+            )));
+        }
+        at += 1 + 2 * k;
+    }
+    let end = at + at % 2;
+    if w.len() < end {
+        return Err(short());
+    }
+    if w.len() > end || w[at..].iter().any(|&x| x != 0) {
+        return Err(CompactError(format!(
+            "{} words after the record",
+            w.len() - at
+        )));
+    }
+    Ok(sections)
+}
+
+/// A compact record's sections, for a record's readers.
+pub(super) struct Read<'a> {
+    words: &'a [u32],
+    sections: Sections,
+    per: PerStep,
+    steps: usize,
+}
+
+impl<'a> Read<'a> {
+    pub(super) fn new(shape: RecordShape, steps: usize, words: &'a [u64], s: Sections) -> Self {
+        Read {
+            words: halves(words),
+            sections: s,
+            per: PerStep::of(shape),
+            steps,
+        }
+    }
+
+    pub(super) fn effectiveness(&self) -> &'a [f64] {
+        bytemuck::cast_slice(&self.words[..self.sections.actions])
+    }
+
+    fn rows(&self, start: usize) -> &'a [u32] {
+        &self.words[start..start + self.steps * self.per.rows]
+    }
+
+    pub(super) fn actions(&self) -> &'a [i32] {
+        bytemuck::cast_slice(self.rows(self.sections.actions))
+    }
+
+    pub(super) fn rewards(&self) -> &'a [f32] {
+        bytemuck::cast_slice(self.rows(self.sections.rewards))
+    }
+
+    pub(super) fn log_probs(&self) -> &'a [f32] {
+        bytemuck::cast_slice(self.rows(self.sections.log_probs))
+    }
+
+    /// Visits each played step's features and masks, expanded into buffers of one step.
+    pub(super) fn states(&self, mut visit: impl FnMut(usize, &[f32], &[u8])) {
+        let (n, w) = (self.per.features, self.words);
+        let mut features = vec![0u32; n];
+        let mut mask = vec![0u8; self.per.pairs];
+        let mut at = self.sections.features;
+        for t in 0..self.steps {
+            if t == 0 {
+                features.copy_from_slice(&w[at..at + n]);
+                at += n;
+            } else {
+                let k = w[at] as usize;
+                let (index, value) = (&w[at + 1..at + 1 + k], &w[at + 1 + k..at + 1 + 2 * k]);
+                for (&i, &v) in index.iter().zip(value) {
+                    features[i as usize] = v;
+                }
+                at += 1 + 2 * k;
+            }
+            let bits = &w[self.sections.masks + t * self.per.mask_words..];
+            for (m, &b) in mask.chunks_mut(32).zip(bits) {
+                for (j, dst) in m.iter_mut().enumerate() {
+                    *dst = (b >> j & 1) as u8;
+                }
+            }
+            visit(t, bytemuck::cast_slice(&features), &mask);
+        }
+    }
+}

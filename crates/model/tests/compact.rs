@@ -1,0 +1,151 @@
+//! The compact form of a record (`uav_model::sim::compact`): every value a learner reads
+//! comes back bit for bit, and words it could not have written are refused.
+
+use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
+use uav_model::sim::{FEATURES, Record, RecordBuf, RecordShape};
+
+fn halves(words: &[u64]) -> &[u32] {
+    bytemuck::cast_slice(words)
+}
+
+/// A record of random values whose features change in a fifth of their words a step.
+fn played(shape: RecordShape, steps: usize, seed: u64) -> RecordBuf {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut buf = RecordBuf::new(shape);
+    let mut w = buf.writer();
+    for t in 0..steps {
+        let before: Vec<f32> = if t == 0 {
+            Vec::new()
+        } else {
+            w.features_mut(t - 1).to_vec()
+        };
+        for (i, x) in w.features_mut(t).iter_mut().enumerate() {
+            *x = if t > 0 && rng.random_bool(0.8) {
+                before[i]
+            } else {
+                rng.random()
+            };
+        }
+        for m in w.mask_mut(t) {
+            *m = rng.random_bool(0.5) as u8;
+        }
+        let (a, r, l) = w.step_mut(t);
+        let pairs = shape.pairs() as i32;
+        a.iter_mut().for_each(|x| *x = rng.random_range(-1..pairs));
+        r.iter_mut().for_each(|x| *x = rng.random());
+        l.iter_mut().for_each(|x| *x = -rng.random::<f32>());
+    }
+    w.effectiveness_mut()
+        .iter_mut()
+        .for_each(|x| *x = rng.random());
+    buf.steps = steps;
+    buf
+}
+
+/// Every step's state, flat, as a record's readers give it.
+fn states(r: &Record<'_>) -> (Vec<u32>, Vec<u8>) {
+    let (mut f, mut m) = (Vec::new(), Vec::new());
+    r.states(|_, x, y| {
+        f.extend(x.iter().map(|v| v.to_bits()));
+        m.extend_from_slice(y);
+    });
+    (f, m)
+}
+
+fn same_reads(a: &Record<'_>, b: &Record<'_>) {
+    let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    assert_eq!(states(a), states(b));
+    assert_eq!(a.actions(), b.actions());
+    assert_eq!(bits(a.rewards()), bits(b.rewards()));
+    assert_eq!(bits(a.log_probs()), bits(b.log_probs()));
+    assert_eq!(a.effectiveness(), b.effectiveness());
+}
+
+#[test]
+fn a_compact_record_reads_as_the_whole_one_and_is_smaller() {
+    let shape = RecordShape {
+        steps_cap: 9,
+        rollouts: 3,
+        n_uavs: 5,
+        n_targets: 3,
+    };
+    for steps in [0, 1, 2, 6, 9] {
+        let buf = played(shape, steps, steps as u64);
+        let words = buf.record().compact();
+        let back = Record::from_compact(shape, steps, &words).unwrap();
+        same_reads(&buf.record(), &back);
+        assert_eq!(back.features(), None);
+        assert!(words.len() < shape.words(), "{steps} steps");
+    }
+}
+
+#[test]
+fn words_that_compact_could_not_have_written_are_refused() {
+    let shape = RecordShape {
+        steps_cap: 4,
+        rollouts: 2,
+        n_uavs: 3,
+        n_targets: 2,
+    };
+    let words = played(shape, 3, 1).record().compact();
+    // The layout: E (2 R), three [steps, R] rows, a mask word a step, step 0's features,
+    // then step 1's change count.
+    let (r, steps, features) = (2, 3, 2 * 3 * 2 * FEATURES);
+    let at = 2 * r + 3 * steps * r + steps + features;
+    let set = |i: usize, v: u32| {
+        let mut h = halves(&words).to_vec();
+        h[i] = v;
+        bytemuck::cast_slice::<u32, u64>(&h).to_vec()
+    };
+    let k = halves(&words)[at];
+    assert!(k >= 2, "step 1 changes at least two words");
+    let first = halves(&words)[at + 1];
+    for bad in [
+        words[..words.len() - 1].to_vec(),
+        [words.clone(), vec![0]].concat(),
+        set(at, 1000),
+        set(at + 1, halves(&words)[at + 2]),
+        set(at + k as usize, features as u32),
+        set(at + 2, first),
+    ] {
+        assert!(Record::from_compact(shape, 3, &bad).is_err());
+    }
+    for steps in [2, 4] {
+        assert!(Record::from_compact(shape, steps, &words).is_err());
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// Any record, however its steps change, reads back bit for bit from its compact
+    /// form; and words cut anywhere or with any bit flipped are refused or read
+    /// without a panic.
+    #[test]
+    fn any_record_round_trips_and_no_words_panic(
+        (u, v, r, cap) in (1usize..5, 1usize..5, 1usize..4, 1usize..7),
+        steps_seed in 0usize..100,
+        seed: u64,
+        cut in 0usize..4096,
+        flip in 0usize..65536,
+    ) {
+        let shape = RecordShape { steps_cap: cap, rollouts: r, n_uavs: u, n_targets: v };
+        let steps = steps_seed % (cap + 1);
+        let buf = played(shape, steps, seed);
+        let words = buf.record().compact();
+        same_reads(&buf.record(), &Record::from_compact(shape, steps, &words).unwrap());
+        let cut = &words[..cut % (words.len() + 1)];
+        if let Ok(rec) = Record::from_compact(shape, steps, cut) {
+            states(&rec);
+        }
+        let mut flipped = words.clone();
+        if !flipped.is_empty() {
+            let at = (flip / 64) % flipped.len();
+            flipped[at] ^= 1 << (flip % 64);
+            if let Ok(rec) = Record::from_compact(shape, steps, &flipped) {
+                states(&rec);
+            }
+        }
+    }
+}
