@@ -3,7 +3,7 @@
 //! length and range and the episode's checksum, so a malformed message is an error, never
 //! a panic or a record of the wrong shape.
 
-use uav_fleet::{EpisodeHeader, Heartbeat, WeightsHeader, checksum, checksum_of, weights_checksum};
+use uav_fleet::{EpisodeHeader, Heartbeat, WeightsHeader, checksum, weights_checksum};
 use uav_model::sim::Record;
 
 use crate::{Malformed, PooledWords, RecordPool};
@@ -88,10 +88,11 @@ pub fn encode_episode(h: &EpisodeHeader, record: &[u64]) -> Vec<u8> {
 /// A decoded episode, or why it was refused.
 pub type Decoded = Result<(EpisodeHeader, PooledWords), Malformed>;
 
-/// An episode's header and its record's compact words (in a buffer of `pool`; read them
-/// with [`Record::from_compact`]), checked: the shape holds at most `max_words` words (the run's largest record, so a
-/// small message cannot make the learner allocate a large one), the steps fit the cap,
-/// the checksum matches, and the payload is one that [`encode_episode`] could have written.
+/// An episode's header and its record's compact words, in a buffer of `pool` (read them
+/// with [`Record::from_compact`]). Checked: the shape holds at most `max_words` words (the
+/// run's largest record, so a small message cannot make the learner allocate for a large
+/// one), the steps fit the cap, the checksum matches, and the words are ones that
+/// [`encode_episode`] could have written.
 pub fn decode_episode(bytes: &[u8], max_words: usize, pool: &RecordPool) -> Decoded {
     let head = EPISODE_WORDS * 8;
     if bytes.len() < head || !bytes.len().is_multiple_of(8) {
@@ -134,15 +135,11 @@ pub fn decode_episode(bytes: &[u8], max_words: usize, pool: &RecordPool) -> Deco
             h.task, h.steps, h.steps_cap
         )));
     }
-    // One pass: the words copied into a buffer of the pool and their checksum.
     let mut record = pool.take(payload.len() / 8);
-    let mut into = record.as_mut_slice().iter_mut();
-    let sum = checksum_of(words_le(payload).inspect(|&w| {
-        if let Some(d) = into.next() {
-            *d = w;
-        }
-    }));
-    if h.checked != 1 || sum != h.checksum {
+    for (d, w) in record.as_mut_slice().iter_mut().zip(words_le(payload)) {
+        *d = w;
+    }
+    if h.checked != 1 || checksum(&record) != h.checksum {
         return Err(Malformed(format!(
             "episode of task {}: the checksum does not match",
             h.task

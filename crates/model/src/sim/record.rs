@@ -67,11 +67,6 @@ impl<'a> RecordMut<'a> {
             [t * n..(t + 1) * n]
     }
 
-    /// The features of every step, played or not: `[steps_cap, R, N_U, N_V, 12]` flat.
-    pub fn all_features_mut(&mut self) -> &mut [f32] {
-        self.section::<f32>(0, self.shape.rows() * self.shape.features_per_row())
-    }
-
     /// The masks of step `t`: `[R, N_U * N_V]`.
     pub fn mask_mut(&mut self, t: usize) -> &mut [u8] {
         let n = self.shape.rollouts * self.shape.pairs();
