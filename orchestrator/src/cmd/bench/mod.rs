@@ -64,9 +64,13 @@ enum Which {
 
 #[derive(clap::Args)]
 struct TransportArgs {
-    /// Scales of the episodes (one rollout each, played by a random policy).
+    /// Scales of the episodes (played by a random policy).
     #[arg(long, value_delimiter = ',', default_value = "10x3,50x10")]
     scales: Vec<String>,
+    /// Rollouts an episode's record holds (a training task holds its
+    /// `samples_per_instance`, 8 in the committed training files).
+    #[arg(long, default_value_t = 1)]
+    rollouts: usize,
     /// Episodes sent per scale and path.
     #[arg(long, default_value_t = 2000)]
     episodes: usize,
@@ -243,7 +247,7 @@ fn over_socket(rec: &RecordBuf, n: usize, integrity: bool) -> anyhow::Result<Mea
 
 fn transport(a: TransportArgs) -> anyhow::Result<()> {
     let mut rows = vec![
-        "scale,bytes_per_episode,wire_bytes_per_episode,mode,path,episodes,seconds,episodes_per_s,gb_per_s,wire_gb_per_s,receiver_us_per_episode"
+        "scale,rollouts,bytes_per_episode,wire_bytes_per_episode,mode,path,episodes,seconds,episodes_per_s,gb_per_s,wire_gb_per_s,receiver_us_per_episode"
             .to_string(),
     ];
     println!(
@@ -253,7 +257,7 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
     for s in &a.scales {
         let (u, v) =
             parse_scale(s).with_context(|| format!("--scales: `{s}` is not a scale like 10x3"))?;
-        let rec = episode(u, v, 1);
+        let rec = episode(u, v, a.rollouts.max(1), 1);
         let record_bytes = (rec.shape.words() * 8) as f64;
         // Large records: fewer of them, so each path runs a second or more.
         let n = (a.episodes * 30_000 / (rec.shape.words() * 8).max(1)).clamp(500, a.episodes);
@@ -267,7 +271,10 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
             if integrity {
                 paths.push(("zenoh-tcp-loopback", over_zenoh::loopback(&rec, n)?));
                 if a.namespaces {
-                    paths.push(("zenoh-tcp-namespaces", over_zenoh::across_namespaces(s, n)?));
+                    paths.push((
+                        "zenoh-tcp-namespaces",
+                        over_zenoh::across_namespaces(s, a.rollouts.max(1), n)?,
+                    ));
                 }
             }
             let socket_seconds = paths[1].1.seconds / paths[1].1.bytes as f64;
@@ -284,7 +291,8 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
                     wire / 1e6
                 );
                 rows.push(format!(
-                    "{s},{},{wire:.0},{mode},{path},{},{:.6},{eps:.1},{gbs:.3},{wire_gbs:.3},{cpu_us:.2}",
+                    "{s},{},{},{wire:.0},{mode},{path},{},{:.6},{eps:.1},{gbs:.3},{wire_gbs:.3},{cpu_us:.2}",
+                    rec.shape.rollouts,
                     rec.shape.words() * 8,
                     episodes.round(),
                     m.seconds
@@ -293,19 +301,19 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
         }
     }
     csv::write_csv(a.csv.as_deref(), &rows)?;
-    read_states(&a.scales)
+    read_states(&a.scales, a.rollouts.max(1))
 }
 
 /// What a held episode costs the learner when it learns from it: every step's state copied
 /// into a batch (`uav_policy::learn::stack_states`), from the record whole, as a local one
 /// lies in shared memory, and from its compact form, as a remote one is held.
-fn read_states(scales: &[String]) -> anyhow::Result<()> {
+fn read_states(scales: &[String], rollouts: usize) -> anyhow::Result<()> {
     println!();
     println!("| scale | record | µs / episode, states into a batch |");
     println!("|---|---|---|");
     for s in scales {
         let (u, v) = parse_scale(s).with_context(|| format!("--scales: `{s}`"))?;
-        let rec = episode(u, v, 1);
+        let rec = episode(u, v, rollouts, 1);
         let words = rec.record().compact();
         let compact = uav_model::sim::Record::from_compact(rec.shape, rec.steps, &words)?;
         let n = (200_000_000 / (rec.shape.words() * 8)).clamp(20, 20_000);

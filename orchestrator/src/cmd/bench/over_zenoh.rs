@@ -152,6 +152,8 @@ pub struct PeerArgs {
     #[arg(long)]
     scale: String,
     #[arg(long)]
+    rollouts: usize,
+    #[arg(long)]
     episodes: usize,
 }
 
@@ -162,7 +164,7 @@ pub fn peer(a: PeerArgs) -> anyhow::Result<()> {
             let users = a.secret_file.with_extension("users");
             let ready = a.secret_file.with_extension("ready");
             let (u, v) = uav_model::generator::parse_scale(&a.scale).context("--scale")?;
-            let max_words = episode(u, v, 1).shape.words();
+            let max_words = episode(u, v, a.rollouts, 1).shape.words();
             let m = receive(
                 &a.endpoint,
                 &secret,
@@ -180,7 +182,12 @@ pub fn peer(a: PeerArgs) -> anyhow::Result<()> {
         }
         "send" => {
             let (u, v) = uav_model::generator::parse_scale(&a.scale).context("--scale")?;
-            send(&a.endpoint, &secret, &episode(u, v, 1), a.episodes)?;
+            send(
+                &a.endpoint,
+                &secret,
+                &episode(u, v, a.rollouts, 1),
+                a.episodes,
+            )?;
         }
         other => bail!("--role {other}: receive or send"),
     }
@@ -236,7 +243,7 @@ impl Drop for Namespaces {
 }
 
 /// A receiver process in one namespace, a sender process in the other.
-pub fn across_namespaces(scale: &str, n: usize) -> anyhow::Result<Measured> {
+pub fn across_namespaces(scale: &str, rollouts: usize, n: usize) -> anyhow::Result<Measured> {
     let dir = tempfile_dir()?;
     let (_, secret_path, _) = secret_in(&dir)?;
     let _ns = Namespaces::make()?;
@@ -256,7 +263,8 @@ pub fn across_namespaces(scale: &str, n: usize) -> anyhow::Result<Measured> {
             ])
             .arg("--secret-file")
             .arg(&secret_path)
-            .args(["--scale", scale, "--episodes", &n.to_string()]);
+            .args(["--scale", scale, "--episodes", &n.to_string()])
+            .args(["--rollouts", &rollouts.to_string()]);
         c
     };
     let receiver = peer(NS_A, "receive")
