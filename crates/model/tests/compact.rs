@@ -30,9 +30,17 @@ fn played(shape: RecordShape, steps: usize, seed: u64) -> RecordBuf {
         for m in w.mask_mut(t) {
             *m = rng.random_bool(0.5) as u8;
         }
+        // Each rollout acts on a pair its mask allows, or is over (-1).
+        let masks = w.mask_mut(t).to_vec();
         let (a, r, l) = w.step_mut(t);
-        let pairs = shape.pairs() as i32;
-        a.iter_mut().for_each(|x| *x = rng.random_range(-1..pairs));
+        for (x, mask) in a.iter_mut().zip(masks.chunks(shape.pairs())) {
+            let allowed: Vec<usize> = (0..mask.len()).filter(|&k| mask[k] == 1).collect();
+            *x = if allowed.is_empty() || rng.random_bool(0.2) {
+                -1
+            } else {
+                allowed[rng.random_range(0..allowed.len())] as i32
+            };
+        }
         r.iter_mut().for_each(|x| *x = rng.random());
         l.iter_mut().for_each(|x| *x = -rng.random::<f32>());
     }
@@ -113,6 +121,16 @@ fn words_that_compact_could_not_have_written_are_refused() {
     }
     for steps in [2, 4] {
         assert!(Record::from_compact(shape, steps, &words).is_err());
+    }
+    // An action outside the pairs, or on a pair its step's mask forbids.
+    let (masks, pairs) = (2 * r + 3 * steps * r, 3 * 2);
+    let forbidden = (0..pairs).find(|&k| halves(&words)[masks] >> k & 1 == 0);
+    let mut bad_actions = vec![set(2 * r, pairs as u32), set(2 * r, u32::MAX - 1)];
+    if let Some(k) = forbidden {
+        bad_actions.push(set(2 * r, k as u32));
+    }
+    for bad in bad_actions {
+        assert!(Record::from_compact(shape, 3, &bad).is_err());
     }
 }
 

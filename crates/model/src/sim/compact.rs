@@ -41,6 +41,8 @@ pub(super) struct Sections {
 /// Sizes per step.
 struct PerStep {
     rows: usize,
+    /// Pairs of one rollout, and of all R.
+    rollout_pairs: usize,
     pairs: usize,
     features: usize,
     mask_words: usize,
@@ -51,6 +53,7 @@ impl PerStep {
         let pairs = shape.rollouts * shape.pairs();
         PerStep {
             rows: shape.rollouts,
+            rollout_pairs: shape.pairs(),
             pairs,
             features: pairs * FEATURES,
             mask_words: pairs.div_ceil(32),
@@ -133,8 +136,9 @@ pub(super) fn encode(
         .collect()
 }
 
-/// Checks that `words` is a compact record of `shape` with `steps` played, as [`compact`]
-/// writes one: every length, and every step's changed indices ascending and in range.
+/// Checks that `words` is a compact record of `shape` with `steps` played, as
+/// `Record::compact` writes one: every length, every step's changed indices ascending and
+/// in range, and every action -1 (the rollout is over) or a pair its step's mask allows.
 pub(super) fn check(
     shape: RecordShape,
     steps: usize,
@@ -175,6 +179,19 @@ pub(super) fn check(
             "{} words after the record",
             w.len() - at
         )));
+    }
+    let actions = &w[sections.actions..sections.rewards];
+    for (k, &a) in actions.iter().enumerate() {
+        let (t, r) = (k / per.rows, k % per.rows);
+        let bit = r * per.rollout_pairs + a as usize;
+        let mask = &w[sections.masks + t * per.mask_words..];
+        let allowed = (a as usize) < per.rollout_pairs && mask[bit / 32] >> (bit % 32) & 1 == 1;
+        if a as i32 != -1 && !allowed {
+            return Err(CompactError(format!(
+                "step {t}, rollout {r}: action {} is not a pair its mask allows",
+                a as i32
+            )));
+        }
     }
     Ok(sections)
 }
