@@ -8,8 +8,10 @@
 //!   memory, or in the producer's memory for the socket) and the consumer touching one
 //!   word per page; `with-checksum`, the producer writing the whole record and its
 //!   checksum and the consumer verifying it, as the fleet does.
-//!   Zenoh TCP rows (the remote workers' path, `over_zenoh.rs`) come with the checksum mode: on
-//!   loopback, and with `--namespaces` between two network namespaces.
+//!   Zenoh TCP rows (the remote workers' path, `over_zenoh.rs`: compact episodes, held as
+//!   the learner holds them) come with the checksum mode: on loopback, and with
+//!   `--namespaces` between two network namespaces. A second table times the learner's
+//!   read of an episode's states, from the whole record and from its compact form.
 //! - `bench train`: training throughput of `orchestrator train` with 0 (single process), 1,
 //!   2, ... workers, and the scaling efficiency.
 //!
@@ -246,6 +248,7 @@ fn over_socket(rec: &RecordBuf, n: usize, integrity: bool) -> anyhow::Result<Mea
 }
 
 fn transport(a: TransportArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(a.rollouts >= 1, "--rollouts {}: at least 1", a.rollouts);
     let mut rows = vec![
         "scale,rollouts,bytes_per_episode,wire_bytes_per_episode,mode,path,episodes,seconds,episodes_per_s,gb_per_s,wire_gb_per_s,receiver_us_per_episode"
             .to_string(),
@@ -257,7 +260,7 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
     for s in &a.scales {
         let (u, v) =
             parse_scale(s).with_context(|| format!("--scales: `{s}` is not a scale like 10x3"))?;
-        let rec = episode(u, v, a.rollouts.max(1), 1);
+        let rec = episode(u, v, a.rollouts, 1);
         let record_bytes = (rec.shape.words() * 8) as f64;
         // Large records: fewer of them, so each path runs a second or more.
         let n = (a.episodes * 30_000 / (rec.shape.words() * 8).max(1)).clamp(500, a.episodes);
@@ -273,7 +276,7 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
                 if a.namespaces {
                     paths.push((
                         "zenoh-tcp-namespaces",
-                        over_zenoh::across_namespaces(s, a.rollouts.max(1), n)?,
+                        over_zenoh::across_namespaces(s, a.rollouts, n)?,
                     ));
                 }
             }
@@ -301,7 +304,7 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
         }
     }
     csv::write_csv(a.csv.as_deref(), &rows)?;
-    read_states(&a.scales, a.rollouts.max(1))
+    read_states(&a.scales, a.rollouts)
 }
 
 /// What a held episode costs the learner when it learns from it: every step's state copied
