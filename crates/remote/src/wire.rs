@@ -269,9 +269,15 @@ mod tests {
             checksum: 0,
         };
         let mut words: Vec<u64> = (0..h.shape().words() as u64).map(|i| i * 31 + 5).collect();
+        // Masks of 0 and 1, and each action the first pair its mask allows (or -1).
         let mut w = uav_model::sim::RecordMut::new(h.shape(), &mut words);
         for t in 0..3 {
             w.mask_mut(t).iter_mut().for_each(|m| *m &= 1);
+            let masks = w.mask_mut(t).to_vec();
+            let (actions, _, _) = w.step_mut(t);
+            for (a, m) in actions.iter_mut().zip(masks.chunks(6)) {
+                *a = m.iter().position(|&x| x == 1).map_or(-1, |k| k as i32);
+            }
         }
         (h, words)
     }
