@@ -40,6 +40,8 @@ pub struct RemoteHub {
     plan: FleetPlan,
     /// The buffers episodes are decoded into, as many kept as the learner may hold.
     pool: RecordPool,
+    /// The words of the run's largest record: no episode's shape may hold more.
+    max_words: usize,
     /// The remote slots no worker has joined yet.
     free: VecDeque<u32>,
     latest: Option<Vec<u8>>,
@@ -89,6 +91,7 @@ impl RemoteHub {
             heartbeats,
             weights,
             pool: RecordPool::new(plan.outstanding_tasks()),
+            max_words: plan.max_record_words(),
             plan,
             free: slots.into_iter().collect(),
             latest: None,
@@ -154,9 +157,10 @@ impl RemoteHub {
     /// The episodes that arrived, decoded and checked (`wire::decode_episode`); a
     /// malformed one is counted here and returned as its error.
     pub fn episodes(&mut self) -> Vec<Decoded> {
-        let (mut out, max_words) = (Vec::new(), self.plan.max_record_words());
+        let mut out = Vec::new();
         while let Ok(Some(sample)) = self.episodes.try_recv() {
-            let decoded = decode_episode(&sample.payload().to_bytes(), max_words, &self.pool);
+            let bytes = sample.payload().to_bytes();
+            let decoded = decode_episode(&bytes, self.max_words, &self.pool);
             self.malformed += decoded.is_err() as u64;
             out.push(decoded);
         }

@@ -36,10 +36,7 @@ fn words_of(bytes: &[u8], what: &str) -> Result<Vec<u64>, Malformed> {
             bytes.len()
         )));
     }
-    Ok(bytes
-        .chunks_exact(8)
-        .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
-        .collect())
+    Ok(words_le(bytes).collect())
 }
 
 fn u32_of(word: u64, field: &str) -> Result<u32, Malformed> {
@@ -102,7 +99,7 @@ pub fn decode_episode(bytes: &[u8], max_words: usize, pool: &RecordPool) -> Deco
         )));
     }
     let (head, payload) = bytes.split_at(head);
-    let words: Vec<u64> = words_le(head).collect();
+    let words = words_of(head, "episode")?;
     let (w, _) = split(&words, EPISODE, EPISODE_WORDS, "episode")?;
     let h = EpisodeHeader {
         worker: u32_of(w[1], "worker")?,
