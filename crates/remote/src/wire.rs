@@ -24,6 +24,17 @@ fn words_le(bytes: &[u8]) -> impl Iterator<Item = u64> + '_ {
         .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
 }
 
+/// Fills `words` from the little-endian words of `bytes` (as long): one copy of the bytes,
+/// then a byte swap of each word on a big-endian host (none on a little-endian one).
+fn copy_words_le(words: &mut [u64], bytes: &[u8]) {
+    bytemuck::cast_slice_mut::<u64, u8>(words).copy_from_slice(bytes);
+    if cfg!(target_endian = "big") {
+        for w in words {
+            *w = u64::from_le(*w);
+        }
+    }
+}
+
 fn bytes_of(words: &[u64]) -> Vec<u8> {
     words.iter().flat_map(|w| w.to_le_bytes()).collect()
 }
@@ -133,9 +144,7 @@ pub fn decode_episode(bytes: &[u8], max_words: usize, pool: &RecordPool) -> Deco
         )));
     }
     let mut record = pool.take(payload.len() / 8);
-    for (d, w) in record.as_mut_slice().iter_mut().zip(words_le(payload)) {
-        *d = w;
-    }
+    copy_words_le(record.as_mut_slice(), payload);
     if h.checked != 1 || checksum(&record) != h.checksum {
         return Err(Malformed(format!(
             "episode of task {}: the checksum does not match",

@@ -36,10 +36,17 @@ fn secret_in(dir: &Path) -> anyhow::Result<(Secret, PathBuf, PathBuf)> {
 /// (the default training file's 64), decoded into buffers it then uses again.
 const HELD: usize = 64;
 
-/// Receives `n` episodes on `endpoint`, decoding and checking each, and holds them in
-/// windows of [`HELD`]. The first window only fills the pool of buffers: the clock starts
-/// with the message after it, so what is measured is the steady state of a long run.
-/// `ready` is called once the listener is up.
+/// How long the receiver sleeps when nothing has arrived: the learner's own pause between
+/// looks at its inputs (`FleetRollouts::gather`, one `FleetNode::tick` of 1 ms).
+const LOOK: Duration = Duration::from_millis(1);
+
+/// Receives `n` episodes on `endpoint` as the learner does: it takes every message that has
+/// arrived (`try_recv`, as `RemoteHub::episodes`), decoding and checking each, and sleeps
+/// [`LOOK`] when there is none, so Zenoh's threads queue what arrives in between and no
+/// message wakes the receiving thread. It holds the episodes in windows of [`HELD`]. The
+/// first window only fills the pool of buffers: the clock starts with the message after it,
+/// so what is measured is the steady state of a long run. `ready` is called once the
+/// listener is up.
 fn receive(
     endpoint: &str,
     secret: &Secret,
@@ -58,11 +65,20 @@ fn receive(
     let (mut received, mut bytes, mut wire) = (0, 0u64, 0u64);
     let (pool, mut held) = (RecordPool::new(HELD), Vec::with_capacity(HELD));
     let mut counting = false;
+    let mut last = Instant::now();
     while received < n {
-        let sample = sub
-            .recv_timeout(Duration::from_secs(60))
+        let Some(sample) = sub
+            .try_recv()
             .map_err(|e| anyhow::anyhow!("receiving: {e}"))?
-            .context("no episode for 60 s")?;
+        else {
+            anyhow::ensure!(
+                last.elapsed() < Duration::from_secs(60),
+                "no episode for 60 s"
+            );
+            std::thread::sleep(LOOK);
+            continue;
+        };
+        last = Instant::now();
         if !counting && received >= HELD {
             (start, cpu0, counting) = (Instant::now(), cpu(), true);
         }
