@@ -3,7 +3,7 @@
 
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
-use uav_model::sim::{FEATURES, Record, RecordBuf, RecordShape};
+use uav_model::sim::{FEATURES, Record, RecordBuf, RecordShape, compact};
 
 fn halves(words: &[u64]) -> &[u32] {
     bytemuck::cast_slice(words)
@@ -89,6 +89,32 @@ fn a_compact_record_reads_as_the_whole_one_and_is_smaller() {
 }
 
 #[test]
+fn a_record_whose_every_feature_changes_every_step_takes_the_most_words() {
+    let shape = RecordShape {
+        steps_cap: 4,
+        rollouts: 2,
+        n_uavs: 3,
+        n_targets: 2,
+    };
+    let mut buf = RecordBuf::new(shape);
+    let mut w = buf.writer();
+    for t in 0..4 {
+        for (i, x) in w.features_mut(t).iter_mut().enumerate() {
+            *x = (t * 1000 + i) as f32;
+        }
+        let (a, _, _) = w.step_mut(t);
+        a.iter_mut().for_each(|x| *x = -1);
+    }
+    buf.steps = 4;
+    let words = buf.record().compact();
+    assert_eq!(words.len(), compact::max_words(shape, 4));
+    assert!(Record::from_compact(shape, 4, &words).is_ok());
+    // With no step played, only the rollouts' E.
+    let empty = RecordBuf::new(shape).record().compact();
+    assert_eq!(compact::max_words(shape, 0), empty.len());
+}
+
+#[test]
 fn words_that_compact_could_not_have_written_are_refused() {
     let shape = RecordShape {
         steps_cap: 4,
@@ -152,6 +178,7 @@ proptest! {
         let steps = steps_seed % (cap + 1);
         let buf = played(shape, steps, seed);
         let words = buf.record().compact();
+        prop_assert!(words.len() <= compact::max_words(shape, steps));
         same_reads(&buf.record(), &Record::from_compact(shape, steps, &words).unwrap());
         let cut = &words[..cut % (words.len() + 1)];
         if let Ok(rec) = Record::from_compact(shape, steps, cut) {

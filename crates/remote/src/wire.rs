@@ -4,7 +4,7 @@
 //! a panic or a record of the wrong shape.
 
 use uav_fleet::{EpisodeHeader, Heartbeat, WeightsHeader, checksum, weights_checksum};
-use uav_model::sim::Record;
+use uav_model::sim::{Record, compact};
 
 use crate::{Malformed, PooledWords, RecordPool};
 
@@ -141,6 +141,16 @@ pub fn decode_episode(bytes: &[u8], max_words: usize, pool: &RecordPool) -> Deco
         return Err(Malformed(format!(
             "episode of task {}: {} steps over a cap of {}",
             h.task, h.steps, h.steps_cap
+        )));
+    }
+    let most = compact::max_words(shape, h.steps as usize);
+    if payload.len() / 8 > most {
+        return Err(Malformed(format!(
+            "episode of task {}: {} words, more than a compact record of {shape:?} with {} \
+             steps can take ({most})",
+            h.task,
+            payload.len() / 8,
+            h.steps
         )));
     }
     let mut record = pool.take(payload.len() / 8);
@@ -331,6 +341,13 @@ mod tests {
             assert!(decode_episode(&bad, max, &pool).is_err());
         }
         assert!(decode_episode(&bytes, max - 1, &pool).is_err());
+        // A message longer than any compact record of its shape is refused before it is
+        // copied.
+        let most = compact::max_words(h.shape(), h.steps as usize);
+        let mut long = bytes.clone();
+        long.resize(EPISODE_WORDS * 8 + (most + 1) * 8, 0);
+        let err = decode_episode(&long, max, &pool).unwrap_err();
+        assert!(err.0.contains("more than a compact record"), "{}", err.0);
     }
 
     #[test]

@@ -136,6 +136,16 @@ pub(super) fn encode(
         .collect()
 }
 
+/// The most 64-bit words a compact record of `shape` with `steps` played can take: every
+/// later step with all its feature words changed. A reader can refuse a longer message
+/// before it copies it.
+pub fn max_words(shape: RecordShape, steps: usize) -> usize {
+    let per = PerStep::of(shape);
+    let later = steps.saturating_sub(1) * (1 + 2 * per.features);
+    let first = if steps == 0 { 0 } else { per.features };
+    (per.sections(steps).features + first + later).div_ceil(2)
+}
+
 /// Checks that `words` is a compact record of `shape` with `steps` played, as
 /// `Record::compact` writes one: every length, every step's changed indices ascending and
 /// in range, and every action -1 (the rollout is over) or a pair its step's mask allows.
