@@ -43,12 +43,11 @@ impl Runner {
     /// workers, or training in this process on fewer than 4 cores: there the fleet's one
     /// worker and its learner share two cores and take turns (lag 0), and one process with
     /// both cores trains about twice as fast (about 25 against 13 episodes/s at 10x3 here).
+    /// On one core (a Slurm task of one CPU) it trains in this process whatever the file
+    /// says ([`workers_for`]).
     pub fn for_file(file: &TrainFile) -> Runner {
         let cores = cores();
-        let workers = file
-            .fleet
-            .workers
-            .unwrap_or(if cores >= 4 { cores - 1 } else { 0 });
+        let workers = workers_for(file.fleet.workers, cores);
         Runner {
             workers,
             max_policy_lag: file.fleet.max_policy_lag.unwrap_or(0),
@@ -61,6 +60,20 @@ impl Runner {
             device: Choice::Auto,
             remote: None,
         }
+    }
+}
+
+/// The rollout workers of a run with `cores` cores and the training file's `fleet.workers`:
+/// the file's count, else the cores minus one on 4 cores or more, else none (training in
+/// this process). On one core, none whatever the file says: a worker would have no core
+/// beside the learner's, and would only add its process start and the transport to the
+/// same work; the curve is the one the fleet gives at lag 0.
+fn workers_for(file: Option<usize>, cores: usize) -> usize {
+    match file {
+        Some(_) if cores < 2 => 0,
+        Some(n) => n,
+        None if cores >= 4 => cores - 1,
+        None => 0,
     }
 }
 
@@ -215,4 +228,25 @@ pub fn train_to_total(
     let checkpoint = RunFolder::new(out).checkpoint();
     let resume_from = checkpoint.exists().then_some(checkpoint.as_path());
     Ok(train_up_to(config, network, runner, out, resume_from, stop)?.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::workers_for;
+
+    #[test]
+    fn the_worker_count_follows_the_file_and_the_cores() {
+        // The file's count where a worker has a core beside the learner's.
+        assert_eq!(workers_for(Some(1), 2), 1);
+        assert_eq!(workers_for(Some(3), 16), 3);
+        assert_eq!(workers_for(Some(0), 16), 0);
+        // On one core, in this process whatever the file says.
+        assert_eq!(workers_for(Some(1), 1), 0);
+        assert_eq!(workers_for(Some(4), 1), 0);
+        // Without a count: the cores minus one on 4 or more, else in this process.
+        assert_eq!(workers_for(None, 16), 15);
+        assert_eq!(workers_for(None, 4), 3);
+        assert_eq!(workers_for(None, 3), 0);
+        assert_eq!(workers_for(None, 1), 0);
+    }
 }
