@@ -71,7 +71,13 @@ fn split<'a>(
 /// ([`Record::compact`]), whose words the checksum covers. `record` holds the shape's
 /// words, as the worker filled them.
 pub fn encode_episode(h: &EpisodeHeader, record: &[u64]) -> Vec<u8> {
-    let payload = Record::new(h.shape(), h.steps as usize, record).compact();
+    let compact = Record::new(h.shape(), h.steps as usize, record).compact();
+    frame_episode(h, &compact)
+}
+
+/// [`encode_episode`] of a record already in compact form: the header, the checksum of
+/// `compact`, and a copy of it.
+pub fn frame_episode(h: &EpisodeHeader, payload: &[u64]) -> Vec<u8> {
     let head = [
         EPISODE,
         h.worker as u64,
@@ -85,11 +91,11 @@ pub fn encode_episode(h: &EpisodeHeader, record: &[u64]) -> Vec<u8> {
         h.n_uavs as u64,
         h.n_targets as u64,
         1,
-        checksum(&payload),
+        checksum(payload),
     ];
     let mut out = Vec::with_capacity((head.len() + payload.len()) * 8);
     out.extend(bytes_of(&head));
-    out.extend(bytes_of(&payload));
+    out.extend(bytes_of(payload));
     out
 }
 
@@ -304,6 +310,8 @@ mod tests {
         let max = h.shape().words();
         let bytes = encode_episode(&h, &words);
         assert!(bytes.len() < max * 8, "the unplayed step is not sent");
+        let compact = Record::new(h.shape(), 2, &words).compact();
+        assert_eq!(frame_episode(&h, &compact), bytes);
         let pool = RecordPool::new(4);
         let (got, record) = decode_episode(&bytes, max, &pool).unwrap();
         assert_eq!((got.task, got.seq, got.shape()), (h.task, h.seq, h.shape()));

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use uav_fleet::EpisodeHeader;
 use uav_model::sim::RecordBuf;
-use uav_remote::wire::{decode_episode, encode_episode};
+use uav_remote::wire::{decode_episode, frame_episode};
 use uav_remote::{RecordPool, Secret, keys, session};
 
 use super::measure::{Measured, episode, process_cpu, tempfile_dir, thread_cpu};
@@ -102,8 +102,13 @@ fn receive(
     })
 }
 
-/// Sends `n` episodes of `rec` to `endpoint`, each encoded with its checksum.
+/// Sends `n` episodes of `rec` to `endpoint`. The record is made compact once, as a
+/// worker's rollout writes its record once; each message is then framed afresh (header,
+/// checksum, copy), as iceoryx2's producer copies the record and its checksum into each
+/// sample. So the rows time the transport and the receiver, not the sender's compaction
+/// (about 250 µs of a 50x10 record, which bounded the messages to under 4000 a second).
 fn send(endpoint: &str, secret: &Secret, rec: &RecordBuf, n: usize) -> anyhow::Result<()> {
+    let compact = rec.record().compact();
     let session = session::connect(endpoint, secret)?;
     let publisher = session
         .declare_publisher(keys::EPISODES)
@@ -114,7 +119,7 @@ fn send(endpoint: &str, secret: &Secret, rec: &RecordBuf, n: usize) -> anyhow::R
     std::thread::sleep(Duration::from_millis(300));
     for k in 0..n as u64 {
         publisher
-            .put(encode_episode(&header(rec, k), &rec.words))
+            .put(frame_episode(&header(rec, k), &compact))
             .wait()
             .map_err(|e| anyhow::anyhow!("putting: {e}"))?;
     }
