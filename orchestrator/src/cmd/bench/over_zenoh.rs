@@ -105,8 +105,8 @@ fn receive(
 /// Sends `n` episodes of `rec` to `endpoint`. The record is made compact once, as a
 /// worker's rollout writes its record once; each message is then framed afresh (header,
 /// checksum, copy), as iceoryx2's producer copies the record and its checksum into each
-/// sample. So the rows time the transport and the receiver, not the sender's compaction
-/// (about 250 µs of a 50x10 record, which bounded the messages to under 4000 a second).
+/// sample. So the rows time the transport and the receiver, not the sender's compaction,
+/// which had held the 50x10 rows to about 3,500 messages a second.
 fn send(endpoint: &str, secret: &Secret, rec: &RecordBuf, n: usize) -> anyhow::Result<()> {
     let compact = rec.record().compact();
     let session = session::connect(endpoint, secret)?;
