@@ -75,8 +75,8 @@ pub fn encode_episode(h: &EpisodeHeader, record: &[u64]) -> Vec<u8> {
     frame_episode(h, &compact)
 }
 
-/// [`encode_episode`] of a record already in compact form: the header, the checksum of
-/// `compact`, and a copy of it.
+/// [`encode_episode`] of a record already in compact form (`payload`, from
+/// [`Record::compact`]): the header, the checksum of `payload`, and a copy of it.
 pub fn frame_episode(h: &EpisodeHeader, payload: &[u64]) -> Vec<u8> {
     let head = [
         EPISODE,
