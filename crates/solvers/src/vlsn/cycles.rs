@@ -110,7 +110,7 @@ impl<'s, 'a> Graph<'s, 'a> {
             .collect();
         Graph {
             st,
-            diff: lists.and_then(|l| l.diff(st, &nodes)),
+            diff: lists.and_then(|l| l.diff(st, &nodes, &w_over_q)),
             nodes,
             reach,
             found: RefCell::new(Vec::new()),

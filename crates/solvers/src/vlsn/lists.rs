@@ -175,9 +175,10 @@ impl Lists {
         }
     }
 
-    /// How `st` (with these nodes) differs from the reference; `None` where it differs in
-    /// more than a quarter of its nodes, and patching would not pay.
-    pub fn diff(&self, st: &State, nodes: &[Node]) -> Option<Diff<'_>> {
+    /// How `st` (with these nodes and their [`node_weights`]' w_b / q_kb) differs from the
+    /// reference; `None` where it differs in more than a quarter of its nodes, and patching
+    /// would not pay.
+    pub fn diff(&self, st: &State, nodes: &[Node], w_over_q: &[f64]) -> Option<Diff<'_>> {
         let changed: Vec<bool> =
             st.w.iter()
                 .zip(&self.w)
@@ -207,8 +208,79 @@ impl Lists {
             dirty_targets: (0..changed.len()).filter(|&b| changed[b]).collect(),
             changed,
             dirty_node,
-            dirty_nodes,
+            dirty: DirtyNodes::new(nodes, w_over_q, &dirty_nodes),
         })
+    }
+}
+
+/// The nodes whose target or its surviving value changed, by target, each target's with
+/// the smallest w_b / q_kb among them: an arc into any of them from UAV i costs at least
+/// that times q_ib, less w_b (the product and the difference round monotonically), so a
+/// patch passes over a target whose bound is past the last entry that can make its list.
+struct DirtyNodes {
+    /// Per target with dirty tasks: the target, the least w_b / q_kb, its nodes in `on`.
+    groups: Vec<(usize, f64, std::ops::Range<usize>)>,
+    on: Vec<u32>,
+    /// The dirty spare attacks.
+    spares: Vec<u32>,
+}
+
+impl DirtyNodes {
+    fn new(nodes: &[Node], w_over_q: &[f64], dirty: &[u32]) -> Self {
+        let mut tasks: Vec<(usize, u32)> = Vec::with_capacity(dirty.len());
+        let mut spares = Vec::new();
+        for &x in dirty {
+            match nodes[x as usize].target {
+                Some(b) => tasks.push((b, x)),
+                None => spares.push(x),
+            }
+        }
+        tasks.sort_unstable();
+        let on: Vec<u32> = tasks.iter().map(|t| t.1).collect();
+        let mut groups: Vec<(usize, f64, std::ops::Range<usize>)> = Vec::new();
+        for (at, &(b, x)) in tasks.iter().enumerate() {
+            let weight = w_over_q[x as usize];
+            match groups.last_mut() {
+                Some(g) if g.0 == b => {
+                    g.1 = g.1.min(weight);
+                    g.2.end = at + 1;
+                }
+                _ => groups.push((b, weight, at..at + 1)),
+            }
+        }
+        DirtyNodes { groups, on, spares }
+    }
+
+    /// The arcs from a node of UAV i into the dirty tasks, but those of UAV i itself, those
+    /// of targets it does not `moves_to` and those of targets whose bound is past `last`.
+    fn task_arcs(
+        &self,
+        st: &State,
+        nodes: &[Node],
+        (w_over_q, w_at): (&[f64], &[f64]),
+        i: usize,
+        moves_to: impl Fn(usize) -> bool,
+        last: Option<f64>,
+    ) -> Vec<(f64, u32)> {
+        let mut out = Vec::new();
+        let q = st.q_row(i);
+        for (b, least, range) in &self.groups {
+            let b = *b;
+            if last.is_some_and(|last| least * q[b] - st.w[b] > last) || !moves_to(b) {
+                continue;
+            }
+            let others = self.on[range.clone()]
+                .iter()
+                .filter(|&&x| nodes[x as usize].uav != i);
+            out.extend(others.map(|&x| (w_over_q[x as usize] * q[b] - w_at[x as usize], x)));
+        }
+        out
+    }
+
+    /// The arcs of cost 0 into the dirty spare attacks of UAVs other than i.
+    fn spare_arcs(&self, nodes: &[Node], i: usize, out: &mut Vec<(f64, u32)>) {
+        let others = self.spares.iter().filter(|&&x| nodes[x as usize].uav != i);
+        out.extend(others.map(|&x| (0.0, x)));
     }
 }
 
@@ -221,7 +293,7 @@ pub(crate) struct Diff<'l> {
     /// Per node: whether its target or that target's surviving value changed; the ones that
     /// did.
     dirty_node: Vec<bool>,
-    dirty_nodes: Vec<u32>,
+    dirty: DirtyNodes,
     /// Per UAV: whether its plan is the reference's (so are then where its slots may go).
     same_plan: Vec<bool>,
 }
@@ -263,11 +335,13 @@ impl Diff<'_> {
         if !all && list.len() < limit {
             return None;
         }
-        let q = st.q_row(i);
-        let mut fresh = Vec::with_capacity(self.dirty_nodes.len());
-        fresh.extend(self.dirty_nodes.iter().filter_map(|&x| {
-            shared_arc(nodes, w_over_q, w_at, q, i, spare, x as usize).map(|c| (c, x))
-        }));
+        // As `shared_arc` gives them; past the limit-th kept arc, none makes the list.
+        let last = list.get(limit.wrapping_sub(1)).map(|e| e.0);
+        let weights = (w_over_q, w_at);
+        let mut fresh = self.dirty.task_arcs(st, nodes, weights, i, |_| true, last);
+        if !spare {
+            self.dirty.spare_arcs(nodes, i, &mut fresh);
+        }
         Some(merge(list, fresh, limit))
     }
 }
@@ -297,18 +371,13 @@ impl Diff<'_> {
         if !all && list.len() < limit {
             return None;
         }
-        let q = st.q_row(i);
-        let task = nodes[u].target.is_some();
-        let mut fresh = Vec::with_capacity(self.dirty_nodes.len());
-        fresh.extend(self.dirty_nodes.iter().filter_map(|&x| {
-            let other = nodes[x as usize];
-            match other.target {
-                _ if other.uav == i => None,
-                Some(b) if moves_to(b) => Some((w_over_q[x as usize] * q[b] - w_at[x as usize], x)),
-                Some(_) => None,
-                None => (task && drops).then_some((0.0, x)),
-            }
-        }));
+        // Past the limit-th kept arc, none makes the list.
+        let last = list.get(limit.wrapping_sub(1)).map(|e| e.0);
+        let weights = (w_over_q, w_at);
+        let mut fresh = self.dirty.task_arcs(st, nodes, weights, i, moves_to, last);
+        if nodes[u].target.is_some() && drops {
+            self.dirty.spare_arcs(nodes, i, &mut fresh);
+        }
         Some(merge(list, fresh, limit))
     }
 
@@ -355,6 +424,19 @@ pub(super) fn merge<T: Copy + Ord>(
     // A fresh entry past the limit-th kept one never makes the list.
     if let Some(last) = kept.get(limit.wrapping_sub(1)) {
         fresh.retain(|e| order(e, last).is_lt());
+    }
+    if fresh.is_empty() {
+        let mut kept = kept;
+        kept.truncate(limit);
+        return kept;
+    }
+    if let [one] = fresh[..] {
+        // One entry: into its place.
+        let mut kept = kept;
+        let at = kept.partition_point(|e| order(e, &one).is_le());
+        kept.insert(at, one);
+        kept.truncate(limit);
+        return kept;
     }
     fresh.sort_unstable_by(order);
     let mut out = Vec::with_capacity(limit.min(kept.len() + fresh.len()));
@@ -423,7 +505,7 @@ mod tests {
             let nodes = nodes_of(&near);
             let (w_over_q, w_at) = node_weights(&near, &nodes);
             let weights = (&w_over_q[..], &w_at[..]);
-            let Some(diff) = lists.diff(&near, &nodes) else {
+            let Some(diff) = lists.diff(&near, &nodes, &w_over_q) else {
                 fell_back += 1;
                 continue;
             };
