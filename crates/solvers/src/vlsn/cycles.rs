@@ -50,6 +50,20 @@ struct Path {
     cost: f64,
     nodes: [u32; MAX_NODES],
     len: usize,
+    /// Bit `u % 64` of every UAV u on the path and bit `b % 64` of every target b: a node
+    /// whose UAV's and target's bits are both clear is disjoint from the path without a look
+    /// at its nodes ([`Graph::disjoint`]).
+    uavs: u64,
+    targets: u64,
+}
+
+/// The bits of [`Path::uavs`] and [`Path::targets`] of a node's UAV and target.
+fn key_bits((uav, target): (u32, u32)) -> (u64, u64) {
+    let target_bit = match target {
+        NO_TARGET => 0,
+        t => 1 << (t % 64),
+    };
+    (1 << (uav % 64), target_bit)
 }
 
 impl Path {
@@ -283,9 +297,15 @@ impl<'s, 'a> Graph<'s, 'a> {
         }
     }
 
-    /// Whether node x can extend `path` (no node, UAV or target twice).
+    /// Whether node x can extend `path` (no node, UAV or target twice). A node is on the
+    /// path only if its UAV is, so clear bits of its UAV and target say so at once.
+    #[inline(always)]
     fn disjoint(&self, path: &Path, x: usize) -> bool {
         let (uav, target) = self.keys[x];
+        let (uav_bit, target_bit) = key_bits((uav, target));
+        if path.uavs & uav_bit == 0 && path.targets & target_bit == 0 {
+            return true;
+        }
         path.nodes().iter().all(|&y| {
             let (u, t) = self.keys[y as usize];
             y as usize != x && u != uav && (t == NO_TARGET || t != target)
@@ -312,10 +332,13 @@ impl<'s, 'a> Graph<'s, 'a> {
                 }
                 let mut nodes = [0; MAX_NODES];
                 nodes[0] = u as u32;
+                let (uavs, targets) = key_bits(self.keys[u]);
                 Some(Path {
                     cost: 0.0,
                     nodes,
                     len: 1,
+                    uavs,
+                    targets,
                 })
             })
             .collect();
@@ -356,15 +379,19 @@ impl<'s, 'a> Graph<'s, 'a> {
 
     /// Grows `path` by the arc to x, into `next` where it is the cheapest path of its length
     /// ending at x, negative and disjoint.
+    #[inline(always)]
     fn grow(&self, path: &Path, x: usize, c: f64, min_gain: f64, next: &mut [Option<Path>]) {
         let cost = path.cost + c;
         if cost >= -min_gain || next[x].is_some_and(|p| p.cost <= cost) || !self.disjoint(path, x) {
             return;
         }
+        let (uav_bit, target_bit) = key_bits(self.keys[x]);
         let mut grown = *path;
         grown.nodes[path.len] = x as u32;
         grown.len = path.len + 1;
         grown.cost = cost;
+        grown.uavs |= uav_bit;
+        grown.targets |= target_bit;
         next[x] = Some(grown);
     }
 
