@@ -1,6 +1,7 @@
 //! The candidate lists of the graph's nodes (their best sink targets, their cheapest arcs)
-//! kept for one reference state, the search's best solution, and patched for the states near
-//! it: per free UAV (its nodes share their lists), and per node of a UAV on a flight budget.
+//! kept for one reference state, the search's best solution (or an earlier one while the best
+//! stays near it, [`Lists::still_near`]), and patched for the states near it: per free UAV
+//! (its nodes share their lists), and per node of a UAV on a flight budget.
 //!
 //! Most of an improvement graph's cost is these lists: O(targets) and O(attacks) per node
 //! it visits. A kick changes a few targets, so a list of the reference, a few entries longer
@@ -14,6 +15,7 @@
 //! where nothing is kept; the budget UAVs' are in [`super::budget`].
 
 use super::budget::{ByTarget, budget_arcs, budget_sinks};
+use super::dirty::DirtyNodes;
 use super::nodes::{Node, node_weights, nodes_of};
 use super::state::State;
 
@@ -100,6 +102,14 @@ pub(super) fn cheapest(mut arcs: Vec<(f64, u32)>, limit: usize) -> Vec<(f64, u32
 /// Entries kept beyond what a graph uses, for the ones a kick changes.
 const MARGIN: usize = 24;
 
+/// A new best solution keeps the lists of the last while at most one node in this many
+/// differs ([`Lists::still_near`]). Where every UAV is free (WTA), recomputing the lists at
+/// every new best took 10-14% of the search's instructions (cachegrind, `KICKS=100-150`);
+/// keeping them saved 12.3% on `random:500:3:2`, 6.7% on `random:300:3:1` (at 16) and 3.0%
+/// on `random:400:2:3`, and cost 3.4% on `random:200:2:2` (at 16). With UAVs on a budget,
+/// nearly every new best changes one's plan, and the lists are recomputed as before.
+const REBUILD_SHARE: usize = 12;
+
 /// A list of the reference and whether it holds every candidate.
 type Kept<T> = Option<(Vec<T>, bool)>;
 
@@ -175,6 +185,30 @@ impl Lists {
         }
     }
 
+    /// Whether the lists still serve the graphs of `st` and the states near it as well as
+    /// lists of `st` itself would, so a new best solution need not recompute them: every UAV
+    /// on a flight budget flies the reference's plan (its lists are patched only then), and
+    /// at most one node in [`REBUILD_SHARE`] differs from the reference's (its target, or
+    /// the target's surviving value).
+    pub fn still_near(&self, st: &State) -> bool {
+        let (mut at, mut dirty) = (0, 0);
+        for (i, plan) in st.plans.iter().enumerate() {
+            for k in 0..st.attacks(i) {
+                let target = plan.get(k).copied();
+                if target != self.targets[at] {
+                    if !st.free(i) {
+                        return false;
+                    }
+                    dirty += 1;
+                } else if target.is_some_and(|b| st.w[b].to_bits() != self.w[b].to_bits()) {
+                    dirty += 1;
+                }
+                at += 1;
+            }
+        }
+        REBUILD_SHARE * dirty <= self.targets.len()
+    }
+
     /// How `st` (with these nodes and their [`node_weights`]' w_b / q_kb) differs from the
     /// reference; `None` where it differs in more than a quarter of its nodes, and patching
     /// would not pay.
@@ -210,77 +244,6 @@ impl Lists {
             dirty_node,
             dirty: DirtyNodes::new(nodes, w_over_q, &dirty_nodes),
         })
-    }
-}
-
-/// The nodes whose target or its surviving value changed, by target, each target's with
-/// the smallest w_b / q_kb among them: an arc into any of them from UAV i costs at least
-/// that times q_ib, less w_b (the product and the difference round monotonically), so a
-/// patch passes over a target whose bound is past the last entry that can make its list.
-struct DirtyNodes {
-    /// Per target with dirty tasks: the target, the least w_b / q_kb, its nodes in `on`.
-    groups: Vec<(usize, f64, std::ops::Range<usize>)>,
-    on: Vec<u32>,
-    /// The dirty spare attacks.
-    spares: Vec<u32>,
-}
-
-impl DirtyNodes {
-    fn new(nodes: &[Node], w_over_q: &[f64], dirty: &[u32]) -> Self {
-        let mut tasks: Vec<(usize, u32)> = Vec::with_capacity(dirty.len());
-        let mut spares = Vec::new();
-        for &x in dirty {
-            match nodes[x as usize].target {
-                Some(b) => tasks.push((b, x)),
-                None => spares.push(x),
-            }
-        }
-        tasks.sort_unstable();
-        let on: Vec<u32> = tasks.iter().map(|t| t.1).collect();
-        let mut groups: Vec<(usize, f64, std::ops::Range<usize>)> = Vec::new();
-        for (at, &(b, x)) in tasks.iter().enumerate() {
-            let weight = w_over_q[x as usize];
-            match groups.last_mut() {
-                Some(g) if g.0 == b => {
-                    g.1 = g.1.min(weight);
-                    g.2.end = at + 1;
-                }
-                _ => groups.push((b, weight, at..at + 1)),
-            }
-        }
-        DirtyNodes { groups, on, spares }
-    }
-
-    /// The arcs from a node of UAV i into the dirty tasks, but those of UAV i itself, those
-    /// of targets it does not `moves_to` and those of targets whose bound is past `last`.
-    fn task_arcs(
-        &self,
-        st: &State,
-        nodes: &[Node],
-        (w_over_q, w_at): (&[f64], &[f64]),
-        i: usize,
-        moves_to: impl Fn(usize) -> bool,
-        last: Option<f64>,
-    ) -> Vec<(f64, u32)> {
-        let mut out = Vec::new();
-        let q = st.q_row(i);
-        for (b, least, range) in &self.groups {
-            let b = *b;
-            if last.is_some_and(|last| least * q[b] - st.w[b] > last) || !moves_to(b) {
-                continue;
-            }
-            let others = self.on[range.clone()]
-                .iter()
-                .filter(|&&x| nodes[x as usize].uav != i);
-            out.extend(others.map(|&x| (w_over_q[x as usize] * q[b] - w_at[x as usize], x)));
-        }
-        out
-    }
-
-    /// The arcs of cost 0 into the dirty spare attacks of UAVs other than i.
-    fn spare_arcs(&self, nodes: &[Node], i: usize, out: &mut Vec<(f64, u32)>) {
-        let others = self.spares.iter().filter(|&&x| nodes[x as usize].uav != i);
-        out.extend(others.map(|&x| (0.0, x)));
     }
 }
 
@@ -532,5 +495,50 @@ mod tests {
         }
         // Both ways are exercised.
         assert!(patched > 1000 && fell_back > 0, "{patched} {fell_back}");
+    }
+
+    /// A free UAV's new plan keeps the lists while few nodes differ; many changes, or one
+    /// plan of a UAV on a flight budget, do not.
+    #[test]
+    fn lists_stay_near_until_a_budget_plan_or_many_nodes_change() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let s = wta(60, 2, &mut rng);
+        let tables = Tables::new(&s);
+        let reference = State::new(&s, &tables, &random_plans(&s, &mut rng));
+        let lists = Lists::new(&reference, |_, _| true, |_| true);
+        assert!(lists.still_near(&reference));
+        let mut near = reference.clone();
+        let (i, b) = (
+            0,
+            (reference.plans[0].first().copied().unwrap_or(0) + 1) % s.n_targets(),
+        );
+        let plan = near
+            .changed(i, 0, Some(b))
+            .expect("a free UAV flies anything");
+        near.set_plan(i, plan);
+        assert!(lists.still_near(&near), "one free UAV's move");
+        for i in 0..s.n_uavs() {
+            let b = rng.random_range(0..s.n_targets());
+            if let Some(plan) = near.changed(i, 0, Some(b)) {
+                near.set_plan(i, plan);
+            }
+        }
+        assert!(!lists.still_near(&near), "most nodes changed");
+
+        let config = uav_model::generator::GeneratorConfig {
+            distance_model: uav_model::DistanceModel::FromStart,
+            ..uav_model::generator::GeneratorConfig::paper(20, 10)
+        };
+        let s = uav_model::generator::generate(&config, 3);
+        let tables = Tables::new(&s);
+        let reference = State::new(&s, &tables, &Solution::new(vec![vec![]; s.n_uavs()]));
+        let lists = Lists::new(&reference, |_, _| true, |_| true);
+        let i = (0..s.n_uavs())
+            .find(|&i| !reference.free(i))
+            .expect("a UAV on a budget");
+        let moved = (0..s.n_targets()).find_map(|b| reference.changed(i, 0, Some(b)));
+        let mut near = reference.clone();
+        near.set_plan(i, moved.expect("a target in range"));
+        assert!(!lists.still_near(&near), "a budget UAV's new plan");
     }
 }

@@ -18,7 +18,8 @@
 //! The improvement graphs of the kicked solutions differ from the best solution's in a few
 //! targets, so the candidate lists of the best solution are kept and patched ([`lists`])
 //! instead of computed afresh for every graph: the same lists, at a fraction of the cost,
-//! where they are most of a graph's. Where flight budgets bind, which targets a UAV's slot
+//! where they are most of a graph's (and where every UAV is free, a new best solution near
+//! the lists' own keeps them). Where flight budgets bind, which targets a UAV's slot
 //! may move to depends on its plan alone, and these flight checks are kept per plan
 //! ([`reach`]) across graphs.
 //!
@@ -31,6 +32,7 @@
 mod beam;
 mod budget;
 mod cycles;
+mod dirty;
 mod lists;
 mod local;
 mod nodes;
@@ -175,7 +177,8 @@ pub fn search_kicks(
         deadline,
     };
     run.by_cycles(&mut best, None, None);
-    // The candidate lists of the best solution, for the graphs of the kicked ones near it.
+    // The candidate lists of the best solution, for the graphs of the kicked ones near it
+    // (kept while a new best stays near it).
     let mut lists = cycles::lists_of(&best, &mut run.reach);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let slots: usize = s.uavs.iter().map(|u| u.attacks as usize).sum();
@@ -219,7 +222,9 @@ pub fn search_kicks(
         if trial.surviving() < best.surviving() - min_gain {
             run.by_cycles(&mut trial, Some(&lists), None);
             best = trial;
-            lists = cycles::lists_of(&best, &mut run.reach);
+            if !lists.still_near(&best) {
+                lists = cycles::lists_of(&best, &mut run.reach);
+            }
             stale = 0;
         } else {
             stale += 1;
