@@ -185,6 +185,11 @@ impl Lists {
         }
     }
 
+    /// Whether target b's surviving value in `st` is not the reference's, to the bit.
+    fn value_changed(&self, st: &State, b: usize) -> bool {
+        st.w[b].to_bits() != self.w[b].to_bits()
+    }
+
     /// Whether the lists still serve the graphs of `st` and the states near it as well as
     /// lists of `st` itself would, so a new best solution need not recompute them: every UAV
     /// on a flight budget flies the reference's plan (its lists are patched only then), and
@@ -200,7 +205,7 @@ impl Lists {
                         return false;
                     }
                     dirty += 1;
-                } else if target.is_some_and(|b| st.w[b].to_bits() != self.w[b].to_bits()) {
+                } else if target.is_some_and(|b| self.value_changed(st, b)) {
                     dirty += 1;
                 }
                 at += 1;
@@ -213,11 +218,9 @@ impl Lists {
     /// reference; `None` where it differs in more than a quarter of its nodes, and patching
     /// would not pay.
     pub fn diff(&self, st: &State, nodes: &[Node], w_over_q: &[f64]) -> Option<Diff<'_>> {
-        let changed: Vec<bool> =
-            st.w.iter()
-                .zip(&self.w)
-                .map(|(a, b)| a.to_bits() != b.to_bits())
-                .collect();
+        let changed: Vec<bool> = (0..st.n_targets())
+            .map(|b| self.value_changed(st, b))
+            .collect();
         let dirty_node: Vec<bool> = nodes
             .iter()
             .zip(&self.targets)
