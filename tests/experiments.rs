@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::runs::{frames, orchestrator, read, root, run, run_dir, same_frames, untimed};
+use common::runs::{
+    cells as csv_cells, frames, orchestrator, read, root, run, run_dir, same_frames, untimed,
+};
 use common::{p, text};
 
 #[test]
@@ -389,7 +391,28 @@ fn a_grid_over_instance_files_reports_them_beside_the_published_table() {
     assert_eq!(&cells[2..5], ["99.0000", "1.0000", "not proven"], "{row}");
     assert_eq!(cells[8], "optimal", "{row}");
     let value = |k: usize| cells[k].parse::<f64>().unwrap();
-    assert!(cells[10].ends_with(" MiB"), "{row}");
+    // The exact solver ran in a process of its own, so its peak is its own; the others
+    // shared the run's process.
+    assert!(
+        cells[10].ends_with(" MiB") && !cells[10].contains("run"),
+        "{row}"
+    );
+    let csv = read(&run_dir(&results, "wta").join("results.csv"));
+    let header = csv_cells(csv.lines().next().unwrap());
+    let column = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let (method, of) = (column("method"), column("peak_rss_of"));
+    let mut scopes: Vec<(String, String)> = csv
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let c = csv_cells(l);
+            (c[method].to_string(), c[of].to_string())
+        })
+        .collect();
+    scopes.sort();
+    let want = [("exact", "solve"), ("greedy", "run"), ("vlsn", "run")];
+    let want: Vec<(String, String)> = want.map(|(m, o)| (m.into(), o.into())).into();
+    assert_eq!(scopes, want, "{csv}");
     let (exact, lower, greedy, vlsn) = (value(5), value(6), value(11), value(14));
     assert!(
         lower <= exact + 1e-9 && exact <= vlsn + 1e-9 && vlsn <= greedy + 1e-9,

@@ -36,7 +36,7 @@ pub fn read(path: &Path) -> String {
 }
 
 /// A CSV line's cells (a quoted cell may hold commas).
-fn cells(line: &str) -> Vec<&str> {
+pub fn cells(line: &str) -> Vec<&str> {
     let mut out = Vec::new();
     let (mut start, mut quoted) = (0, false);
     for (i, c) in line.char_indices() {

@@ -63,11 +63,22 @@ pub struct SolveRow {
     /// sum_j v_j: E plus the expected surviving value (the WTA objective).
     #[serde(default)]
     pub total_value: Option<f64>,
-    /// The solving process's peak resident memory when the solve ended, MiB: an upper bound
-    /// on the solve's own (jobs that ran before or beside it count too).
+    /// The solving process's peak resident memory when the solve ended, MiB; whose process
+    /// it was is [`SolveRow::peak_rss_of`].
     #[serde(default)]
     pub peak_rss_mib: Option<f64>,
+    /// Whose peak `peak_rss_mib` is: `solve` (a process that ran this solve alone, as
+    /// `orchestrator run` runs the exact solver) or `run` (the run's own process: an upper
+    /// bound on the solve's, since the jobs before and beside it count too; also where the
+    /// field is missing, in files written before it was added).
+    #[serde(default)]
+    pub peak_rss_of: Option<String>,
 }
+
+/// [`SolveRow::peak_rss_of`] of a solve that had a process of its own.
+pub const PEAK_OF_SOLVE: &str = "solve";
+/// [`SolveRow::peak_rss_of`] of a solve that shared the run's process.
+pub const PEAK_OF_RUN: &str = "run";
 
 fn all_steps() -> f64 {
     1.0
@@ -169,6 +180,15 @@ pub fn solve_frame(rows: &[SolveRow]) -> Result<DataFrame> {
         ),
         col("total_value", rows, |r| r.total_value),
         col("peak_rss_mib", rows, |r| r.peak_rss_mib),
+        Column::new(
+            "peak_rss_of".into(),
+            rows.iter()
+                .map(|r| {
+                    r.peak_rss_mib
+                        .map(|_| r.peak_rss_of.as_deref().unwrap_or(PEAK_OF_RUN))
+                })
+                .collect::<Vec<_>>(),
+        ),
     ])?)
 }
 
@@ -259,6 +279,55 @@ pub fn f64_values(frame: &DataFrame, name: &str) -> Result<Vec<Option<f64>>> {
     Ok(column.f64()?.iter().collect())
 }
 
+/// A solve's peak memory as a report shows it: its own, or its run process's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PeakMemory {
+    pub mib: f64,
+    /// From a process that ran the solve alone.
+    pub own: bool,
+}
+
+impl PeakMemory {
+    /// The larger of two peaks: a solve's own only where both are.
+    pub fn max(self, other: PeakMemory) -> PeakMemory {
+        PeakMemory {
+            mib: self.mib.max(other.mib),
+            own: self.own && other.own,
+        }
+    }
+}
+
+impl std::fmt::Display for PeakMemory {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.own {
+            true => write!(f, "{:.0} MiB", self.mib),
+            false => write!(f, "≤ {:.0} MiB (run)", self.mib),
+        }
+    }
+}
+
+/// Each row's peak memory, where it has one; every row's is its run process's in frames
+/// written before `peak_rss_of` was added.
+pub fn peak_memory_values(frame: &DataFrame) -> Result<Vec<Option<PeakMemory>>> {
+    if frame.column("peak_rss_mib").is_err() {
+        return Ok(vec![None; frame.height()]);
+    }
+    let of = match frame.column("peak_rss_of") {
+        Ok(_) => str_values(frame, "peak_rss_of")?,
+        Err(_) => vec![String::new(); frame.height()],
+    };
+    Ok(f64_values(frame, "peak_rss_mib")?
+        .into_iter()
+        .zip(of)
+        .map(|(mib, of)| {
+            mib.map(|mib| PeakMemory {
+                mib,
+                own: of == PEAK_OF_SOLVE,
+            })
+        })
+        .collect())
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
@@ -292,6 +361,7 @@ pub(crate) mod tests {
             file: None,
             total_value: Some(300.0),
             peak_rss_mib: None,
+            peak_rss_of: None,
         }
     }
 
@@ -320,5 +390,24 @@ pub(crate) mod tests {
             text.contains("0.3333333333333333"),
             "full precision: {text}"
         );
+    }
+
+    #[test]
+    fn a_peak_is_a_solves_own_only_where_its_row_says_so() {
+        let mut own = row("exact", 10, 1, 121.5);
+        own.peak_rss_mib = Some(80.0);
+        own.peak_rss_of = Some(PEAK_OF_SOLVE.into());
+        let mut old = row("greedy", 10, 1, 120.0);
+        old.peak_rss_mib = Some(300.0);
+        let none = row("ga", 10, 1, 119.0);
+        let frame = solve_frame(&[own, old, none]).unwrap();
+        let peaks = peak_memory_values(&frame).unwrap();
+        let (a, b) = (peaks[0].unwrap(), peaks[1].unwrap());
+        assert_eq!((a.own, b.own, peaks[2]), (true, false, None));
+        assert_eq!(str_values(&frame, "peak_rss_of").unwrap()[1], PEAK_OF_RUN);
+        assert_eq!(a.to_string(), "80 MiB");
+        assert_eq!(a.max(b).to_string(), "≤ 300 MiB (run)");
+        let older = frame.drop("peak_rss_of").unwrap();
+        assert!(!peak_memory_values(&older).unwrap()[0].unwrap().own);
     }
 }

@@ -55,6 +55,7 @@ fn solve_row(
         file: None,
         total_value: Some(500.0),
         peak_rss_mib: Some(40.0),
+        peak_rss_of: Some("solve".into()),
     }
 }
 

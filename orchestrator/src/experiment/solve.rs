@@ -123,7 +123,7 @@ pub struct SolveJob {
 }
 
 impl SolveJob {
-    fn new(point: SolvePoint) -> SolveJob {
+    pub fn new(point: SolvePoint) -> SolveJob {
         let (instance, solver) = identity(&point);
         let group = identity(&SolvePoint {
             seed: 0,

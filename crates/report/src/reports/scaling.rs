@@ -1,7 +1,8 @@
 //! How each method scales: its mean time per instance and its mean gap to the best bound
 //! against the instance size (UAVs x targets), on log-log axes, a row of panels per distance
 //! model; `scaling.png`/`.svg`, and `scaling.md`/`.csv` with the figures in numbers and the
-//! process's peak memory (an upper bound on a solve's own).
+//! peak memory: a solve's own where it had a process of its own (the exact solver's), else
+//! its run process's, an upper bound marked `≤ ... (run)`.
 //!
 //! The gap is to the exact solver's value where it proved it optimal and to its upper bound
 //! where it stopped at its limit ([`with_gap`]); the exact solver's own gap is then its bound
@@ -15,7 +16,7 @@ use polars::prelude::DataFrame;
 use crate::figures::distinct;
 use crate::figures::lines::Line;
 use crate::figures::loglog::{LogLogFigure, LogLogPanel};
-use crate::frames::{f64_values, text_values, write_csv};
+use crate::frames::{PeakMemory, peak_memory_values, text_values, write_csv};
 use crate::report::{Canvas, Frame, Report, Section, figure_body, save_figure};
 use crate::summary::{Summary, format_seconds, summarize, summary_frame, with_gap, with_labels};
 use crate::{ReportError, Result};
@@ -34,21 +35,18 @@ fn pairs(c: &Summary) -> f64 {
     n("uavs") * n("targets")
 }
 
-/// The largest peak memory of each group's rows, MiB, keyed by the group's values.
-fn peak_memory(frame: &DataFrame) -> Result<HashMap<Vec<String>, f64>> {
-    let mut out: HashMap<Vec<String>, f64> = HashMap::new();
-    if frame.column("peak_rss_mib").is_err() {
-        return Ok(out);
-    }
+/// The largest peak memory of each group's rows, keyed by the group's values.
+fn peak_memory(frame: &DataFrame) -> Result<HashMap<Vec<String>, PeakMemory>> {
+    let mut out: HashMap<Vec<String>, PeakMemory> = HashMap::new();
     let keys: Vec<Vec<String>> = BY
         .iter()
         .map(|c| text_values(frame, c))
         .collect::<Result<_>>()?;
-    for (i, mib) in f64_values(frame, "peak_rss_mib")?.into_iter().enumerate() {
-        if let Some(mib) = mib {
+    for (i, peak) in peak_memory_values(frame)?.into_iter().enumerate() {
+        if let Some(peak) = peak {
             let key: Vec<String> = keys.iter().map(|k| k[i].clone()).collect();
-            let entry = out.entry(key).or_insert(mib);
-            *entry = entry.max(mib);
+            let entry = out.entry(key).or_insert(peak);
+            *entry = entry.max(peak);
         }
     }
     Ok(out)
@@ -123,9 +121,7 @@ impl Report for Scaling {
                 (Some(m), Some(x)) => format!("{m:.4} ({x:.4})"),
                 _ => "-".into(),
             };
-            let mib = memory
-                .get(&key)
-                .map_or("-".into(), |m| format!("{:.0} MiB", m));
+            let mib = memory.get(&key).map_or("-".into(), PeakMemory::to_string);
             writeln!(
                 md,
                 "| {} | {}x{} | {} | {} | {} | {gap} | {mib} |",
@@ -142,8 +138,11 @@ impl Report for Scaling {
         let text = format!(
             "# Time and gap against the instance size\n\n{}\n\nThe gap is to the exact \
              solver's proven optimum, or to its upper bound where it stopped at its time \
-             limit (its own row then shows its bound gap). Peak memory is the process's when \
-             the solve ended: an upper bound on the solve's own.\n\n{md}",
+             limit (its own row then shows its bound gap). Peak memory is the largest peak \
+             resident memory of a group's solves: the exact solver's own, from a process that \
+             ran the solve alone (the libraries it loads count too), the others' \
+             marked `≤ ... (run)`, the run's process's when the solve ended, an upper bound \
+             on the solve's own.\n\n{md}",
             canvas.source
         );
         std::fs::write(&path, text).map_err(ReportError::io(&path))?;
@@ -215,11 +214,10 @@ mod tests {
             exact.status = Some("time_limit".into());
             exact.upper_bound = Some(101.0);
             exact.peak_rss_mib = Some(64.0 * uavs as f64);
-            rows.extend([
-                exact,
-                row("greedy", uavs, seed, 90.0),
-                row("vlsn", uavs, seed, 100.995),
-            ]);
+            exact.peak_rss_of = Some("solve".into());
+            let mut greedy = row("greedy", uavs, seed, 90.0);
+            greedy.peak_rss_mib = Some(500.0);
+            rows.extend([exact, greedy, row("vlsn", uavs, seed, 100.995)]);
         }
         let frame = solve_frame(&rows).unwrap();
         let dir = tempfile::tempdir().unwrap();
@@ -236,7 +234,8 @@ mod tests {
         }
         let md = std::fs::read_to_string(dir.path().join("scaling.md")).unwrap();
         assert!(md.contains("| 20x3 | exact | 1 |"), "{md}");
-        assert!(md.contains("1280 MiB"), "{md}");
+        assert!(md.contains("| 1280 MiB |"), "{md}");
+        assert!(md.contains("| ≤ 500 MiB (run) |"), "{md}");
         assert!(
             section.versus.contains("closest method is vlsn"),
             "{}",

@@ -3,8 +3,8 @@
 //! expected surviving value sum_j v_j - E, lower is better.
 //!
 //! Per instance: the exact solver's bounds on the surviving value (its solution's value
-//! above, its dual bound below), status, time and the process's peak memory when it ended
-//! (an upper bound on its own), every other method's value, its gap to the
+//! above, its dual bound below), status, time and peak memory (its own, from the process
+//! `orchestrator run` runs it in), every other method's value, its gap to the
 //! best known value and its time; and, from the `results.csv` beside the instance files
 //! (their table: one block per approach), the best known value (the least UB of any
 //! approach), the best lower bound and the fastest proof with its approach.
@@ -15,7 +15,7 @@ use std::path::Path;
 
 use polars::prelude::DataFrame;
 
-use crate::frames::{f64_values, str_values, write_csv};
+use crate::frames::{PeakMemory, f64_values, peak_memory_values, str_values, write_csv};
 use crate::report::{Canvas, Frame, Report, Section};
 use crate::summary::format_seconds;
 use crate::{ReportError, Result};
@@ -70,8 +70,8 @@ struct ExactCell {
     lower: Option<f64>,
     status: String,
     seconds: f64,
-    /// The process's peak memory when it ended, MiB.
-    mib: Option<f64>,
+    /// Its peak memory.
+    mib: Option<PeakMemory>,
 }
 
 /// One instance of the run.
@@ -107,10 +107,7 @@ impl Report for Wta {
         let upper = f64_values(frame, "upper_bound")?;
         let status = str_values(frame, "status")?;
         let seconds = f64_values(frame, "seconds")?;
-        let memory = match frame.column("peak_rss_mib") {
-            Ok(_) => f64_values(frame, "peak_rss_mib")?,
-            Err(_) => vec![None; files.len()],
-        };
+        let memory = peak_memory_values(frame)?;
         let mut instances: BTreeMap<String, Instance> = BTreeMap::new();
         let mut tables: BTreeMap<String, BTreeMap<String, Published>> = BTreeMap::new();
         for r in 0..files.len() {
@@ -197,7 +194,7 @@ impl Report for Wta {
                         gap.map_or("-".into(), |g| format!("{g:.3}%")),
                         x.status,
                         format_seconds(x.seconds),
-                        x.mib.map_or("-".into(), |m| format!("{m:.0} MiB"))
+                        x.mib.map_or("-".into(), |m| m.to_string())
                     )
                     .expect("string");
                     csv_rows.push((
@@ -247,8 +244,9 @@ impl Report for Wta {
             "# The public WTA instances\n\n{}\n\nSurviving value sum_j v_j - E (lower is \
              better). Best known, best LB and fastest proof: the best of every approach in \
              the published `results.csv` beside the instance files (CPLEX 12.10, one thread, \
-             7200 s). Peak memory: the solving process's when the exact solve ended, an \
-             upper bound on the solve's own.\n\n{md}",
+             7200 s). Peak memory: the exact solve's own, from a process that ran it alone \
+             (the libraries it loads count too); `≤ ... (run)` where it shared the run's \
+             process, an upper bound on its own.\n\n{md}",
             canvas.source
         );
         std::fs::write(&path, text).map_err(ReportError::io(&path))?;

@@ -12,8 +12,11 @@
 //! the jobs as a Slurm job array of `--shard K/N` processes (`slurm/`), waits for them and
 //! draws the reports.
 
+mod alone;
 mod dry_run;
 mod stages;
+
+pub use alone::solve_job;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -1,8 +1,9 @@
 //! The three stages of a run, each appending its finished jobs to the process's jobs file:
 //! the named policies the RL methods need (trained on the fleet when their checkpoint is
 //! missing), the training jobs (one fleet run each, one after the other), and the solve
-//! jobs (across the cores with rayon). A shard (`--shard K/N`) takes its share of the
-//! training and solve jobs (`shard.rs`) and trains no policy.
+//! jobs (across the cores with rayon; the exact solver's each in a process of its own,
+//! `alone.rs`). A shard (`--shard K/N`) takes its share of the training and solve jobs
+//! (`shard.rs`) and trains no policy.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -14,9 +15,11 @@ use uav_model::Scenario;
 use uav_model::swarm_cost;
 use uav_plan::{RunFolder, read_curve};
 use uav_policy::PolicyCheckpoint;
+use uav_report::frames::PEAK_OF_RUN;
 use uav_report::{CurveRow, SolveRow};
 use uav_solvers::{Solved, Solver, solve_timed_batch};
 
+use super::alone::{runs_alone, solve_alone};
 use crate::experiment::{Experiment, PolicySource, SolveJob, TrainJob, p_mode_name};
 use crate::export::{Replace, export};
 use crate::jobs::{Done, JobLog, Record, used_policies};
@@ -199,8 +202,14 @@ impl Stages<'_> {
                 if self.stop.load(Ordering::Relaxed) {
                     return Ok(());
                 }
-                let rows = solve_item(item, checkpoints, solvers)
-                    .with_context(|| format!("job {}", item[0].id))?;
+                let rows = match item.iter().all(|j| runs_alone(j)) {
+                    true => item
+                        .iter()
+                        .map(|j| solve_alone(j).with_context(|| format!("job {}", j.id)))
+                        .collect::<anyhow::Result<Vec<_>>>()?,
+                    false => solve_item(item, checkpoints, solvers)
+                        .with_context(|| format!("job {}", item[0].id))?,
+                };
                 for row in &rows {
                     self.log.append(&Record::Solve(Box::new(row.clone())))?;
                 }
@@ -269,8 +278,8 @@ fn curve_rows(folder: &RunFolder, job: &TrainJob) -> anyhow::Result<Vec<CurveRow
         .collect())
 }
 
-/// Solves one work item, with a solver built once per thread and method.
-fn solve_item(
+/// Solves one work item in this process, with a solver built once per thread and method.
+pub(super) fn solve_item(
     item: &[&SolveJob],
     checkpoints: &HashMap<String, PathBuf>,
     solvers: &mut HashMap<String, Box<dyn Solver>>,
@@ -352,6 +361,7 @@ fn row(job: &SolveJob, scenario: &Scenario, solved: Solved) -> SolveRow {
         file: p.file.clone(),
         total_value: Some(scenario.targets.iter().map(|t| t.value).sum()),
         peak_rss_mib: peak_rss_mib(),
+        peak_rss_of: Some(PEAK_OF_RUN.into()),
         status: solved
             .bounds
             .as_ref()
