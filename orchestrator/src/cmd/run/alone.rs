@@ -18,7 +18,7 @@ use uav_report::SolveRow;
 use uav_report::frames::PEAK_OF_SOLVE;
 use uav_solvers::method::Base;
 
-use super::stages::solve_item;
+use super::item::solve_item;
 use crate::experiment::{SolveJob, SolvePoint};
 
 /// Whether a job runs in a process of its own.

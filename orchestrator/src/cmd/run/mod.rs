@@ -14,6 +14,7 @@
 
 mod alone;
 mod dry_run;
+mod item;
 mod stages;
 
 pub use alone::solve_job;
