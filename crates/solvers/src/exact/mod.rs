@@ -160,7 +160,7 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
             UavForm::Counts {
                 reach,
                 knapsack,
-                orders,
+                ordered,
             } => {
                 let uav = &s.uavs[i];
                 let start = [uav.x, uav.y];
@@ -191,7 +191,7 @@ fn build(s: &Scenario, config: &ExactConfig) -> Result<(RowProblem, Milp), Strin
                 }
                 parts.push(UavPart::Counts {
                     cols: count_cols,
-                    orders,
+                    ordered,
                     attacks: uav.attacks as usize,
                 });
             }
@@ -266,7 +266,7 @@ fn plans_of(s: &Scenario, milp: &Milp, values: &[f64]) -> Solution {
                 .unwrap_or_default(),
             UavPart::Counts {
                 cols,
-                orders,
+                ordered,
                 attacks,
             } => {
                 let mut tasks: Vec<usize> = cols
@@ -277,9 +277,9 @@ fn plans_of(s: &Scenario, milp: &Milp, values: &[f64]) -> Solution {
                         std::iter::repeat_n(j, n)
                     })
                     .collect();
-                match orders {
-                    None => tasks,
-                    Some(orders) => {
+                match ordered {
+                    false => tasks,
+                    true => {
                         // Fill up with the reachable target this UAV hits best.
                         let fill = (0..cols.len())
                             .filter(|&j| cols[j].is_some())
@@ -290,7 +290,7 @@ fn plans_of(s: &Scenario, milp: &Milp, values: &[f64]) -> Solution {
                             tasks.push(j);
                         }
                         tasks.sort_unstable();
-                        orders.get(&tasks).cloned().unwrap_or(tasks)
+                        patterns::flyable_order(s, i, &tasks).unwrap_or(tasks)
                     }
                 }
             }

@@ -23,16 +23,13 @@ pub(super) enum UavPart {
     /// Integer counts per target (`cols[j]`, `None` where the target is out of reach).
     Counts {
         cols: Vec<Option<usize>>,
-        /// For UAVs that move: a flyable order of every full-size multiset. A smaller
-        /// multiset the MILP picks is filled up to full size (E only grows) and flown in
-        /// that order. `None` when any order of any allowed multiset flies.
-        orders: Option<Orders>,
+        /// For UAVs that move, where some orders of a multiset may not fly: the multiset
+        /// the MILP picks is filled up to full size (E only grows) and flown in its first
+        /// order that fits ([`flyable_order`]; every full-size multiset has one).
+        ordered: bool,
         attacks: usize,
     },
 }
-
-/// Sorted multiset -> an order that flies it.
-pub(super) type Orders = HashMap<Vec<usize>, Vec<usize>>;
 
 /// How a UAV's choices are modelled.
 pub(super) enum UavForm {
@@ -41,7 +38,9 @@ pub(super) enum UavForm {
     Counts {
         reach: Vec<bool>,
         knapsack: bool,
-        orders: Option<Orders>,
+        /// Whether an order must be found for the multiset the MILP picks
+        /// ([`UavPart::Counts`]).
+        ordered: bool,
     },
     Patterns(Vec<Pattern>),
 }
@@ -66,7 +65,7 @@ pub(super) fn uav_form(s: &Scenario, i: usize, max_sequences: usize) -> Result<U
         return Ok(UavForm::Counts {
             knapsack: s.distance_model == DistanceModel::FromStart,
             reach,
-            orders: None,
+            ordered: false,
         });
     }
     let mut found: HashMap<Vec<usize>, Vec<usize>> = HashMap::new();
@@ -125,10 +124,12 @@ pub(super) fn uav_form(s: &Scenario, i: usize, max_sequences: usize) -> Result<U
     let reachable = reach.iter().filter(|&&r| r).count();
     let full = found.keys().filter(|k| k.len() == a).count();
     if a > 0 && full as f64 == multisets(reachable, a) {
+        // The orders are not kept: at 500x100 under `sequential` they were most of the
+        // solver's memory, and the plan read from the MILP needs one multiset's only.
         return Ok(UavForm::Counts {
             reach,
             knapsack: false,
-            orders: Some(found),
+            ordered: true,
         });
     }
     let mut keys: Vec<&Vec<usize>> = found.keys().collect();
@@ -159,7 +160,124 @@ pub(super) fn uav_form(s: &Scenario, i: usize, max_sequences: usize) -> Result<U
     Ok(UavForm::Patterns(patterns))
 }
 
+/// The first order of the multiset `tasks` (lexicographically, over its distinct
+/// orders) that UAV `i` flies within its budget: the one the search of [`uav_form`] meets
+/// first. `None` where none flies.
+pub(super) fn flyable_order(s: &Scenario, i: usize, tasks: &[usize]) -> Option<Vec<usize>> {
+    let uav = &s.uavs[i];
+    let room = s.budget_km(i) + BUDGET_TOLERANCE_KM;
+    let flies = |seq: &[usize]| {
+        let (mut pos, mut flown) = ([uav.x, uav.y], 0.0);
+        for &j in seq {
+            let t = &s.targets[j];
+            let (d, end) = leg(pos, [t.x, t.y], uav.range_km);
+            if flown + d > room {
+                return false;
+            }
+            flown += d;
+            pos = after_leg(s.distance_model, [uav.x, uav.y], end);
+        }
+        true
+    };
+    let mut seq = tasks.to_vec();
+    seq.sort_unstable();
+    loop {
+        if flies(&seq) {
+            return Some(seq);
+        }
+        if !next_order(&mut seq) {
+            return None;
+        }
+    }
+}
+
+/// The next order of `seq` in lexicographic order (each distinct order once); false after
+/// the last.
+fn next_order(seq: &mut [usize]) -> bool {
+    let Some(k) = (1..seq.len()).rev().find(|&k| seq[k - 1] < seq[k]) else {
+        return false;
+    };
+    let l = (k..seq.len())
+        .rev()
+        .find(|&l| seq[l] > seq[k - 1])
+        .expect("seq[k] is one");
+    seq.swap(k - 1, l);
+    seq[k..].reverse();
+    true
+}
+
 /// Number of multisets of size k over n kinds: C(n + k - 1, k).
 fn multisets(n: usize, k: usize) -> f64 {
     (1..=k).map(|t| (n + t - 1) as f64 / t as f64).product()
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use uav_model::generator::{Formation, GeneratorConfig, generate};
+    use uav_model::{DistanceModel, Solution};
+
+    use super::*;
+
+    #[test]
+    fn next_order_visits_each_distinct_order_once_in_order() {
+        let mut seq = vec![1, 1, 2];
+        let mut seen = vec![seq.clone()];
+        while next_order(&mut seq) {
+            seen.push(seq.clone());
+        }
+        assert_eq!(seen, vec![vec![1, 1, 2], vec![1, 2, 1], vec![2, 1, 1]]);
+        assert!(!next_order(&mut [3]) && !next_order(&mut []));
+    }
+
+    /// Every order of `tasks`, the repeats included.
+    fn all_orders(tasks: &[usize]) -> Vec<Vec<usize>> {
+        if tasks.is_empty() {
+            return vec![vec![]];
+        }
+        let mut out = Vec::new();
+        for k in 0..tasks.len() {
+            let mut rest = tasks.to_vec();
+            let first = rest.remove(k);
+            for mut tail in all_orders(&rest) {
+                tail.insert(0, first);
+                out.push(tail);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_order_found_is_the_least_one_the_model_lets_fly() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut checked = 0;
+        for round in 0..6 {
+            let config = GeneratorConfig {
+                n_uavs: 12,
+                formation: Formation::Uniform { count: 8 },
+                distance_model: DistanceModel::Sequential,
+                ..GeneratorConfig::default()
+            };
+            let s = generate(&config, round);
+            for i in 0..s.n_uavs() {
+                for _ in 0..10 {
+                    let n = rng.random_range(1..=s.uavs[i].attacks as usize);
+                    let tasks: Vec<usize> =
+                        (0..n).map(|_| rng.random_range(0..s.n_targets())).collect();
+                    let flies = |order: &Vec<usize>| {
+                        let mut plans = vec![vec![]; s.n_uavs()];
+                        plans[i] = order.clone();
+                        uav_model::check(&s, &Solution::new(plans)).is_ok()
+                    };
+                    let mut orders = all_orders(&tasks);
+                    orders.sort();
+                    let want = orders.into_iter().find(flies);
+                    assert_eq!(flyable_order(&s, i, &tasks), want, "UAV {i}, {tasks:?}");
+                    checked += usize::from(want.is_some());
+                }
+            }
+        }
+        assert!(checked > 100, "only {checked} multisets fly");
+    }
 }
