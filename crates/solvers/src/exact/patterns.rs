@@ -4,7 +4,7 @@
 use std::collections::HashMap;
 
 use uav_model::geometry::{after_leg, leg};
-use uav_model::{BUDGET_TOLERANCE_KM, DistanceModel, Scenario};
+use uav_model::{BUDGET_TOLERANCE_KM, DistanceModel, Scenario, plan_fits};
 
 /// A task multiset of one UAV and an order in which it fits the budget.
 pub(super) struct Pattern {
@@ -164,25 +164,10 @@ pub(super) fn uav_form(s: &Scenario, i: usize, max_sequences: usize) -> Result<U
 /// orders) that UAV `i` flies within its budget: the one the search of [`uav_form`] meets
 /// first. `None` where none flies.
 pub(super) fn flyable_order(s: &Scenario, i: usize, tasks: &[usize]) -> Option<Vec<usize>> {
-    let uav = &s.uavs[i];
-    let room = s.budget_km(i) + BUDGET_TOLERANCE_KM;
-    let flies = |seq: &[usize]| {
-        let (mut pos, mut flown) = ([uav.x, uav.y], 0.0);
-        for &j in seq {
-            let t = &s.targets[j];
-            let (d, end) = leg(pos, [t.x, t.y], uav.range_km);
-            if flown + d > room {
-                return false;
-            }
-            flown += d;
-            pos = after_leg(s.distance_model, [uav.x, uav.y], end);
-        }
-        true
-    };
     let mut seq = tasks.to_vec();
     seq.sort_unstable();
     loop {
-        if flies(&seq) {
+        if plan_fits(s, i, &seq) {
             return Some(seq);
         }
         if !next_order(&mut seq) {
