@@ -413,6 +413,14 @@ fn a_grid_over_instance_files_reports_them_beside_the_published_table() {
     let want = [("exact", "solve"), ("greedy", "run"), ("vlsn", "run")];
     let want: Vec<(String, String)> = want.map(|(m, o)| (m.into(), o.into())).into();
     assert_eq!(scopes, want, "{csv}");
+    // vlsn's time is followed by its work; on an instance this small it ends on its own,
+    // and only the search has any.
+    assert!(cells[16].ends_with(" kicks, ended)"), "{row}");
+    let kicks = column("search_kicks");
+    for line in csv.lines().skip(1) {
+        let c = csv_cells(line);
+        assert_eq!(c[kicks].is_empty(), c[method] != "vlsn", "{line}");
+    }
     let (exact, lower, greedy, vlsn) = (value(5), value(6), value(11), value(14));
     assert!(
         lower <= exact + 1e-9 && exact <= vlsn + 1e-9 && vlsn <= greedy + 1e-9,

@@ -54,9 +54,15 @@ pub fn cells(line: &str) -> Vec<&str> {
 }
 
 /// The columns that measure the machine, not the computation: they differ between runs.
-const MEASURED: [&str; 2] = ["seconds", "peak_rss_mib"];
+const MEASURED: [&str; 4] = [
+    "seconds",
+    "peak_rss_mib",
+    "search_kicks",
+    "search_timed_out",
+];
 
-/// A CSV without its timing and memory columns (they differ between runs; nothing else may).
+/// A CSV without its timing, memory and search-work columns (they differ between runs;
+/// nothing else may).
 pub fn untimed(csv: &str) -> String {
     let mut lines = csv.lines();
     let header = cells(lines.next().unwrap_or(""));

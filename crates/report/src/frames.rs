@@ -73,6 +73,14 @@ pub struct SolveRow {
     /// field is missing, in files written before it was added).
     #[serde(default)]
     pub peak_rss_of: Option<String>,
+    /// A time-bounded search's kicks (`vlsn`'s, all its chains'; `+polish`'s, all its
+    /// starts'): how much search its time bought on the machine that ran it.
+    #[serde(default)]
+    pub search_kicks: Option<u64>,
+    /// Whether that search's time budget stopped it before it ended on its own: its result
+    /// then depends on the machine's speed.
+    #[serde(default)]
+    pub search_timed_out: Option<bool>,
 }
 
 /// [`SolveRow::peak_rss_of`] of a solve that had a process of its own.
@@ -189,6 +197,8 @@ pub fn solve_frame(rows: &[SolveRow]) -> Result<DataFrame> {
                 })
                 .collect::<Vec<_>>(),
         ),
+        col("search_kicks", rows, |r| r.search_kicks),
+        col("search_timed_out", rows, |r| r.search_timed_out),
     ])?)
 }
 
@@ -306,6 +316,68 @@ impl std::fmt::Display for PeakMemory {
     }
 }
 
+/// The search work of one solve or a group's: how many of them a time-bounded search made,
+/// their kicks, and how many its time budget stopped.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SearchTally {
+    pub solves: u64,
+    pub kicks: u64,
+    pub timed_out: u64,
+}
+
+impl SearchTally {
+    /// One solve's.
+    pub fn one(kicks: u64, timed_out: bool) -> SearchTally {
+        SearchTally {
+            solves: 1,
+            kicks,
+            timed_out: timed_out as u64,
+        }
+    }
+
+    pub fn add(&mut self, other: SearchTally) {
+        self.solves += other.solves;
+        self.kicks += other.kicks;
+        self.timed_out += other.timed_out;
+    }
+}
+
+impl std::fmt::Display for SearchTally {
+    /// `1630 kicks, time limit` for one solve; `1630 kicks (mean), 10/10 at the time limit`
+    /// for several.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.solves {
+            0 => write!(f, "-"),
+            1 if self.timed_out == 1 => write!(f, "{} kicks, time limit", self.kicks),
+            1 => write!(f, "{} kicks, ended", self.kicks),
+            n => write!(
+                f,
+                "{:.0} kicks (mean), {}/{n} at the time limit",
+                self.kicks as f64 / n as f64,
+                self.timed_out
+            ),
+        }
+    }
+}
+
+/// Each row's search work, where it has some (frames written before the columns were added
+/// have none).
+pub fn search_tally_values(frame: &DataFrame) -> Result<Vec<Option<SearchTally>>> {
+    let (Ok(_), Ok(_)) = (
+        frame.column("search_kicks"),
+        frame.column("search_timed_out"),
+    ) else {
+        return Ok(vec![None; frame.height()]);
+    };
+    let kicks = f64_values(frame, "search_kicks")?;
+    let timed_out = f64_values(frame, "search_timed_out")?;
+    Ok(kicks
+        .into_iter()
+        .zip(timed_out)
+        .map(|(k, t)| Some(SearchTally::one(k? as u64, t? != 0.0)))
+        .collect())
+}
+
 /// Each row's peak memory, where it has one; every row's is its run process's in frames
 /// written before `peak_rss_of` was added.
 pub fn peak_memory_values(frame: &DataFrame) -> Result<Vec<Option<PeakMemory>>> {
@@ -362,6 +434,8 @@ pub(crate) mod tests {
             total_value: Some(300.0),
             peak_rss_mib: None,
             peak_rss_of: None,
+            search_kicks: None,
+            search_timed_out: None,
         }
     }
 
@@ -409,5 +483,31 @@ pub(crate) mod tests {
         assert_eq!(a.max(b).to_string(), "≤ 300 MiB (run)");
         let older = frame.drop("peak_rss_of").unwrap();
         assert!(!peak_memory_values(&older).unwrap()[0].unwrap().own);
+    }
+
+    #[test]
+    fn a_searchs_work_reads_back_from_its_frame_and_adds_up_by_group() {
+        let mut cut = row("vlsn", 10, 1, 121.0);
+        (cut.search_kicks, cut.search_timed_out) = (Some(1500), Some(true));
+        let mut ended = row("vlsn", 10, 2, 121.0);
+        (ended.search_kicks, ended.search_timed_out) = (Some(700), Some(false));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.parquet");
+        write_parquet(
+            &mut solve_frame(&[cut, ended, row("greedy", 10, 1, 120.0)]).unwrap(),
+            &path,
+        )
+        .unwrap();
+        let frame = read_parquet(&path).unwrap();
+        let work = search_tally_values(&frame).unwrap();
+        assert_eq!(work[2], None);
+        let (a, b) = (work[0].unwrap(), work[1].unwrap());
+        assert_eq!(a.to_string(), "1500 kicks, time limit");
+        assert_eq!(b.to_string(), "700 kicks, ended");
+        let mut both = a;
+        both.add(b);
+        assert_eq!(both.to_string(), "1100 kicks (mean), 1/2 at the time limit");
+        let older = frame.drop("search_kicks").unwrap();
+        assert_eq!(search_tally_values(&older).unwrap(), vec![None; 3]);
     }
 }

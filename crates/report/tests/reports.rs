@@ -56,6 +56,8 @@ fn solve_row(
         total_value: Some(500.0),
         peak_rss_mib: Some(40.0),
         peak_rss_of: Some("solve".into()),
+        search_kicks: (method == "vlsn").then_some(400),
+        search_timed_out: (method == "vlsn").then_some(true),
     }
 }
 

@@ -35,7 +35,7 @@ fn main() {
         let start = Greedy.solve(&s, 0).unwrap();
         let t = Instant::now();
         let budget = Duration::from_secs_f64(seconds);
-        let found = vlsn::search_chains(&s, &start, budget, kicks, seed, chains);
+        let (found, work) = vlsn::search_chains(&s, &start, budget, kicks, seed, chains);
         let secs = t.elapsed().as_secs_f64();
         assert!(uav_model::check(&s, &found).is_ok());
         if let Some(limit) = env("EXACT_SECONDS") {
@@ -60,9 +60,15 @@ fn main() {
             );
         }
         println!(
-            "{file}: greedy {:.4}  vlsn {:.4} in {secs:.2} s",
+            "{file}: greedy {:.4}  vlsn {:.4} in {secs:.2} s, {} kicks{}",
             total - uav_model::effectiveness(&s, &start),
             total - uav_model::effectiveness(&s, &found),
+            work.kicks,
+            if work.timed_out {
+                ", stopped by the clock"
+            } else {
+                ""
+            },
         );
     }
 }

@@ -34,7 +34,7 @@ pub use method::{
     Base, BuildError, BuildRl, Decoding, Method, NoPolicy, Param, UnknownMethod, classical_names,
 };
 pub use multistart::MultiStartGreedy;
-pub use polish::{Polished, polish, polish_starts};
+pub use polish::{Polished, polish, polish_starts, polish_starts_with_work};
 pub use rsa::{Rsa, random_episode};
 pub use vlsn::Vlsn;
 
@@ -54,6 +54,39 @@ pub trait Solver: Send + Sync {
         seed: u64,
     ) -> Result<(Solution, Option<Bounds>), SolveError> {
         Ok((self.solve(scenario, seed)?, None))
+    }
+
+    /// Solves and says what the method knows of its solve beside the solution: its bounds
+    /// ([`Solver::solve_with_bounds`]) and, for a time-bounded search, the work it did
+    /// ([`SearchWork`]).
+    fn solve_reported(&self, scenario: &Scenario, seed: u64) -> Result<Outcome, SolveError> {
+        let (solution, bounds) = self.solve_with_bounds(scenario, seed)?;
+        Ok(Outcome {
+            solution,
+            bounds,
+            search: None,
+        })
+    }
+
+    /// [`Solver::solve_batch`] with what [`Solver::solve_reported`] says of each solve: one
+    /// batch for a method that [batches](Solver::batches), else each scenario alone.
+    fn solve_batch_reported(
+        &self,
+        scenarios: &[&Scenario],
+        seeds: &[u64],
+    ) -> Result<Vec<Outcome>, SolveError> {
+        if !self.batches() {
+            return scenarios
+                .iter()
+                .zip(seeds)
+                .map(|(s, &seed)| self.solve_reported(s, seed))
+                .collect();
+        }
+        Ok(self
+            .solve_batch(scenarios, seeds)?
+            .into_iter()
+            .map(Outcome::solution)
+            .collect())
     }
 
     /// Whether [`Solver::solve_batch`] solves several scenarios faster than one by one (an
@@ -147,6 +180,57 @@ pub struct Bounds {
     pub patterns: usize,
 }
 
+/// A solution and what its method knows of how it was found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    pub solution: Solution,
+    /// From a method that proves bounds.
+    pub bounds: Option<Bounds>,
+    /// From a time-bounded search (`vlsn`, `+polish`).
+    pub search: Option<SearchWork>,
+}
+
+impl Outcome {
+    /// A solution with nothing more to say of it.
+    pub fn solution(solution: Solution) -> Outcome {
+        Outcome {
+            solution,
+            bounds: None,
+            search: None,
+        }
+    }
+
+    /// The solution of a search that did `work`.
+    pub fn searched(solution: Solution, work: SearchWork) -> Outcome {
+        Outcome {
+            search: Some(work),
+            ..Outcome::solution(solution)
+        }
+    }
+}
+
+/// How much a time-bounded search did: its result depends on the machine's speed exactly
+/// when its time budget stopped it, and the kicks say how much search that budget bought.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct SearchWork {
+    /// Kicks made: perturbations of the best solution, each followed by the descent (of all
+    /// its chains or starts together).
+    pub kicks: u64,
+    /// Whether the time budget ran out before the search ended on its own (no better
+    /// solution for its stale-kick limit, every kick made, or its kick limit reached).
+    pub timed_out: bool,
+}
+
+impl SearchWork {
+    /// The work of two searches together: their kicks, and timed out where either was.
+    pub fn and(self, other: SearchWork) -> SearchWork {
+        SearchWork {
+            kicks: self.kicks + other.kicks,
+            timed_out: self.timed_out || other.timed_out,
+        }
+    }
+}
+
 /// A solver that could not produce a solution.
 #[derive(Debug, thiserror::Error)]
 #[error("{method}: {message}")]
@@ -195,6 +279,8 @@ pub struct Solved {
     pub seconds: f64,
     /// Bounds, from methods that prove them.
     pub bounds: Option<Bounds>,
+    /// A time-bounded search's work.
+    pub search: Option<SearchWork>,
     /// The first constraint the solution breaks, `None` when it is feasible. An infeasible
     /// solution is a solver's bug; it is kept, flagged, so that tables count it.
     pub violation: Option<uav_model::Violation>,
@@ -204,6 +290,19 @@ pub struct Solved {
 }
 
 impl Solved {
+    /// A solve's outcome, checked, with its time and batch size.
+    fn of(scenario: &Scenario, outcome: Outcome, seconds: f64, batch: usize) -> Solved {
+        Solved {
+            effectiveness: uav_model::effectiveness(scenario, &outcome.solution),
+            violation: uav_model::check(scenario, &outcome.solution).err(),
+            solution: outcome.solution,
+            seconds,
+            bounds: outcome.bounds,
+            search: outcome.search,
+            batch,
+        }
+    }
+
     pub fn feasible(&self) -> bool {
         self.violation.is_none()
     }
@@ -217,16 +316,9 @@ pub fn solve_timed(
     seed: u64,
 ) -> Result<Solved, SolveError> {
     let start = std::time::Instant::now();
-    let (solution, bounds) = solver.solve_with_bounds(scenario, seed)?;
+    let outcome = solver.solve_reported(scenario, seed)?;
     let seconds = start.elapsed().as_secs_f64();
-    Ok(Solved {
-        effectiveness: uav_model::effectiveness(scenario, &solution),
-        violation: uav_model::check(scenario, &solution).err(),
-        solution,
-        seconds,
-        bounds,
-        batch: 1,
-    })
+    Ok(Solved::of(scenario, outcome, seconds, 1))
 }
 
 /// Solves `scenarios` with `seeds` as one batch ([`Solver::solve_batch`]) and checks each
@@ -241,19 +333,12 @@ pub fn solve_timed_batch(
         return Ok(vec![solve_timed(solver, scenario, *seed)?]);
     }
     let start = std::time::Instant::now();
-    let solutions = solver.solve_batch(scenarios, seeds)?;
+    let outcomes = solver.solve_batch_reported(scenarios, seeds)?;
     let seconds = start.elapsed().as_secs_f64() / scenarios.len().max(1) as f64;
-    Ok(solutions
+    Ok(outcomes
         .into_iter()
         .zip(scenarios)
-        .map(|(solution, scenario)| Solved {
-            effectiveness: uav_model::effectiveness(scenario, &solution),
-            violation: uav_model::check(scenario, &solution).err(),
-            solution,
-            seconds,
-            bounds: None,
-            batch: scenarios.len(),
-        })
+        .map(|(outcome, scenario)| Solved::of(scenario, outcome, seconds, scenarios.len()))
         .collect())
 }
 

@@ -24,7 +24,7 @@ use rand_chacha::ChaCha8Rng;
 use uav_model::geometry::{after_leg, leg};
 use uav_model::{BUDGET_TOLERANCE_KM, DistanceModel, Scenario, Solution, plan_fits};
 
-use crate::{SolveError, Solver};
+use crate::{Outcome, SearchWork, SolveError, Solver};
 
 /// A method followed by the local search; named `{method}+polish`.
 ///
@@ -43,8 +43,13 @@ impl Solver for Polished {
     }
 
     fn solve(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError> {
+        Ok(self.solve_reported(scenario, seed)?.solution)
+    }
+
+    fn solve_reported(&self, scenario: &Scenario, seed: u64) -> Result<Outcome, SolveError> {
         let starts = self.inner.candidates_batch(&[scenario], &[seed])?;
-        Ok(polish_starts(scenario, &starts[0], self.budget))
+        let (solution, work) = polish_starts_with_work(scenario, &starts[0], self.budget);
+        Ok(Outcome::searched(solution, work))
     }
 
     fn batches(&self) -> bool {
@@ -55,17 +60,32 @@ impl Solver for Polished {
         self.inner.chains()
     }
 
-    /// The inner method's batch, then the local search on each instance's starts.
     fn solve_batch(
         &self,
         scenarios: &[&Scenario],
         seeds: &[u64],
     ) -> Result<Vec<Solution>, SolveError> {
+        Ok(self
+            .solve_batch_reported(scenarios, seeds)?
+            .into_iter()
+            .map(|o| o.solution)
+            .collect())
+    }
+
+    /// The inner method's batch, then the local search on each instance's starts.
+    fn solve_batch_reported(
+        &self,
+        scenarios: &[&Scenario],
+        seeds: &[u64],
+    ) -> Result<Vec<Outcome>, SolveError> {
         let starts = self.inner.candidates_batch(scenarios, seeds)?;
         Ok(scenarios
             .iter()
             .zip(&starts)
-            .map(|(s, starts)| polish_starts(s, starts, self.budget))
+            .map(|(s, starts)| {
+                let (solution, work) = polish_starts_with_work(s, starts, self.budget);
+                Outcome::searched(solution, work)
+            })
             .collect())
     }
 }
@@ -78,19 +98,33 @@ pub const POLISH_STARTS: usize = 16;
 /// `budget`, keeping the best result (ties: the earlier start's). A start the budget has no
 /// time left for is skipped, except the first, which is always searched.
 pub fn polish_starts(s: &Scenario, starts: &[Solution], budget: Duration) -> Solution {
+    polish_starts_with_work(s, starts, budget).0
+}
+
+/// [`polish_starts`], and the work of all its searches together (a start skipped for want of
+/// time counts as a search the clock stopped).
+pub fn polish_starts_with_work(
+    s: &Scenario,
+    starts: &[Solution],
+    budget: Duration,
+) -> (Solution, SearchWork) {
     let deadline = Instant::now() + budget;
     let mut best: Option<(f64, Solution)> = None;
+    let mut work = SearchWork::default();
     for start in starts.iter().take(POLISH_STARTS) {
         if best.is_some() && Instant::now() >= deadline {
+            work.timed_out = true;
             break;
         }
-        let polished = polish_until(s, start, deadline);
+        let (polished, its) = polish_until(s, start, deadline);
+        work = work.and(its);
         let e = uav_model::effectiveness(s, &polished);
         if best.as_ref().is_none_or(|(b, _)| e > *b) {
             best = Some((e, polished));
         }
     }
-    best.map_or_else(|| Solution::new(vec![Vec::new(); s.n_uavs()]), |(_, s)| s)
+    let solution = best.map_or_else(|| Solution::new(vec![Vec::new(); s.n_uavs()]), |(_, s)| s);
+    (solution, work)
 }
 
 /// Improves a feasible solution by local search; returns it unchanged if it is not feasible.
@@ -99,31 +133,38 @@ pub fn polish_starts(s: &Scenario, starts: &[Solution], budget: Duration) -> Sol
 /// targets, from a fixed-seed stream so the result is reproducible) are each followed by
 /// the local search again, and the best solution seen is kept (iterated local search).
 pub fn polish(s: &Scenario, solution: &Solution, budget: Duration) -> Solution {
-    polish_until(s, solution, Instant::now() + budget)
+    polish_until(s, solution, Instant::now() + budget).0
 }
 
-/// [`polish`] until `deadline`.
-fn polish_until(s: &Scenario, solution: &Solution, deadline: Instant) -> Solution {
+/// [`polish`] until `deadline`, and its work: its kicks, and whether the deadline came
+/// before its last kick's descent ended.
+fn polish_until(s: &Scenario, solution: &Solution, deadline: Instant) -> (Solution, SearchWork) {
     if uav_model::check(s, solution).is_err() {
-        return solution.clone();
+        return (solution.clone(), SearchWork::default());
     }
     let mut search = Search::new(s, solution.clone());
     while search.improve_once(deadline) {}
     let mut best = (search.effectiveness(), search.plans.clone());
     let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut kicks = 0;
     for _ in 0..KICKS {
         if Instant::now() >= deadline || s.n_targets() < 2 {
             break;
         }
         let mut kicked = Search::new(s, best.1.clone());
         kicked.kick(&mut rng);
+        kicks += 1;
         while kicked.improve_once(deadline) {}
         let e = kicked.effectiveness();
         if e > best.0 + MIN_GAIN * best.0.max(1.0) {
             best = (e, kicked.plans);
         }
     }
-    best.1
+    let work = SearchWork {
+        kicks,
+        timed_out: Instant::now() >= deadline,
+    };
+    (best.1, work)
 }
 
 /// Perturbations of the iterated local search.
@@ -487,6 +528,24 @@ mod tests {
         let s = generate(&GeneratorConfig::paper(20, 6), 3);
         let start = Rsa.solve(&s, 3).unwrap();
         assert_eq!(polish(&s, &start, Duration::ZERO), start);
+        let starts = [start.clone(), Rsa.solve(&s, 4).unwrap()];
+        let (_, cut) = polish_starts_with_work(&s, &starts, Duration::ZERO);
+        assert_eq!(
+            cut,
+            SearchWork {
+                kicks: 0,
+                timed_out: true
+            }
+        );
+        // With time to spare, every start makes all its kicks.
+        let (_, done) = polish_starts_with_work(&s, &starts, Duration::from_secs(600));
+        assert_eq!(
+            done,
+            SearchWork {
+                kicks: 2 * KICKS as u64,
+                timed_out: false
+            }
+        );
         assert!(
             effectiveness(&s, &polish(&s, &start, Duration::from_secs(10)))
                 > effectiveness(&s, &start)

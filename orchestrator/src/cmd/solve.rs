@@ -13,6 +13,7 @@ use uav_solvers::{
     Bounds, ExactConfig, GaConfig, Method, ProofStatus, Solved, SolverOptions, solve_timed_batch,
 };
 
+use uav_report::frames::SearchTally;
 use uav_report::summary::{format_seconds, mean_std};
 
 #[derive(clap::Args)]
@@ -247,13 +248,16 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             }
             write_solution(&out, &file)?;
             let proof = solved.bounds.as_ref().map(describe).unwrap_or_default();
+            let searched = solved.search.map_or(String::new(), |w| {
+                format!("  [{}]", SearchTally::one(w.kicks, w.timed_out))
+            });
             let batch = if solved.batch > 1 {
                 format!(" (batch of {})", solved.batch)
             } else {
                 String::new()
             };
             println!(
-                "{stem:<24} {name:<14} E = {:>10.4}  surviving = {:>10.4}  B = {:>10.4}  {:>12}{batch}{proof}  -> {}",
+                "{stem:<24} {name:<14} E = {:>10.4}  surviving = {:>10.4}  B = {:>10.4}  {:>12}{batch}{proof}{searched}  -> {}",
                 solved.effectiveness,
                 total_value - solved.effectiveness,
                 solved.effectiveness - swarm_cost(scenario),
@@ -322,6 +326,11 @@ fn solution_file(instance: &str, method: &str, solved: &Solved, batches: bool) -
         extra.insert("status".into(), b.status.as_str().into());
         extra.insert("iterations".into(), b.iterations.into());
         extra.insert("patterns".into(), b.patterns.into());
+    }
+    if let Some(w) = &solved.search {
+        let extra = &mut file.extra;
+        extra.insert("search_kicks".into(), w.kicks.into());
+        extra.insert("search_timed_out".into(), w.timed_out.into());
     }
     file
 }

@@ -16,7 +16,9 @@ use polars::prelude::DataFrame;
 use crate::figures::distinct;
 use crate::figures::lines::Line;
 use crate::figures::loglog::{LogLogFigure, LogLogPanel};
-use crate::frames::{PeakMemory, peak_memory_values, text_values, write_csv};
+use crate::frames::{
+    PeakMemory, SearchTally, peak_memory_values, search_tally_values, text_values, write_csv,
+};
 use crate::report::{Canvas, Frame, Report, Section, figure_body, save_figure};
 use crate::summary::{Summary, format_seconds, summarize, summary_frame, with_gap, with_labels};
 use crate::{ReportError, Result};
@@ -35,18 +37,41 @@ fn pairs(c: &Summary) -> f64 {
     n("uavs") * n("targets")
 }
 
-/// The largest peak memory of each group's rows, keyed by the group's values.
-fn peak_memory(frame: &DataFrame) -> Result<HashMap<Vec<String>, PeakMemory>> {
-    let mut out: HashMap<Vec<String>, PeakMemory> = HashMap::new();
-    let keys: Vec<Vec<String>> = BY
+/// Each row's group: its values of [`BY`].
+fn group_keys(frame: &DataFrame) -> Result<Vec<Vec<String>>> {
+    let columns: Vec<Vec<String>> = BY
         .iter()
         .map(|c| text_values(frame, c))
         .collect::<Result<_>>()?;
-    for (i, peak) in peak_memory_values(frame)?.into_iter().enumerate() {
+    Ok((0..frame.height())
+        .map(|i| columns.iter().map(|k| k[i].clone()).collect())
+        .collect())
+}
+
+/// The largest peak memory of each group's rows, keyed by the group's values.
+fn peak_memory(frame: &DataFrame) -> Result<HashMap<Vec<String>, PeakMemory>> {
+    let mut out: HashMap<Vec<String>, PeakMemory> = HashMap::new();
+    for (key, peak) in group_keys(frame)?
+        .into_iter()
+        .zip(peak_memory_values(frame)?)
+    {
         if let Some(peak) = peak {
-            let key: Vec<String> = keys.iter().map(|k| k[i].clone()).collect();
             let entry = out.entry(key).or_insert(peak);
             *entry = entry.max(peak);
+        }
+    }
+    Ok(out)
+}
+
+/// The search work of each group's rows that have some.
+fn search_work(frame: &DataFrame) -> Result<HashMap<Vec<String>, SearchTally>> {
+    let mut out: HashMap<Vec<String>, SearchTally> = HashMap::new();
+    for (key, work) in group_keys(frame)?
+        .into_iter()
+        .zip(search_tally_values(frame)?)
+    {
+        if let Some(work) = work {
+            out.entry(key).or_default().add(work);
         }
     }
     Ok(out)
@@ -65,6 +90,7 @@ impl Report for Scaling {
         let frame = with_labels(&with_gap(frame)?)?;
         let cells = summarize(&frame, &BY)?;
         let memory = peak_memory(&frame)?;
+        let work = search_work(&frame)?;
         let csv = canvas.dir.join("scaling.csv");
         write_csv(&mut summary_frame(&frame, &BY)?, &csv)?;
         let models = distinct(cells.iter().map(|c| c.get("distance_model").to_string()));
@@ -112,8 +138,8 @@ impl Report for Scaling {
         save_figure(canvas, &figure, "scaling")?;
 
         let mut md = String::from(
-            "| distance model | scale | method | n | time | gap % mean (max) | peak memory |\n\
-             |---|---|---|---|---|---|---|\n",
+            "| distance model | scale | method | n | time | gap % mean (max) | peak memory | search |\n\
+             |---|---|---|---|---|---|---|---|\n",
         );
         for c in &cells {
             let key: Vec<String> = BY.iter().map(|k| c.get(k).to_string()).collect();
@@ -122,9 +148,10 @@ impl Report for Scaling {
                 _ => "-".into(),
             };
             let mib = memory.get(&key).map_or("-".into(), PeakMemory::to_string);
+            let search = work.get(&key).map_or("-".into(), SearchTally::to_string);
             writeln!(
                 md,
-                "| {} | {}x{} | {} | {} | {} | {gap} | {mib} |",
+                "| {} | {}x{} | {} | {} | {} | {gap} | {mib} | {search} |",
                 c.get("distance_model"),
                 c.get("uavs"),
                 c.get("targets"),
@@ -142,7 +169,9 @@ impl Report for Scaling {
              resident memory of a group's solves: the exact solver's own, from a process that \
              ran the solve alone (the libraries it loads count too), the others' \
              marked `≤ ... (run)`, the run's process's when the solve ended, an upper bound \
-             on the solve's own.\n\n{md}",
+             on the solve's own. Search: a time-bounded search's mean kicks per solve (all \
+             its chains' or starts' together) and how many of its solves its time limit \
+             stopped, whose values then depend on the machine's speed.\n\n{md}",
             canvas.source
         );
         std::fs::write(&path, text).map_err(ReportError::io(&path))?;
@@ -217,7 +246,9 @@ mod tests {
             exact.peak_rss_of = Some("solve".into());
             let mut greedy = row("greedy", uavs, seed, 90.0);
             greedy.peak_rss_mib = Some(500.0);
-            rows.extend([exact, greedy, row("vlsn", uavs, seed, 100.995)]);
+            let mut vlsn = row("vlsn", uavs, seed, 100.995);
+            (vlsn.search_kicks, vlsn.search_timed_out) = (Some(100 * seed), Some(seed == 2));
+            rows.extend([exact, greedy, vlsn]);
         }
         let frame = solve_frame(&rows).unwrap();
         let dir = tempfile::tempdir().unwrap();
@@ -236,6 +267,8 @@ mod tests {
         assert!(md.contains("| 20x3 | exact | 1 |"), "{md}");
         assert!(md.contains("| 1280 MiB |"), "{md}");
         assert!(md.contains("| ≤ 500 MiB (run) |"), "{md}");
+        assert!(md.contains("| 200 kicks, time limit |"), "{md}");
+        assert!(md.contains("| 100 kicks, ended |"), "{md}");
         assert!(
             section.versus.contains("closest method is vlsn"),
             "{}",

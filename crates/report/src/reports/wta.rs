@@ -15,7 +15,10 @@ use std::path::Path;
 
 use polars::prelude::DataFrame;
 
-use crate::frames::{PeakMemory, f64_values, peak_memory_values, str_values, write_csv};
+use crate::frames::{
+    PeakMemory, SearchTally, f64_values, peak_memory_values, search_tally_values, str_values,
+    write_csv,
+};
 use crate::report::{Canvas, Frame, Report, Section};
 use crate::summary::format_seconds;
 use crate::{ReportError, Result};
@@ -74,13 +77,25 @@ struct ExactCell {
     mib: Option<PeakMemory>,
 }
 
+/// A line of `wta.csv`.
+struct CsvRow {
+    instance: String,
+    method: String,
+    /// Surviving value, and the exact solver's lower bound on it.
+    value: f64,
+    lower: Option<f64>,
+    seconds: f64,
+    status: String,
+    work: Option<SearchTally>,
+}
+
 /// One instance of the run.
 #[derive(Default)]
 struct Instance {
     published: Option<Published>,
     exact: Option<ExactCell>,
-    /// Every other method: surviving value and seconds.
-    others: BTreeMap<String, (f64, f64)>,
+    /// Every other method: surviving value, seconds, and a search's work.
+    others: BTreeMap<String, (f64, f64, Option<SearchTally>)>,
 }
 
 impl Report for Wta {
@@ -108,6 +123,7 @@ impl Report for Wta {
         let status = str_values(frame, "status")?;
         let seconds = f64_values(frame, "seconds")?;
         let memory = peak_memory_values(frame)?;
+        let work = search_tally_values(frame)?;
         let mut instances: BTreeMap<String, Instance> = BTreeMap::new();
         let mut tables: BTreeMap<String, BTreeMap<String, Published>> = BTreeMap::new();
         for r in 0..files.len() {
@@ -139,7 +155,8 @@ impl Report for Wta {
                     mib: memory[r],
                 });
             } else {
-                inst.others.insert(methods[r].clone(), (total - e, secs));
+                inst.others
+                    .insert(methods[r].clone(), (total - e, secs, work[r]));
             }
         }
         if instances.is_empty() {
@@ -167,7 +184,7 @@ impl Report for Wta {
         md.push('\n');
         md.push_str(&sep);
         md.push('\n');
-        let mut csv_rows: Vec<(String, String, f64, Option<f64>, f64, String)> = Vec::new();
+        let mut csv_rows: Vec<CsvRow> = Vec::new();
         let mut worst: Option<(f64, String, String)> = None;
         for (name, inst) in &instances {
             let p = inst.published.as_ref();
@@ -197,32 +214,42 @@ impl Report for Wta {
                         x.mib.map_or("-".into(), |m| m.to_string())
                     )
                     .expect("string");
-                    csv_rows.push((
-                        name.clone(),
-                        "exact".into(),
-                        x.value,
-                        x.lower,
-                        x.seconds,
-                        x.status.clone(),
-                    ));
+                    csv_rows.push(CsvRow {
+                        instance: name.clone(),
+                        method: "exact".into(),
+                        value: x.value,
+                        lower: x.lower,
+                        seconds: x.seconds,
+                        status: x.status.clone(),
+                        work: None,
+                    });
                 }
                 None => md.push_str(" - | - | - | - | - | - |"),
             }
             for m in &others {
                 match inst.others.get(m) {
-                    Some(&(value, secs)) => {
+                    Some(&(value, secs, work)) => {
                         let vs = known.map(|k| (value - k) / k.max(1e-12) * 100.0);
                         if let Some(v) = vs.filter(|&v| worst.as_ref().is_none_or(|w| v > w.0)) {
                             worst = Some((v, m.clone(), name.clone()));
                         }
+                        let searched = work.map_or(String::new(), |w| format!(" ({w})"));
                         write!(
                             md,
-                            " {value:.4} | {} | {} |",
+                            " {value:.4} | {} | {}{searched} |",
                             vs.map_or("-".into(), |v| format!("{v:+.3}%")),
                             format_seconds(secs)
                         )
                         .expect("string");
-                        csv_rows.push((name.clone(), m.clone(), value, None, secs, String::new()));
+                        csv_rows.push(CsvRow {
+                            instance: name.clone(),
+                            method: m.clone(),
+                            value,
+                            lower: None,
+                            seconds: secs,
+                            status: String::new(),
+                            work,
+                        });
                     }
                     None => md.push_str(" - | - | - |"),
                 }
@@ -231,12 +258,17 @@ impl Report for Wta {
         }
         let csv = canvas.dir.join("wta.csv");
         let mut table = polars::df!(
-            "instance" => csv_rows.iter().map(|r| r.0.clone()).collect::<Vec<_>>(),
-            "method" => csv_rows.iter().map(|r| r.1.clone()).collect::<Vec<_>>(),
-            "surviving_value" => csv_rows.iter().map(|r| r.2).collect::<Vec<_>>(),
-            "lower_bound" => csv_rows.iter().map(|r| r.3).collect::<Vec<_>>(),
-            "seconds" => csv_rows.iter().map(|r| r.4).collect::<Vec<_>>(),
-            "status" => csv_rows.iter().map(|r| r.5.clone()).collect::<Vec<_>>(),
+            "instance" => csv_rows.iter().map(|r| r.instance.clone()).collect::<Vec<_>>(),
+            "method" => csv_rows.iter().map(|r| r.method.clone()).collect::<Vec<_>>(),
+            "surviving_value" => csv_rows.iter().map(|r| r.value).collect::<Vec<_>>(),
+            "lower_bound" => csv_rows.iter().map(|r| r.lower).collect::<Vec<_>>(),
+            "seconds" => csv_rows.iter().map(|r| r.seconds).collect::<Vec<_>>(),
+            "status" => csv_rows.iter().map(|r| r.status.clone()).collect::<Vec<_>>(),
+            "search_kicks" => csv_rows.iter().map(|r| r.work.map(|w| w.kicks)).collect::<Vec<_>>(),
+            "search_timed_out" => csv_rows
+                .iter()
+                .map(|r| r.work.map(|w| w.timed_out > 0))
+                .collect::<Vec<_>>(),
         )?;
         write_csv(&mut table, &csv)?;
         let path = canvas.dir.join("wta.md");
@@ -246,7 +278,10 @@ impl Report for Wta {
              the published `results.csv` beside the instance files (CPLEX 12.10, one thread, \
              7200 s). Peak memory: the exact solve's own, from a process that ran it alone \
              (the libraries it loads count too); `≤ ... (run)` where it shared the run's \
-             process, an upper bound on its own.\n\n{md}",
+             process, an upper bound on its own. A time-bounded search's time is followed \
+             by its kicks (all its chains' or starts' together) and whether its time limit \
+             stopped it (its value then depends on the machine's speed) or it ended on its \
+             own.\n\n{md}",
             canvas.source
         );
         std::fs::write(&path, text).map_err(ReportError::io(&path))?;

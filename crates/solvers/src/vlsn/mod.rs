@@ -46,7 +46,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uav_model::{Scenario, Solution};
 
-use crate::{Greedy, SolveError, Solver};
+use crate::{Greedy, Outcome, SearchWork, SolveError, Solver};
 use lists::Lists;
 use reach::Reach;
 use state::{State, Tables};
@@ -81,15 +81,14 @@ impl Solver for Vlsn {
     }
 
     fn solve(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError> {
+        Ok(self.solve_reported(scenario, seed)?.solution)
+    }
+
+    fn solve_reported(&self, scenario: &Scenario, seed: u64) -> Result<Outcome, SolveError> {
         let start = Greedy.solve(scenario, seed)?;
-        Ok(search_chains(
-            scenario,
-            &start,
-            self.budget,
-            None,
-            seed,
-            self.chains,
-        ))
+        let (solution, work) =
+            search_chains(scenario, &start, self.budget, None, seed, self.chains);
+        Ok(Outcome::searched(solution, work))
     }
 
     fn chains(&self) -> Option<usize> {
@@ -100,7 +99,8 @@ impl Solver for Vlsn {
 /// [`search_kicks`] as `chains` independent searches at once, each on a thread of its own,
 /// from the same `start` with kicks of its own seed (the first chain's is `seed`, so one
 /// chain is [`search_kicks`]); the best solution is kept (ties: the earlier chain's). The
-/// same seed, kick limit and chain count give the same solution.
+/// same seed, kick limit and chain count give the same solution. The work is all chains'
+/// together.
 ///
 /// The search's progress is luck: its large steps come from rare kicks, at about the same
 /// rate all along (on random 250x500 and 350x700 instances with mu = 3, the better of two
@@ -114,28 +114,31 @@ pub fn search_chains(
     max_kicks: Option<usize>,
     seed: u64,
     chains: usize,
-) -> Solution {
+) -> (Solution, SearchWork) {
     if chains <= 1 {
-        return search_kicks(s, start, budget, max_kicks, seed);
+        return search_with_work(s, start, budget, max_kicks, seed);
     }
     std::thread::scope(|scope| {
         let others: Vec<_> = (1..chains)
             .map(|c| {
-                scope.spawn(move || search_kicks(s, start, budget, max_kicks, chain_seed(seed, c)))
+                scope.spawn(move || {
+                    search_with_work(s, start, budget, max_kicks, chain_seed(seed, c))
+                })
             })
             .collect();
-        let mut best = search_kicks(s, start, budget, max_kicks, seed);
+        let (mut best, mut work) = search_with_work(s, start, budget, max_kicks, seed);
         let mut best_e = uav_model::effectiveness(s, &best);
         for chain in others {
-            let found = chain
+            let (found, its) = chain
                 .join()
                 .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            work = work.and(its);
             let e = uav_model::effectiveness(s, &found);
             if e > best_e {
                 (best, best_e) = (found, e);
             }
         }
-        best
+        (best, work)
     })
 }
 
@@ -159,8 +162,19 @@ pub fn search_kicks(
     max_kicks: Option<usize>,
     seed: u64,
 ) -> Solution {
+    search_with_work(s, start, budget, max_kicks, seed).0
+}
+
+/// [`search_kicks`], and the work it did: its kicks, and whether its clock stopped it.
+pub fn search_with_work(
+    s: &Scenario,
+    start: &Solution,
+    budget: Duration,
+    max_kicks: Option<usize>,
+    seed: u64,
+) -> (Solution, SearchWork) {
     if uav_model::check(s, start).is_err() {
-        return start.clone();
+        return (start.clone(), SearchWork::default());
     }
     let deadline = Instant::now() + budget;
     let tables = Tables::new(s);
@@ -186,9 +200,12 @@ pub fn search_kicks(
     let (mut stale, mut kicks, mut restarts) = (0, 0, 0);
     // The best solution of every restart; `best` is the current restart's.
     let mut record = best.clone();
+    // Whether the search ended on its own: its last restart went stale.
+    let mut converged = false;
     while Instant::now() < deadline && max_kicks.is_none_or(|m| kicks < m) {
         if stale == stale_limit {
             if restarts == RESTARTS {
+                converged = true;
                 break;
             }
             // A restart: a large share of the attacks go elsewhere, then the descent.
@@ -233,7 +250,11 @@ pub fn search_kicks(
     if best.surviving() < record.surviving() {
         record = best;
     }
-    record.solution()
+    let work = SearchWork {
+        kicks: kicks as u64,
+        timed_out: !converged && Instant::now() >= deadline,
+    };
+    (record.solution(), work)
 }
 
 /// What every cycle search of one run shares: the flight checks kept across graphs, the

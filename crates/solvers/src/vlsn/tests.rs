@@ -59,9 +59,42 @@ fn chains_are_reproducible_and_never_worse_than_the_single_search() {
     let start = Greedy.solve(&s, 0).unwrap();
     let budget = Duration::from_secs(600);
     let single = search_kicks(&s, &start, budget, Some(60), 3);
-    let chains = search_chains(&s, &start, budget, Some(60), 3, 3);
+    let (chains, work) = search_chains(&s, &start, budget, Some(60), 3, 3);
+    // Three chains of 60 kicks, each stopped by its kick limit, not by the clock.
+    assert_eq!(
+        work,
+        SearchWork {
+            kicks: 180,
+            timed_out: false
+        }
+    );
     assert!(check(&s, &chains).is_ok());
     assert!(effectiveness(&s, &chains) >= effectiveness(&s, &single));
-    assert_eq!(chains, search_chains(&s, &start, budget, Some(60), 3, 3));
-    assert_eq!(single, search_chains(&s, &start, budget, Some(60), 3, 1));
+    assert_eq!(chains, search_chains(&s, &start, budget, Some(60), 3, 3).0);
+    assert_eq!(single, search_chains(&s, &start, budget, Some(60), 3, 1).0);
+}
+
+/// The work a search reports: one that runs out of kicks to try ends on its own, past every
+/// restart's stale-kick limit; one with no time left is stopped by its clock before any kick.
+#[test]
+fn the_search_says_how_much_it_did_and_whether_its_clock_stopped_it() {
+    let s = generate(&GeneratorConfig::paper(5, 3), 2);
+    let start = Greedy.solve(&s, 0).unwrap();
+    let slots: usize = s.uavs.iter().map(|u| u.attacks as usize).sum();
+    let stale_limit = (STALE_KICKS_PER_SLOT * slots).max(MIN_STALE_KICKS) as u64;
+    let (_, done) = search_with_work(&s, &start, Duration::from_secs(600), None, 1);
+    assert!(!done.timed_out);
+    assert!(
+        done.kicks >= (RESTARTS as u64 + 1) * stale_limit,
+        "{done:?}"
+    );
+    let (same, cut) = search_with_work(&s, &start, Duration::ZERO, None, 1);
+    assert_eq!(
+        cut,
+        SearchWork {
+            kicks: 0,
+            timed_out: true
+        }
+    );
+    assert!(check(&s, &same).is_ok());
 }

@@ -97,6 +97,8 @@ fn row(job: &SolveJob, scenario: &Scenario, solved: Solved) -> SolveRow {
         total_value: Some(scenario.targets.iter().map(|t| t.value).sum()),
         peak_rss_mib: peak_rss_mib(),
         peak_rss_of: Some(PEAK_OF_RUN.into()),
+        search_kicks: solved.search.map(|w| w.kicks),
+        search_timed_out: solved.search.map(|w| w.timed_out),
         status: solved
             .bounds
             .as_ref()
