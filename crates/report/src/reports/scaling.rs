@@ -48,30 +48,21 @@ fn group_keys(frame: &DataFrame) -> Result<Vec<Vec<String>>> {
         .collect())
 }
 
-/// The largest peak memory of each group's rows, keyed by the group's values.
-fn peak_memory(frame: &DataFrame) -> Result<HashMap<Vec<String>, PeakMemory>> {
-    let mut out: HashMap<Vec<String>, PeakMemory> = HashMap::new();
-    for (key, peak) in group_keys(frame)?
-        .into_iter()
-        .zip(peak_memory_values(frame)?)
-    {
-        if let Some(peak) = peak {
-            let entry = out.entry(key).or_insert(peak);
-            *entry = entry.max(peak);
-        }
-    }
-    Ok(out)
-}
-
-/// The search work of each group's rows that have some.
-fn search_work(frame: &DataFrame) -> Result<HashMap<Vec<String>, SearchTally>> {
-    let mut out: HashMap<Vec<String>, SearchTally> = HashMap::new();
-    for (key, work) in group_keys(frame)?
-        .into_iter()
-        .zip(search_tally_values(frame)?)
-    {
-        if let Some(work) = work {
-            out.entry(key).or_default().add(work);
+/// Each group's values merged, keyed by the group's values of [`BY`]; rows without a value
+/// are left out.
+fn by_group<T>(
+    frame: &DataFrame,
+    values: Vec<Option<T>>,
+    merge: impl Fn(&mut T, T),
+) -> Result<HashMap<Vec<String>, T>> {
+    let mut out: HashMap<Vec<String>, T> = HashMap::new();
+    for (key, value) in group_keys(frame)?.into_iter().zip(values) {
+        let Some(value) = value else { continue };
+        match out.entry(key) {
+            std::collections::hash_map::Entry::Occupied(mut e) => merge(e.get_mut(), value),
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(value);
+            }
         }
     }
     Ok(out)
@@ -89,8 +80,9 @@ impl Report for Scaling {
     fn draw(&self, canvas: &mut Canvas, frame: &DataFrame) -> Result<Section> {
         let frame = with_labels(&with_gap(frame)?)?;
         let cells = summarize(&frame, &BY)?;
-        let memory = peak_memory(&frame)?;
-        let work = search_work(&frame)?;
+        // The largest peak memory of each group, and its searches' work together.
+        let memory = by_group(&frame, peak_memory_values(&frame)?, |m, p| *m = m.max(p))?;
+        let work = by_group(&frame, search_tally_values(&frame)?, SearchTally::add)?;
         let csv = canvas.dir.join("scaling.csv");
         write_csv(&mut summary_frame(&frame, &BY)?, &csv)?;
         let models = distinct(cells.iter().map(|c| c.get("distance_model").to_string()));
