@@ -55,8 +55,10 @@ impl HoldsRecord for Held {
     fn record(&self) -> Record<'_> {
         match &self.0 {
             Episode::Local(ep) => ep.record(),
-            Episode::Remote(h, words) => Record::from_compact(h.shape(), h.steps as usize, words)
-                .expect("a remote episode's words are checked when it arrives"),
+            // Checked once, as it arrived (`uav_remote::wire::decode_episode`).
+            Episode::Remote(h, words) => {
+                Record::from_checked_compact(h.shape(), h.steps as usize, words)
+            }
         }
     }
 }

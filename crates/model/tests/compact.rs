@@ -180,6 +180,8 @@ proptest! {
         let words = buf.record().compact();
         prop_assert!(words.len() <= compact::max_words(shape, steps));
         same_reads(&buf.record(), &Record::from_compact(shape, steps, &words).unwrap());
+        // Words accepted once read the same through the view that does not check again.
+        same_reads(&buf.record(), &Record::from_checked_compact(shape, steps, &words));
         let cut = &words[..cut % (words.len() + 1)];
         if let Ok(rec) = Record::from_compact(shape, steps, cut) {
             states(&rec);

@@ -103,7 +103,7 @@ pub fn frame_episode(h: &EpisodeHeader, payload: &[u64]) -> Vec<u8> {
 pub type Decoded = Result<(EpisodeHeader, PooledWords), Malformed>;
 
 /// An episode's header and its record's compact words, in a buffer of `pool` (read them
-/// with [`Record::from_compact`]). Checked: the shape holds at most `max_words` words (the
+/// with [`Record::from_checked_compact`]: they are checked here). Checked: the shape holds at most `max_words` words (the
 /// run's largest record, so a small message cannot make the learner allocate for a large
 /// one), the steps fit the cap, the checksum matches, and the words are ones that
 /// [`encode_episode`] could have written.

@@ -146,6 +146,11 @@ pub fn max_words(shape: RecordShape, steps: usize) -> usize {
     (per.sections(steps).features + first + later).div_ceil(2)
 }
 
+/// Where the sections of a compact record of `shape` with `steps` played start.
+pub(super) fn sections(shape: RecordShape, steps: usize) -> Sections {
+    PerStep::of(shape).sections(steps)
+}
+
 /// Checks that `words` is a compact record of `shape` with `steps` played, as
 /// `Record::compact` writes one: every length, every step's changed indices ascending and
 /// in range, and every action -1 (the rollout is over) or a pair its step's mask allows.

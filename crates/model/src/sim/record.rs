@@ -166,6 +166,16 @@ impl<'a> Record<'a> {
         ))
     }
 
+    /// [`Record::from_compact`] of words that it accepted before, without checking them
+    /// again: a learner checks a remote episode once, as it arrives, then reads it at each
+    /// update. Words it never accepted may read as garbage or panic (a slice out of range),
+    /// never worse; debug builds check them anyway.
+    pub fn from_checked_compact(shape: RecordShape, steps: usize, words: &'a [u64]) -> Self {
+        debug_assert!(compact::check(shape, steps, words).is_ok());
+        let sections = compact::sections(shape, steps);
+        Record::with_form(shape, steps, Form::Compact(words, sections))
+    }
+
     /// The record in compact form ([`super::compact`]): only its played steps, each step's
     /// features as the words that changed since the step before.
     pub fn compact(&self) -> Vec<u64> {

@@ -73,7 +73,8 @@ struct TransportArgs {
     /// `samples_per_instance`, 8 in the committed training files).
     #[arg(long, default_value_t = 1)]
     rollouts: usize,
-    /// Episodes sent per scale and path.
+    /// Episodes sent per scale and path (fewer for large records; the Zenoh rows send at
+    /// least 512 MiB of compact records, for a steady state).
     #[arg(long, default_value_t = 2000)]
     episodes: usize,
     /// Also write the table here as CSV.
@@ -247,6 +248,19 @@ fn over_socket(rec: &RecordBuf, n: usize, integrity: bool) -> anyhow::Result<Mea
     })
 }
 
+/// Bytes a Zenoh row carries at the least.
+const ZENOH_WIRE_BYTES: usize = 512 << 20;
+
+/// Episodes a Zenoh row sends: `n`, or as many as carry [`ZENOH_WIRE_BYTES`] in their
+/// compact form if that is more. A Zenoh row is a throughput in the steady state, which its
+/// first messages are not (the TCP window opens, and Zenoh and the receiver's pool take
+/// their buffers). With the other paths' count, 500 episodes at 50x10 (2.2 MB whole, about
+/// 94 kB compact), a row lasted about 50 ms.
+fn zenoh_episodes(rec: &RecordBuf, n: usize) -> usize {
+    let wire = rec.record().compact().len() * 8;
+    n.max(ZENOH_WIRE_BYTES / wire.max(1))
+}
+
 fn transport(a: TransportArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.rollouts >= 1, "--rollouts {}: at least 1", a.rollouts);
     let mut rows = vec![
@@ -264,6 +278,7 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
         let record_bytes = (rec.shape.words() * 8) as f64;
         // Large records: fewer of them, so each path runs a second or more.
         let n = (a.episodes * 30_000 / (rec.shape.words() * 8).max(1)).clamp(500, a.episodes);
+        let n_zenoh = zenoh_episodes(&rec, n);
         let mb = record_bytes / 1e6;
         for (mode, integrity) in [("transport", false), ("with-checksum", true)] {
             let mut paths = vec![
@@ -272,11 +287,11 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
             ];
             // Zenoh's episodes always carry their checksum, as the remote workers send them.
             if integrity {
-                paths.push(("zenoh-tcp-loopback", over_zenoh::loopback(&rec, n)?));
+                paths.push(("zenoh-tcp-loopback", over_zenoh::loopback(&rec, n_zenoh)?));
                 if a.namespaces {
                     paths.push((
                         "zenoh-tcp-namespaces",
-                        over_zenoh::across_namespaces(s, a.rollouts, n)?,
+                        over_zenoh::across_namespaces(s, a.rollouts, n_zenoh)?,
                     ));
                 }
             }
@@ -309,7 +324,9 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
 
 /// What a held episode costs the learner when it learns from it: every step's state copied
 /// into a batch (`uav_policy::learn::stack_states`), from the record whole, as a local one
-/// lies in shared memory, and from its compact form, as a remote one is held.
+/// lies in shared memory, and from its compact form, as a remote one is held. Each read
+/// takes the view the learner takes at each update; a compact record's words were checked
+/// once, as they arrived (the Zenoh rows count that).
 fn read_states(scales: &[String], rollouts: usize) -> anyhow::Result<()> {
     println!();
     println!("| scale | record | µs / episode, states into a batch |");
@@ -318,14 +335,19 @@ fn read_states(scales: &[String], rollouts: usize) -> anyhow::Result<()> {
         let (u, v) = parse_scale(s).with_context(|| format!("--scales: `{s}`"))?;
         let rec = episode(u, v, rollouts, 1);
         let words = rec.record().compact();
-        let compact = uav_model::sim::Record::from_compact(rec.shape, rec.steps, &words)?;
-        let n = (200_000_000 / (rec.shape.words() * 8)).clamp(20, 20_000);
-        for (form, record) in [("whole", rec.record()), ("compact", compact)] {
+        uav_model::sim::Record::from_compact(rec.shape, rec.steps, &words)?;
+        let n = (2_000_000_000 / (rec.shape.words() * 8)).clamp(200, 200_000);
+        for form in ["whole", "compact"] {
             let (mut xs, mut ms) = (Vec::new(), Vec::new());
             let start = Instant::now();
             for _ in 0..n {
                 xs.clear();
                 ms.clear();
+                // The view the learner takes of a held episode at each update.
+                let record = match form {
+                    "whole" => rec.record(),
+                    _ => uav_model::sim::Record::from_checked_compact(rec.shape, rec.steps, &words),
+                };
                 record.states(|_, f, m| {
                     xs.extend_from_slice(f);
                     ms.extend_from_slice(m);
