@@ -123,10 +123,14 @@ fn words_that_compact_could_not_have_written_are_refused() {
         n_targets: 2,
     };
     let words = played(shape, 3, 1).record().compact();
-    // The layout: E (2 R), three [steps, R] rows, a mask word a step, step 0's features,
-    // then step 1's change count.
-    let (r, steps, features) = (2, 3, 2 * 3 * 2 * FEATURES);
-    let at = 2 * r + 3 * steps * r + steps + features;
+    // The layout: E (2 R), three [steps, R] rows, a mask word a step, rollout 0's step-0
+    // features, step 0's changes from them (count, indices, values), then step 1's count.
+    let (r, steps, block) = (2, 3, 3 * 2 * FEATURES);
+    let features = r * block;
+    let at0 = 2 * r + 3 * steps * r + steps + block;
+    let k0 = halves(&words)[at0] as usize;
+    assert_eq!(k0, block, "rollout 1 starts from other (random) features");
+    let at = at0 + 1 + 2 * k0;
     let set = |i: usize, v: u32| {
         let mut h = halves(&words).to_vec();
         h[i] = v;
@@ -136,6 +140,8 @@ fn words_that_compact_could_not_have_written_are_refused() {
     assert!(k >= 2, "step 1 changes at least two words");
     let first = halves(&words)[at + 1];
     for bad in [
+        // Step 0 changing a word of rollout 0, which it holds whole.
+        set(at0 + 1, block as u32 - 1),
         words[..words.len() - 1].to_vec(),
         [words.clone(), vec![0]].concat(),
         set(at, 1000),

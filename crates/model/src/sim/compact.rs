@@ -5,15 +5,18 @@
 //! it ([`Record::states`](super::Record::states)).
 //!
 //! A whole record is sized for the most steps any rollout could take, and from one step to
-//! the next only the acting UAV's and the struck target's features change. The compact
-//! form keeps, as 32-bit words, for the `steps` played steps only:
+//! the next only the acting UAV's and the struck target's features change. The R rollouts
+//! of a task start from the same state, so step 0 is one rollout's features and what the
+//! others' differ by (nothing, unless the record says otherwise). The compact form keeps,
+//! as 32-bit words, for the `steps` played steps only:
 //!
 //! | part | words |
 //! |---|---|
 //! | the rollouts' E | `2 R` (f64) |
 //! | actions, rewards, log-probabilities | `steps * R` each |
 //! | the masks, one bit per pair (1 = feasible) | `ceil(R * N_U * N_V / 32)` per step |
-//! | step 0's features | `R * N_U * N_V * 12` |
+//! | step 0's features of rollout 0 | `N_U * N_V * 12` |
+//! | step 0's features | `k`, then the `k` indices (ascending, past rollout 0's) of the feature words that differ from rollout 0's repeated for each rollout, then their `k` values |
 //! | each later step's features | `k`, then the `k` indices (ascending) of the feature words that differ from the step before, then their `k` new values |
 //!
 //! padded with a zero to whole 64-bit words. The words lie in the machine's order (the
@@ -45,6 +48,8 @@ struct PerStep {
     rollout_pairs: usize,
     pairs: usize,
     features: usize,
+    /// Feature words of one rollout.
+    block: usize,
     mask_words: usize,
 }
 
@@ -56,6 +61,7 @@ impl PerStep {
             rollout_pairs: shape.pairs(),
             pairs,
             features: pairs * FEATURES,
+            block: shape.pairs() * FEATURES,
             mask_words: pairs.div_ceil(32),
         }
     }
@@ -105,23 +111,25 @@ pub(super) fn encode(
         }));
         let step: &[u32] = bytemuck::cast_slice(f);
         if t == 0 {
-            features.extend_from_slice(step);
-        } else {
-            let at = features.len();
-            features.push(0);
-            // Blocks of 16 compared at once; only a block that differs is scanned.
-            for (b, (x, y)) in step.chunks(16).zip(last.chunks(16)).enumerate() {
-                if x != y {
-                    let changed = (0..x.len()).filter(|&i| x[i] != y[i]);
-                    features.extend(changed.map(|i| (b * 16 + i) as u32));
-                }
+            // Step 0 is rollout 0's block, then its changes from that block repeated.
+            let block = &step[..per.block];
+            features.extend_from_slice(block);
+            last = block.repeat(per.rows);
+        }
+        let at = features.len();
+        features.push(0);
+        // Blocks of 16 compared at once; only a block that differs is scanned.
+        for (b, (x, y)) in step.chunks(16).zip(last.chunks(16)).enumerate() {
+            if x != y {
+                let changed = (0..x.len()).filter(|&i| x[i] != y[i]);
+                features.extend(changed.map(|i| (b * 16 + i) as u32));
             }
-            let k = features.len() - at - 1;
-            features[at] = k as u32;
-            for n in at + 1..at + 1 + k {
-                let i = features[n] as usize;
-                features.push(step[i]);
-            }
+        }
+        let k = features.len() - at - 1;
+        features[at] = k as u32;
+        for n in at + 1..at + 1 + k {
+            let i = features[n] as usize;
+            features.push(step[i]);
         }
         last.clear();
         last.extend_from_slice(step);
@@ -142,7 +150,11 @@ pub(super) fn encode(
 pub fn max_words(shape: RecordShape, steps: usize) -> usize {
     let per = PerStep::of(shape);
     let later = steps.saturating_sub(1) * (1 + 2 * per.features);
-    let first = if steps == 0 { 0 } else { per.features };
+    let first = if steps == 0 {
+        0
+    } else {
+        per.block + 1 + 2 * (per.features - per.block)
+    };
     (per.sections(steps).features + first + later).div_ceil(2)
 }
 
@@ -165,20 +177,21 @@ pub(super) fn check(
     let short = || CompactError(format!("{} words for {steps} steps of {shape:?}", w.len()));
     let mut at = sections.features;
     for t in 0..steps {
-        if t == 0 {
-            at += per.features;
-            continue;
-        }
+        // Step 0 changes only the rollouts past rollout 0, whose block it holds whole.
+        let first = if t == 0 { per.block } else { 0 };
+        at += first;
         let k = *w.get(at).ok_or_else(short)? as usize;
-        if k > per.features {
+        if k > per.features - first {
             return Err(CompactError(format!(
                 "{k} changed features in a step of {}",
-                per.features
+                per.features - first
             )));
         }
         let index = w.get(at + 1..at + 1 + k).ok_or_else(short)?;
         let ascending = index.windows(2).all(|p| p[0] < p[1]);
-        if !ascending || index.last().is_some_and(|&i| i as usize >= per.features) {
+        let in_range = index.first().is_none_or(|&i| i as usize >= first)
+            && index.last().is_none_or(|&i| (i as usize) < per.features);
+        if !ascending || !in_range {
             return Err(CompactError(format!(
                 "step {t}'s changed indices are out of order or range"
             )));
@@ -257,16 +270,18 @@ impl<'a> Read<'a> {
         let mut at = self.sections.features;
         for t in 0..self.steps {
             if t == 0 {
-                features.copy_from_slice(&w[at..at + n]);
-                at += n;
-            } else {
-                let k = w[at] as usize;
-                let (index, value) = (&w[at + 1..at + 1 + k], &w[at + 1 + k..at + 1 + 2 * k]);
-                for (&i, &v) in index.iter().zip(value) {
-                    features[i as usize] = v;
+                let block = &w[at..at + self.per.block];
+                for rollout in features.chunks_exact_mut(self.per.block) {
+                    rollout.copy_from_slice(block);
                 }
-                at += 1 + 2 * k;
+                at += self.per.block;
             }
+            let k = w[at] as usize;
+            let (index, value) = (&w[at + 1..at + 1 + k], &w[at + 1 + k..at + 1 + 2 * k]);
+            for (&i, &v) in index.iter().zip(value) {
+                features[i as usize] = v;
+            }
+            at += 1 + 2 * k;
             let bits = &w[self.sections.masks + t * self.per.mask_words..];
             for (m, &b) in mask.chunks_mut(32).zip(bits) {
                 for (j, dst) in m.iter_mut().enumerate() {
