@@ -224,6 +224,14 @@ pub(super) fn check(
     Ok(sections)
 }
 
+/// The 8 bits of `byte`, one to a byte (0 or 1), lowest first: the product copies the byte
+/// into all 8, the mask keeps bit j in byte j, and adding 0x7f to a byte sets its top bit
+/// exactly when its bit was set (no byte carries into the next).
+fn spread(byte: u8) -> [u8; 8] {
+    let x = (byte as u64).wrapping_mul(0x0101_0101_0101_0101) & 0x8040_2010_0804_0201;
+    (((x + 0x7f7f_7f7f_7f7f_7f7f) >> 7) & 0x0101_0101_0101_0101).to_le_bytes()
+}
+
 /// A compact record's sections, for a record's readers.
 pub(super) struct Read<'a> {
     words: &'a [u32],
@@ -264,16 +272,14 @@ impl<'a> Read<'a> {
 
     /// Visits each played step's features and masks, expanded into buffers of one step.
     pub(super) fn states(&self, mut visit: impl FnMut(usize, &[f32], &[u8])) {
-        let (n, w) = (self.per.features, self.words);
-        let mut features = vec![0u32; n];
+        let w = self.words;
+        let mut features = Vec::with_capacity(self.per.features);
         let mut mask = vec![0u8; self.per.pairs];
         let mut at = self.sections.features;
         for t in 0..self.steps {
             if t == 0 {
                 let block = &w[at..at + self.per.block];
-                for rollout in features.chunks_exact_mut(self.per.block) {
-                    rollout.copy_from_slice(block);
-                }
+                (0..self.per.rows).for_each(|_| features.extend_from_slice(block));
                 at += self.per.block;
             }
             let k = w[at] as usize;
@@ -284,11 +290,22 @@ impl<'a> Read<'a> {
             at += 1 + 2 * k;
             let bits = &w[self.sections.masks + t * self.per.mask_words..];
             for (m, &b) in mask.chunks_mut(32).zip(bits) {
-                for (j, dst) in m.iter_mut().enumerate() {
-                    *dst = (b >> j & 1) as u8;
+                for (dst, byte) in m.chunks_mut(8).zip(b.to_le_bytes()) {
+                    dst.copy_from_slice(&spread(byte)[..dst.len()]);
                 }
             }
             visit(t, bytemuck::cast_slice(&features), &mask);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn spread_puts_each_bit_in_its_own_byte() {
+        for byte in 0..=255u8 {
+            let want: Vec<u8> = (0..8).map(|j| byte >> j & 1).collect();
+            assert_eq!(super::spread(byte)[..], want[..], "{byte:#010b}");
         }
     }
 }
