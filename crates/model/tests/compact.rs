@@ -98,9 +98,13 @@ fn a_record_whose_every_feature_changes_every_step_takes_the_most_words() {
     };
     let mut buf = RecordBuf::new(shape);
     let mut w = buf.writer();
+    // Random bits: every word of the residual the compact form keeps (a pair's UAV's and
+    // target's own features XORed with their first pair's) differs from the step before's,
+    // and rollout 1's from rollout 0's.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     for t in 0..4 {
-        for (i, x) in w.features_mut(t).iter_mut().enumerate() {
-            *x = (t * 1000 + i) as f32;
+        for x in w.features_mut(t).iter_mut() {
+            *x = f32::from_bits(rng.random());
         }
         let (a, _, _) = w.step_mut(t);
         a.iter_mut().for_each(|x| *x = -1);
@@ -201,4 +205,81 @@ proptest! {
             }
         }
     }
+}
+
+/// One rollout after another of a random feasible policy on a paper instance, as the
+/// simulator writes them.
+fn simulated(u: usize, v: usize, rollouts: usize, seed: u64) -> RecordBuf {
+    use uav_model::generator::{GeneratorConfig, generate};
+    use uav_model::sim::{EnvBatch, Pair};
+    let s = generate(&GeneratorConfig::paper(u, v), seed);
+    let mut buf = RecordBuf::new(RecordShape::of(&s, rollouts));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut batch = EnvBatch::repeat(&s, rollouts);
+    let mut w = buf.writer();
+    let (mut t, mut reward) = (0, vec![0.0; rollouts]);
+    while !batch.all_done() {
+        w.write_state(t, &batch);
+        let picks: Vec<i32> = batch
+            .envs()
+            .iter()
+            .map(|env| {
+                let feasible: Vec<usize> = (0..u * v).filter(|&k| env.mask()[k]).collect();
+                match feasible.len() {
+                    0 => -1,
+                    n => feasible[rng.random_range(0..n)] as i32,
+                }
+            })
+            .collect();
+        let pairs: Vec<Pair> = picks
+            .iter()
+            .map(|&k| Pair {
+                uav: k.max(0) as usize / v,
+                target: k.max(0) as usize % v,
+            })
+            .collect();
+        batch.step(&pairs, &mut reward).unwrap();
+        let (a, _, _) = w.step_mut(t);
+        a.copy_from_slice(&picks);
+        t += 1;
+    }
+    buf.steps = t;
+    buf
+}
+
+#[test]
+fn a_simulated_episode_crosses_as_its_residual_and_reads_back_exactly() {
+    let buf = simulated(6, 3, 3, 11);
+    let (shape, steps) = (buf.shape, buf.steps);
+    assert!(steps >= 2, "{steps} steps");
+    let words = buf.record().compact();
+    same_reads(
+        &buf.record(),
+        &Record::from_compact(shape, steps, &words).unwrap(),
+    );
+    same_reads(
+        &buf.record(),
+        &Record::from_checked_compact(shape, steps, &words),
+    );
+    // The rollouts start from the same state: step 0 is rollout 0's block and no change.
+    let (r, block) = (shape.rollouts, shape.pairs() * FEATURES);
+    let at0 = 2 * r + 3 * steps * r + steps * (r * shape.pairs()).div_ceil(32) + block;
+    assert_eq!(halves(&words)[at0], 0);
+    // A UAV's move changes its own features in each of its pairs, but its residual in one.
+    let mut feats = Vec::new();
+    buf.record().states(|t, f, _| {
+        if t < 2 {
+            feats.push(f.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+        }
+    });
+    let changed = feats[0]
+        .iter()
+        .zip(&feats[1])
+        .filter(|(a, b)| a != b)
+        .count();
+    let k1 = halves(&words)[at0 + 1] as usize;
+    assert!(
+        k1 < changed,
+        "{k1} residual words against {changed} feature words"
+    );
 }

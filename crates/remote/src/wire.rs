@@ -9,7 +9,7 @@ use uav_model::sim::{Record, compact};
 use crate::{Malformed, PooledWords, RecordPool};
 
 /// The first word of each message: what it is, and the wire format's version.
-const EPISODE: u64 = 0x5541_5645_5049_0003; // "UAVEPI" 3: the compact record, step 0 once
+const EPISODE: u64 = 0x5541_5645_5049_0004; // "UAVEPI" 4: the compact residual record
 const WEIGHTS: u64 = 0x5541_5657_4754_0001; // "UAVWGT" 1
 const HEARTBEAT: u64 = 0x5541_5648_4254_0001; // "UAVHBT" 1
 

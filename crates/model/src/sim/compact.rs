@@ -7,23 +7,29 @@
 //! A whole record is sized for the most steps any rollout could take, and from one step to
 //! the next only the acting UAV's and the struck target's features change. The R rollouts
 //! of a task start from the same state, so step 0 is one rollout's features and what the
-//! others' differ by (nothing, unless the record says otherwise). The compact form keeps,
-//! as 32-bit words, for the `steps` played steps only:
+//! others' differ by (nothing, unless the record says otherwise). And a pair's features
+//! repeat its UAV's own ([`UAV_FEATURES`]) and its target's own ([`TARGET_FEATURES`]), so
+//! the compact form keeps each step's features as their residual: those of each pair past
+//! its UAV's first pair (for a UAV's features) or past the first UAV's pair of its target
+//! (for a target's), XORed with that first pair's. A repeated value then reads as zero,
+//! and a UAV's move changes one pair's words of it, not each of its pairs'. The XOR is
+//! undone exactly whatever the values. The compact form keeps, as 32-bit words, for the
+//! `steps` played steps only:
 //!
 //! | part | words |
 //! |---|---|
 //! | the rollouts' E | `2 R` (f64) |
 //! | actions, rewards, log-probabilities | `steps * R` each |
 //! | the masks, one bit per pair (1 = feasible) | `ceil(R * N_U * N_V / 32)` per step |
-//! | step 0's features of rollout 0 | `N_U * N_V * 12` |
-//! | step 0's features | `k`, then the `k` indices (ascending, past rollout 0's) of the feature words that differ from rollout 0's repeated for each rollout, then their `k` values |
-//! | each later step's features | `k`, then the `k` indices (ascending) of the feature words that differ from the step before, then their `k` new values |
+//! | step 0's residual of rollout 0 | `N_U * N_V * 12` |
+//! | step 0's residual | `k`, then the `k` indices (ascending, past rollout 0's) of the words that differ from rollout 0's repeated for each rollout, then their `k` values |
+//! | each later step's residual | `k`, then the `k` indices (ascending) of the words that differ from the step before, then their `k` new values |
 //!
 //! padded with a zero to whole 64-bit words. The words lie in the machine's order (the
 //! wire is little-endian, like every machine this runs on). It is exact: every value a
 //! learner reads comes back bit for bit.
 
-use super::features::FEATURES;
+use super::features::{FEATURES, TARGET_FEATURES, UAV_FEATURES};
 use super::shape::RecordShape;
 
 /// Why a compact record does not hold together.
@@ -44,12 +50,13 @@ pub(super) struct Sections {
 /// Sizes per step.
 struct PerStep {
     rows: usize,
-    /// Pairs of one rollout, and of all R.
-    rollout_pairs: usize,
+    /// Pairs of all R rollouts.
     pairs: usize,
     features: usize,
-    /// Feature words of one rollout.
+    /// Feature words of one rollout, its UAVs and its targets.
     block: usize,
+    n_uavs: usize,
+    n_targets: usize,
     mask_words: usize,
 }
 
@@ -58,12 +65,72 @@ impl PerStep {
         let pairs = shape.rollouts * shape.pairs();
         PerStep {
             rows: shape.rollouts,
-            rollout_pairs: shape.pairs(),
             pairs,
             features: pairs * FEATURES,
             block: shape.pairs() * FEATURES,
+            n_uavs: shape.n_uavs,
+            n_targets: shape.n_targets,
             mask_words: pairs.div_ceil(32),
         }
+    }
+
+    /// Turns each rollout's block of `features` into its residual, or a residual back into
+    /// the features (the one is the other's inverse): each UAV's own features past its first
+    /// pair (i, 0), and each target's own past its first UAV's pair (0, j), XORed with that
+    /// first pair's, which are read and never written.
+    fn residual(&self, features: &mut [u32]) {
+        if self.block == 0 {
+            return;
+        }
+        let row = self.n_targets * FEATURES;
+        for block in features.chunks_exact_mut(self.block) {
+            for uav in block.chunks_exact_mut(row) {
+                let (first, rest) = uav.split_at_mut(FEATURES);
+                for pair in rest.chunks_exact_mut(FEATURES) {
+                    UAV_FEATURES.for_each(|f| pair[f] ^= first[f]);
+                }
+            }
+            let (first, rest) = block.split_at_mut(row);
+            for uav in rest.chunks_exact_mut(row) {
+                for (pair, first) in uav
+                    .chunks_exact_mut(FEATURES)
+                    .zip(first.chunks_exact(FEATURES))
+                {
+                    TARGET_FEATURES.for_each(|f| pair[f] ^= first[f]);
+                }
+            }
+        }
+    }
+
+    /// What each word of a rollout's block is to the residual: a pair's own feature
+    /// ([`PLAIN`]), a first pair's UAV-own or target-own feature ([`UAV_FIRST`],
+    /// [`TARGET_FIRST`]: the others of its UAV or target are XORed with it), or one of
+    /// those others (the index of its first pair's word).
+    fn roles(&self) -> Vec<u32> {
+        let nv = self.n_targets;
+        let mut roles = Vec::with_capacity(self.block);
+        for uav in 0..self.n_uavs {
+            for target in 0..nv {
+                roles.extend((0..FEATURES).map(|f| {
+                    if UAV_FEATURES.contains(&f) {
+                        if target == 0 {
+                            UAV_FIRST
+                        } else {
+                            (uav * nv * FEATURES + f) as u32
+                        }
+                    } else if TARGET_FEATURES.contains(&f) {
+                        if uav == 0 {
+                            TARGET_FIRST
+                        } else {
+                            (target * FEATURES + f) as u32
+                        }
+                    } else {
+                        PLAIN
+                    }
+                }));
+            }
+        }
+        roles
     }
 
     fn sections(&self, steps: usize) -> Sections {
@@ -102,14 +169,16 @@ pub(super) fn encode(
         out.extend_from_slice(r);
     }
     let (mut masks, mut features) = (Vec::new(), Vec::with_capacity(per.features));
-    let mut last: Vec<u32> = Vec::new();
+    let (mut last, mut step): (Vec<u32>, Vec<u32>) = (Vec::new(), Vec::new());
     states(&mut |t, f, mask| {
         masks.extend(mask.chunks(32).map(|bits| {
             bits.iter()
                 .enumerate()
                 .fold(0u32, |w, (b, &m)| w | (((m != 0) as u32) << b))
         }));
-        let step: &[u32] = bytemuck::cast_slice(f);
+        step.clear();
+        step.extend_from_slice(bytemuck::cast_slice(f));
+        per.residual(&mut step);
         if t == 0 {
             // Step 0 is rollout 0's block, then its changes from that block repeated.
             let block = &step[..per.block];
@@ -131,8 +200,7 @@ pub(super) fn encode(
             let i = features[n] as usize;
             features.push(step[i]);
         }
-        last.clear();
-        last.extend_from_slice(step);
+        std::mem::swap(&mut last, &mut step);
     });
     out.extend(masks);
     out.extend(features);
@@ -211,9 +279,10 @@ pub(super) fn check(
     let actions = &w[sections.actions..sections.rewards];
     for (k, &a) in actions.iter().enumerate() {
         let (t, r) = (k / per.rows, k % per.rows);
-        let bit = r * per.rollout_pairs + a as usize;
+        let rollout_pairs = per.block / FEATURES;
+        let bit = r * rollout_pairs + a as usize;
         let mask = &w[sections.masks + t * per.mask_words..];
-        let allowed = (a as usize) < per.rollout_pairs && mask[bit / 32] >> (bit % 32) & 1 == 1;
+        let allowed = (a as usize) < rollout_pairs && mask[bit / 32] >> (bit % 32) & 1 == 1;
         if a as i32 != -1 && !allowed {
             return Err(CompactError(format!(
                 "step {t}, rollout {r}: action {} is not a pair its mask allows",
@@ -231,6 +300,12 @@ fn spread(byte: u8) -> [u8; 8] {
     let x = (byte as u64).wrapping_mul(0x0101_0101_0101_0101) & 0x8040_2010_0804_0201;
     (((x + 0x7f7f_7f7f_7f7f_7f7f) >> 7) & 0x0101_0101_0101_0101).to_le_bytes()
 }
+
+/// The roles of a word of the residual ([`PerStep::roles`]) that are not an index: a record
+/// of 2^32 - 3 feature words a rollout or more would need 16 GiB for one step.
+const PLAIN: u32 = u32::MAX;
+const UAV_FIRST: u32 = u32::MAX - 1;
+const TARGET_FIRST: u32 = u32::MAX - 2;
 
 /// A compact record's sections, for a record's readers.
 pub(super) struct Read<'a> {
@@ -270,22 +345,64 @@ impl<'a> Read<'a> {
         bytemuck::cast_slice(self.rows(self.sections.log_probs))
     }
 
-    /// Visits each played step's features and masks, expanded into buffers of one step.
+    /// Visits each played step's features and masks, expanded into buffers of one step. The
+    /// features follow the residual word by word: a changed word of a pair's own feature is
+    /// itself, one of a UAV's or target's own features past the first pair is XORed with the
+    /// first pair's word, and a first pair's changed word is XORed into its UAV's or
+    /// target's others.
     pub(super) fn states(&self, mut visit: impl FnMut(usize, &[f32], &[u8])) {
         let w = self.words;
-        let mut features = Vec::with_capacity(self.per.features);
+        // The residual as the record keeps it, and the features it stands for.
+        let mut residual = Vec::with_capacity(self.per.features);
+        let mut features = Vec::new();
         let mut mask = vec![0u8; self.per.pairs];
+        let roles = if self.steps > 1 {
+            self.per.roles()
+        } else {
+            Vec::new()
+        };
         let mut at = self.sections.features;
         for t in 0..self.steps {
             if t == 0 {
                 let block = &w[at..at + self.per.block];
-                (0..self.per.rows).for_each(|_| features.extend_from_slice(block));
+                (0..self.per.rows).for_each(|_| residual.extend_from_slice(block));
                 at += self.per.block;
             }
             let k = w[at] as usize;
             let (index, value) = (&w[at + 1..at + 1 + k], &w[at + 1 + k..at + 1 + 2 * k]);
-            for (&i, &v) in index.iter().zip(value) {
-                features[i as usize] = v;
+            if t == 0 {
+                for (&i, &v) in index.iter().zip(value) {
+                    residual[i as usize] = v;
+                }
+                features.extend_from_slice(&residual);
+                self.per.residual(&mut features);
+            } else {
+                let (nu, nv) = (self.per.n_uavs, self.per.n_targets);
+                let row = nv * FEATURES;
+                let mut base = 0;
+                for (&i, &v) in index.iter().zip(value) {
+                    let i = i as usize;
+                    while i >= base + self.per.block {
+                        base += self.per.block;
+                    }
+                    residual[i] = v;
+                    match roles[i - base] {
+                        PLAIN => features[i] = v,
+                        UAV_FIRST => {
+                            features[i] = v;
+                            for j in (1..nv).map(|k| i + k * FEATURES) {
+                                features[j] = residual[j] ^ v;
+                            }
+                        }
+                        TARGET_FIRST => {
+                            features[i] = v;
+                            for j in (1..nu).map(|k| i + k * row) {
+                                features[j] = residual[j] ^ v;
+                            }
+                        }
+                        first => features[i] = v ^ residual[base + first as usize],
+                    }
+                }
             }
             at += 1 + 2 * k;
             let bits = &w[self.sections.masks + t * self.per.mask_words..];

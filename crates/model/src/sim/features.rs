@@ -25,6 +25,11 @@ use crate::Scenario;
 /// Number of features per pair.
 pub const FEATURES: usize = 12;
 
+/// The features of a pair that are its UAV's alone (0-5, the same in each of the UAV's
+/// pairs) and its target's alone (6-8, the same in each of the target's pairs).
+pub const UAV_FEATURES: std::ops::Range<usize> = 0..6;
+pub const TARGET_FEATURES: std::ops::Range<usize> = 6..9;
+
 /// The scales the features are divided by, computed once per scenario, and the view of the
 /// plane the positions are written in.
 #[derive(Debug, Clone, Copy, PartialEq)]
