@@ -3,6 +3,7 @@
 
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
+use uav_model::generator::GeneratorConfig;
 use uav_model::sim::{FEATURES, Record, RecordBuf, RecordShape, compact};
 
 fn halves(words: &[u64]) -> &[u32] {
@@ -207,49 +208,10 @@ proptest! {
     }
 }
 
-/// One rollout after another of a random feasible policy on a paper instance, as the
-/// simulator writes them.
-fn simulated(u: usize, v: usize, rollouts: usize, seed: u64) -> RecordBuf {
-    use uav_model::generator::{GeneratorConfig, generate};
-    use uav_model::sim::{EnvBatch, Pair};
-    let s = generate(&GeneratorConfig::paper(u, v), seed);
-    let mut buf = RecordBuf::new(RecordShape::of(&s, rollouts));
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut batch = EnvBatch::repeat(&s, rollouts);
-    let mut w = buf.writer();
-    let (mut t, mut reward) = (0, vec![0.0; rollouts]);
-    while !batch.all_done() {
-        w.write_state(t, &batch);
-        let picks: Vec<i32> = batch
-            .envs()
-            .iter()
-            .map(|env| {
-                let feasible: Vec<usize> = (0..u * v).filter(|&k| env.mask()[k]).collect();
-                match feasible.len() {
-                    0 => -1,
-                    n => feasible[rng.random_range(0..n)] as i32,
-                }
-            })
-            .collect();
-        let pairs: Vec<Pair> = picks
-            .iter()
-            .map(|&k| Pair {
-                uav: k.max(0) as usize / v,
-                target: k.max(0) as usize % v,
-            })
-            .collect();
-        batch.step(&pairs, &mut reward).unwrap();
-        let (a, _, _) = w.step_mut(t);
-        a.copy_from_slice(&picks);
-        t += 1;
-    }
-    buf.steps = t;
-    buf
-}
-
 #[test]
 fn a_simulated_episode_crosses_as_its_residual_and_reads_back_exactly() {
-    let buf = simulated(6, 3, 3, 11);
+    let scenario = uav_model::generator::generate(&GeneratorConfig::paper(6, 3), 11);
+    let buf = RecordBuf::played_at_random(&scenario, 3, 11);
     let (shape, steps) = (buf.shape, buf.steps);
     assert!(steps >= 2, "{steps} steps");
     let words = buf.record().compact();

@@ -18,9 +18,14 @@
 //! `steps_cap` bounds the steps of any rollout: every step spends one attack, so the sum of
 //! the swarm's attacks is enough ([`RecordShape::of`]).
 
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
 use super::batch::EnvBatch;
 use super::compact::{self, CompactError, Read, Sections};
+use super::env::Pair;
 use super::shape::RecordShape;
+use crate::Scenario;
 
 /// A record being written: `steps` says how many steps are filled in so far.
 pub struct RecordMut<'a> {
@@ -301,6 +306,62 @@ impl RecordBuf {
 
     pub fn record(&self) -> Record<'_> {
         Record::new(self.shape, self.steps, &self.words)
+    }
+
+    /// The record of `rollouts` rollouts of a uniformly random feasible policy on
+    /// `scenario`, played to their end as the simulator writes them (seeded by `seed`):
+    /// each step's reward, and the log-probability of the pick among its feasible pairs.
+    /// A real episode for benchmarks and tests of what reads records.
+    pub fn played_at_random(scenario: &Scenario, rollouts: usize, seed: u64) -> RecordBuf {
+        let v = scenario.targets.len();
+        let pairs = scenario.uavs.len() * v;
+        let mut buf = RecordBuf::new(RecordShape::of(scenario, rollouts));
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut batch = EnvBatch::repeat(scenario, rollouts);
+        let mut rec = buf.writer();
+        let mut t = 0;
+        let mut reward = vec![0.0; rollouts];
+        while !batch.all_done() {
+            rec.write_state(t, &batch);
+            // A feasible pair for each rollout still going; a finished one's is ignored.
+            let picks: Vec<Option<(usize, usize)>> = batch
+                .envs()
+                .iter()
+                .map(|env| {
+                    let feasible: Vec<usize> = (0..pairs).filter(|&k| env.mask()[k]).collect();
+                    (!feasible.is_empty()).then(|| {
+                        (
+                            feasible[rng.random_range(0..feasible.len())],
+                            feasible.len(),
+                        )
+                    })
+                })
+                .collect();
+            let chosen: Vec<Pair> = picks
+                .iter()
+                .map(|p| {
+                    let k = p.map_or(0, |(k, _)| k);
+                    Pair {
+                        uav: k / v,
+                        target: k % v,
+                    }
+                })
+                .collect();
+            batch.step(&chosen, &mut reward).expect("a feasible pair");
+            let (a, r, l) = rec.step_mut(t);
+            for (j, p) in picks.iter().enumerate() {
+                (a[j], r[j], l[j]) = match p {
+                    Some((k, n)) => (*k as i32, reward[j] as f32, -(*n as f32).ln()),
+                    None => (-1, 0.0, 0.0),
+                };
+            }
+            t += 1;
+        }
+        for (e, env) in rec.effectiveness_mut().iter_mut().zip(batch.envs()) {
+            *e = env.effectiveness();
+        }
+        buf.steps = t;
+        buf
     }
 }
 

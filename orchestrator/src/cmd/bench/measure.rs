@@ -3,61 +3,17 @@
 
 use std::path::PathBuf;
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use uav_model::generator::{GeneratorConfig, generate};
-use uav_model::sim::{EnvBatch, Pair, RecordBuf, RecordShape};
+use uav_model::sim::RecordBuf;
 
-/// A real episode's record: one rollout of a random feasible policy on a paper instance.
+/// A real episode's record: `rollouts` rollouts of a random feasible policy on a paper
+/// instance.
 pub fn episode(u: usize, v: usize, rollouts: usize, seed: u64) -> RecordBuf {
-    let s = generate(&GeneratorConfig::paper(u, v), seed);
-    let mut buf = RecordBuf::new(RecordShape::of(&s, rollouts));
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut batch = EnvBatch::repeat(&s, rollouts);
-    let mut rec = buf.writer();
-    let mut t = 0;
-    let mut reward = vec![0.0; rollouts];
-    while !batch.all_done() {
-        rec.write_state(t, &batch);
-        // A feasible pair for each rollout still going; a finished one's is ignored.
-        let picks: Vec<Option<(usize, usize)>> = batch
-            .envs()
-            .iter()
-            .map(|env| {
-                let feasible: Vec<usize> = (0..u * v).filter(|&k| env.mask()[k]).collect();
-                (!feasible.is_empty()).then(|| {
-                    (
-                        feasible[rng.random_range(0..feasible.len())],
-                        feasible.len(),
-                    )
-                })
-            })
-            .collect();
-        let pairs: Vec<Pair> = picks
-            .iter()
-            .map(|p| {
-                let k = p.map_or(0, |(k, _)| k);
-                Pair {
-                    uav: k / v,
-                    target: k % v,
-                }
-            })
-            .collect();
-        batch.step(&pairs, &mut reward).expect("a feasible pair");
-        let (a, r, l) = rec.step_mut(t);
-        for (j, p) in picks.iter().enumerate() {
-            (a[j], r[j], l[j]) = match p {
-                Some((k, n)) => (*k as i32, reward[j] as f32, -(*n as f32).ln()),
-                None => (-1, 0.0, 0.0),
-            };
-        }
-        t += 1;
-    }
-    for (e, env) in rec.effectiveness_mut().iter_mut().zip(batch.envs()) {
-        *e = env.effectiveness();
-    }
-    buf.steps = t;
-    buf
+    RecordBuf::played_at_random(
+        &generate(&GeneratorConfig::paper(u, v), seed),
+        rollouts,
+        seed,
+    )
 }
 
 /// What one path measured: wall time (for Zenoh, from the first message to the last),
