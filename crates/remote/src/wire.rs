@@ -103,10 +103,10 @@ pub fn frame_episode(h: &EpisodeHeader, payload: &[u64]) -> Vec<u8> {
 pub type Decoded = Result<(EpisodeHeader, PooledWords), Malformed>;
 
 /// An episode's header and its record's compact words, in a buffer of `pool` (read them
-/// with [`Record::from_checked_compact`]: they are checked here). Checked: the shape holds at most `max_words` words (the
-/// run's largest record, so a small message cannot make the learner allocate for a large
-/// one), the steps fit the cap, the checksum matches, and the words are ones that
-/// [`encode_episode`] could have written.
+/// with [`Record::from_checked_compact`]: they are checked here). Checked: the shape holds
+/// at most `max_words` words (the run's largest record, so a small message cannot make the
+/// learner allocate for a large one), the steps fit the cap, the checksum matches, and the
+/// words are ones that [`encode_episode`] could have written.
 pub fn decode_episode(bytes: &[u8], max_words: usize, pool: &RecordPool) -> Decoded {
     let head = EPISODE_WORDS * 8;
     if bytes.len() < head || !bytes.len().is_multiple_of(8) {

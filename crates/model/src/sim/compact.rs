@@ -277,9 +277,9 @@ pub(super) fn check(
         )));
     }
     let actions = &w[sections.actions..sections.rewards];
+    let rollout_pairs = per.block / FEATURES;
     for (k, &a) in actions.iter().enumerate() {
         let (t, r) = (k / per.rows, k % per.rows);
-        let rollout_pairs = per.block / FEATURES;
         let bit = r * rollout_pairs + a as usize;
         let mask = &w[sections.masks + t * per.mask_words..];
         let allowed = (a as usize) < rollout_pairs && mask[bit / 32] >> (bit % 32) & 1 == 1;
