@@ -22,6 +22,18 @@
 //! disjoint ones (no UAV, target or node twice). Each closing arc gives a candidate; the best
 //! candidates are re-evaluated exactly (the sink target, order-dependent budgets) and the
 //! first that improves is applied.
+//!
+//! **What one label per node misses.** A node keeps its cheapest path of each length
+//! whatever the path's start, but whether a path closes depends on its start. In a search
+//! from every node, the starts with the cheapest first arcs take most nodes' labels, and
+//! most of their paths never close. On `random:500:3:1` the descent's search from every node
+//! finds no cycle at a surviving value of 12.57. Searches from 24 groups of about 64 start
+//! nodes each, on the same graph, go on to 11.36 (in 2.2 s, against 0.18 s). The kicks do as
+//! well: their searches start near the few targets a kick changed, and 20 kicks reach 11.38
+//! in 1.0 s. So the search from every node stays one search. Grouped starts, in the descent
+//! or in the kicks' searches of the whole graph, ended 10 s searches no lower
+//! (`random:{250..500}:3:*`, and the 500x100 tuning swarms at 4 s, within the noise of a
+//! run).
 
 use std::cell::{OnceCell, RefCell};
 use std::rc::Rc;
@@ -39,7 +51,11 @@ use super::state::State;
 /// `random:100:2:1`, 20 UAVs each handing one target on to the next), and with 12 the 10 s
 /// search reaches the optimum on all nine random 100x200x2 and 150x300x2 instances whose
 /// optimum the exact solver proved (with six: on five of them), and the flight-budget swarms
-/// of 200x40 and 500x100 end where they did (within 0.016% either way).
+/// of 200x40 and 500x100 end where they did (within 0.016% either way). Not 24: at mu = 3
+/// with 400 and 500 weapons many improving moves have the full 12 attacks, but with 24 a
+/// search costs about twice as much, and 10 s searches of `random:400:3:1` and
+/// `random:500:3:1` ended higher (10.78 and 11.12, against 10.73 and 11.00; with 24 only in
+/// the searches of the whole graph, 10.78 and 11.03).
 pub(crate) const MAX_NODES: usize = 12;
 
 /// Candidate cycles re-evaluated exactly after a search.
