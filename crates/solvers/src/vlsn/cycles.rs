@@ -21,19 +21,8 @@
 //! grow (every negative cycle has a rotation whose partial sums are all negative), and only
 //! disjoint ones (no UAV, target or node twice). Each closing arc gives a candidate; the best
 //! candidates are re-evaluated exactly (the sink target, order-dependent budgets) and the
-//! first that improves is applied.
-//!
-//! **What one label per node misses.** A node keeps its cheapest path of each length
-//! whatever the path's start, but whether a path closes depends on its start. In a search
-//! from every node, the starts with the cheapest first arcs take most nodes' labels, and
-//! most of their paths never close. On `random:500:3:1` the descent's search from every node
-//! finds no cycle at a surviving value of 12.57. Searches from 24 groups of about 64 start
-//! nodes each, on the same graph, go on to 11.36 (in 2.2 s, against 0.18 s). The kicks do as
-//! well: their searches start near the few targets a kick changed, and 20 kicks reach 11.38
-//! in 1.0 s. So the search from every node stays one search. Grouped starts, in the descent
-//! or in the kicks' searches of the whole graph, ended 10 s searches no lower
-//! (`random:{250..500}:3:*`, and the 500x100 tuning swarms at 4 s, within the noise of a
-//! run).
+//! first that improves is applied. One label per node misses cycles in a search from every
+//! node ([`super::FULL_EVERY`] says why that search stays one).
 
 use std::cell::{OnceCell, RefCell};
 use std::rc::Rc;

@@ -65,6 +65,16 @@ const RESTART_SHARE: usize = 7;
 /// One kick in this many looks for cycles anywhere in the improvement graph, the others only
 /// through the targets the kick changed (a search of the whole graph costs O(attacks^2)),
 /// and re-plans the UAVs left with a spare attack ([`replan`]).
+///
+/// A search of the whole graph starts from every node and misses cycles: a node keeps one
+/// path of each length whatever its start, and whether a path closes depends on its start,
+/// so the starts with the cheapest first arcs take most labels. On `random:500:3:1` the
+/// descent's search finds no cycle at a surviving value of 12.57, where searches from 24
+/// groups of about 64 start nodes on the same graph go on to 11.36 (2.2 s, against 0.18 s).
+/// The kicks do as well (their searches start near the targets a kick changed: 20 kicks
+/// reach 11.38 in 1.0 s), and grouped starts, in the descent or in these searches, ended
+/// 10 s searches no lower (`random:{250..500}:3:*`, and the 500x100 tuning swarms at 4 s,
+/// within the noise of a run). So it stays one search.
 const FULL_EVERY: usize = 8;
 
 /// The search from greedy's solution; `budget` bounds its time. `chains` searches run at
