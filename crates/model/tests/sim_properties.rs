@@ -37,18 +37,12 @@ fn scenarios() -> impl Strategy<Value = Scenario> {
 
 /// A random episode, stopped after at most `max_steps`; returns the rewards.
 fn random_walk(env: &mut Env, rng: &mut ChaCha8Rng, max_steps: usize) -> Vec<f64> {
-    let nv = env.scenario().n_targets();
     let mut rewards = Vec::new();
-    while !env.is_done() && rewards.len() < max_steps {
-        let feasible: Vec<usize> = (0..env.mask().len()).filter(|&k| env.mask()[k]).collect();
-        let k = feasible[rng.random_range(0..feasible.len())];
-        rewards.push(
-            env.step(Pair {
-                uav: k / nv,
-                target: k % nv,
-            })
-            .unwrap(),
-        );
+    while rewards.len() < max_steps {
+        let Some(pair) = env.random_feasible(rng) else {
+            break;
+        };
+        rewards.push(env.step(pair).unwrap());
     }
     rewards
 }

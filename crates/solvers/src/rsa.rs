@@ -2,7 +2,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use uav_model::sim::{Env, Pair};
+use uav_model::sim::Env;
 use uav_model::{Scenario, Solution};
 
 use crate::{SolveError, Solver};
@@ -24,24 +24,9 @@ impl Solver for Rsa {
 
 /// Plays the episode to its end with uniformly random feasible actions; returns its return.
 pub fn random_episode(env: &mut Env, rng: &mut impl Rng) -> f64 {
-    let nv = env.scenario().n_targets();
     let mut total = 0.0;
-    while !env.is_done() {
-        let k = rng.random_range(0..env.n_feasible());
-        let flat = env
-            .mask()
-            .iter()
-            .enumerate()
-            .filter(|&(_, &f)| f)
-            .nth(k)
-            .map(|(idx, _)| idx)
-            .expect("n_feasible counts the mask");
-        total += env
-            .step(Pair {
-                uav: flat / nv,
-                target: flat % nv,
-            })
-            .expect("a pair from the mask is feasible");
+    while let Some(pair) = env.random_feasible(rng) {
+        total += env.step(pair).expect("a pair from the mask is feasible");
     }
     total
 }

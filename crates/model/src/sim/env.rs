@@ -1,5 +1,7 @@
 //! One environment: state, mask, transition, reward, termination.
 
+use rand::Rng;
+
 use crate::geometry::{Point, after_leg, leg};
 use crate::{BUDGET_TOLERANCE_KM, Scenario, Solution};
 
@@ -92,6 +94,25 @@ impl<'a> Env<'a> {
     #[inline]
     pub fn n_feasible(&self) -> usize {
         self.n_feasible
+    }
+
+    /// A pair drawn uniformly among the feasible ones (one draw of `rng`: the k-th feasible
+    /// pair in row-major order, k uniform below [`Env::n_feasible`]); `None`, with no draw,
+    /// once the episode is over.
+    pub fn random_feasible(&self, rng: &mut impl Rng) -> Option<Pair> {
+        if self.is_done() {
+            return None;
+        }
+        let k = rng.random_range(0..self.n_feasible);
+        let flat = (0..self.feasible.len())
+            .filter(|&x| self.feasible[x])
+            .nth(k)
+            .expect("n_feasible counts the mask");
+        let nv = self.scenario.n_targets();
+        Some(Pair {
+            uav: flat / nv,
+            target: flat % nv,
+        })
     }
 
     #[inline]

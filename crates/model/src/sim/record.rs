@@ -18,7 +18,7 @@
 //! `steps_cap` bounds the steps of any rollout: every step spends one attack, so the sum of
 //! the swarm's attacks is enough ([`RecordShape::of`]).
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::batch::EnvBatch;
@@ -314,7 +314,6 @@ impl RecordBuf {
     /// A real episode for benchmarks and tests of what reads records.
     pub fn played_at_random(scenario: &Scenario, rollouts: usize, seed: u64) -> RecordBuf {
         let v = scenario.targets.len();
-        let pairs = scenario.uavs.len() * v;
         let mut buf = RecordBuf::new(RecordShape::of(scenario, rollouts));
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut batch = EnvBatch::repeat(scenario, rollouts);
@@ -323,35 +322,23 @@ impl RecordBuf {
         let mut reward = vec![0.0; rollouts];
         while !batch.all_done() {
             rec.write_state(t, &batch);
-            // A feasible pair for each rollout still going; a finished one's is ignored.
-            let picks: Vec<Option<(usize, usize)>> = batch
+            // A feasible pair for each rollout still going, and how many it was drawn among;
+            // a finished one's is ignored.
+            let picks: Vec<Option<(Pair, usize)>> = batch
                 .envs()
                 .iter()
-                .map(|env| {
-                    let feasible: Vec<usize> = (0..pairs).filter(|&k| env.mask()[k]).collect();
-                    (!feasible.is_empty()).then(|| {
-                        (
-                            feasible[rng.random_range(0..feasible.len())],
-                            feasible.len(),
-                        )
-                    })
-                })
+                .map(|env| env.random_feasible(&mut rng).map(|p| (p, env.n_feasible())))
                 .collect();
-            let chosen: Vec<Pair> = picks
-                .iter()
-                .map(|p| {
-                    let k = p.map_or(0, |(k, _)| k);
-                    Pair {
-                        uav: k / v,
-                        target: k % v,
-                    }
-                })
-                .collect();
+            let none = Pair { uav: 0, target: 0 };
+            let chosen: Vec<Pair> = picks.iter().map(|p| p.map_or(none, |(p, _)| p)).collect();
             batch.step(&chosen, &mut reward).expect("a feasible pair");
             let (a, r, l) = rec.step_mut(t);
             for (j, p) in picks.iter().enumerate() {
                 (a[j], r[j], l[j]) = match p {
-                    Some((k, n)) => (*k as i32, reward[j] as f32, -(*n as f32).ln()),
+                    Some((p, n)) => {
+                        let k = p.uav * v + p.target;
+                        (k as i32, reward[j] as f32, -(*n as f32).ln())
+                    }
                     None => (-1, 0.0, 0.0),
                 };
             }
