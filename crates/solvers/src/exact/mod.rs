@@ -27,6 +27,15 @@
 //! neighbourhood search of [`crate::vlsn`], warm-starts it and adds a tangent of each target
 //! at its own L_j to the grid's.
 //!
+//! Where every UAV is counts (the WTA case, `from-start`, UAVs that never move), a
+//! Lagrangian bound comes first ([`lagrange`]): the UAVs' rows priced, one small exact search
+//! per target, the prices found by column generation. It is the convex hull of each
+//! target's integer choices, far above the MILP's LP where every target takes several
+//! attacks, and it rules out, before the first solve, every attack that no solution better
+//! than the incumbent can take (fixed at 0). On random WTA instances (`wta_search`, 600 s):
+//! `random:100:2:1` proved in 28 s instead of 130 s, `random:100:3:1` in 45 s instead of
+//! 272-525 s (98% of the count columns fixed).
+//!
 //! Why the union bound: the tangents alone let the LP spread a UAV fractionally over many
 //! targets, each share worth more than its part of a whole attack. On random WTA instances
 //! (the `wta_search` example's, two solves side by side) it cut the root LP bound of
@@ -38,7 +47,7 @@
 //! UAV's p is the same on every target) leave HiGHS a near-flat search tree; at 15x10 such
 //! instances end at the time limit with a gap of about 2e-4. The bound stays valid.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use highs::{Col, HighsModelStatus, Model, RowProblem, Sense};
 use uav_model::geometry::leg;
@@ -47,9 +56,14 @@ use uav_model::{BUDGET_TOLERANCE_KM, Scenario, Solution, effectiveness};
 
 use crate::{Bounds, ProofStatus, SolveError, Solver, greedy_episode};
 
+mod highs_calls;
+mod lagrange;
+mod master;
 mod patterns;
+mod pricing;
 mod tangents;
 
+use highs_calls::mip_dual_bound;
 use patterns::{UavForm, UavPart, uav_form};
 pub use tangents::{DEFAULT_TANGENT_ERROR, tangent_error_in_range};
 use tangents::{initial_tangents, new_tangent};
@@ -357,16 +371,6 @@ fn log_survival_of(s: &Scenario, solution: &Solution) -> Vec<f64> {
     ls
 }
 
-fn mip_dual_bound(solved: &highs::SolvedModel) -> Option<f64> {
-    let name = c"mip_dual_bound";
-    let mut value = f64::NAN;
-    // SAFETY: the pointer is the live HiGHS instance of `solved`, the name a valid C string
-    // and `value` a valid f64 to write; the call only reads the solver's info table.
-    let status =
-        unsafe { highs_sys::Highs_getDoubleInfoValue(solved.as_ptr(), name.as_ptr(), &mut value) };
-    (status == 0 && value.is_finite()).then_some(value)
-}
-
 /// The share of the time limit one MILP solve may take before it is stopped and tangents
 /// are added at its incumbent, unless its incumbent needs none.
 ///
@@ -383,6 +387,10 @@ fn mip_dual_bound(solved: &highs::SolvedModel) -> Option<f64> {
 /// 180 s) took 1301 s and 1190 s to prove, against 542 s and 395 s (`results/wta/`).
 const SOLVE_SHARE: f64 = 0.1;
 
+/// The share of the time limit the Lagrangian bound ([`lagrange`]) may take; stopped
+/// early, its bound at the best prices found still holds.
+const LAGRANGE_SHARE: f64 = 0.5;
+
 /// Once a solve has been stopped at [`SOLVE_SHARE`], the absolute gap the next solves aim at,
 /// as a share of the outer gap UB - LB, while they still find cuts.
 const GAP_SHARE: f64 = 0.1;
@@ -397,7 +405,7 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     greedy_episode(&mut env);
     // Greedy improved by the neighbourhood search (a tenth of the time limit, at most 10 s)
     // is the incumbent the MILP starts from.
-    let warm = std::time::Duration::from_secs_f64((0.1 * config.time_limit_s).clamp(0.0, 10.0));
+    let warm = Duration::from_secs_f64((0.1 * config.time_limit_s).clamp(0.0, 10.0));
     let mut best = crate::vlsn::search(s, &env.solution(), warm, 0);
     let mut lower = effectiveness(s, &best);
     let total_value: f64 = s.targets.iter().map(|t| t.value).sum();
@@ -435,6 +443,12 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     }
     let mut model = pb.optimise(Sense::Maximise);
     model.make_quiet();
+    // Where every UAV is counts, the Lagrangian bound, and the attacks it rules out leave
+    // the MILP.
+    let deadline = started + Duration::from_secs_f64(LAGRANGE_SHARE * config.time_limit_s);
+    if let Some(bound) = lagrange::tighten(s, &milp, &best, &mut model, deadline)? {
+        upper = upper.min(bound);
+    }
     let highs_rel_gap = if config.gap_on_surviving {
         0.0
     } else {

@@ -1,0 +1,391 @@
+//! A Lagrangian bound for instances where every UAV is integer counts (the WTA case, the
+//! `from-start` model, UAVs that never move): the UAVs' attack and budget rows are priced
+//! instead of kept, and the problem falls apart into one small problem per target
+//! ([`super::pricing`]). Any prices give a lower bound on the surviving value,
+//! sum_j min_x (v_j prod (1 - p_ij)^x_ij + sum_i price_ij x_ij) - sum_i (lambda_i a_i + beta_i room_i),
+//! with price_ij = lambda_i + beta_i d_ij; the best prices are found by column generation:
+//! a master LP over each target's attack sets (at most one set per target in all, each UAV
+//! within its rows) gives the prices, each target's cheapest set at them enters the master,
+//! until none improves it. The prices are smoothed toward the best found so far (Wentges):
+//! the master's own prices jump between degenerate vertices.
+//!
+//! The bound is the convex hull of each target's own integer choices, where the MILP's LP
+//! lets a UAV spread fractional attacks: on `random:500:3:1` (`wta_search`), the MILP's
+//! bound stopped 11.7% below the best known value after 1800 s, where this one is 1.2%
+//! below it after 50 s.
+
+use std::time::Instant;
+
+use highs::Model;
+use uav_model::{Scenario, Solution};
+
+use super::highs_calls::fix_to_zero;
+use super::log_miss;
+use super::master::{Master, UavRows, uav_rows, units};
+use super::patterns::UavPart;
+use super::pricing::{Unit, cheapest_set};
+
+/// The nodes each search of [`LagrangeBound::rules_out`] may visit (past them the attack
+/// stays in).
+const FIXING_NODES: usize = 10_000;
+
+/// The weight of the best prices so far in the prices each round's sets are found at.
+const SMOOTHING: f64 = 0.8;
+
+/// The bound and what it took.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct LagrangeBound {
+    /// No feasible solution leaves less surviving value.
+    pub surviving: f64,
+    pub rounds: usize,
+    /// Attack sets the master LP held at the end.
+    pub columns: usize,
+    /// Whether the master LP and the bound met (else the deadline stopped it).
+    pub converged: bool,
+    /// The prices of the bound, per UAV (attack, budget km), and each target's least value
+    /// at them: what fixes attacks no better solution takes ([`LagrangeBound::rules_out`]).
+    pub prices: Vec<(f64, f64)>,
+    pub least: Vec<f64>,
+    rows: Vec<UavRows>,
+}
+
+impl LagrangeBound {
+    /// Whether every solution with an attack of UAV `i` on target `j` leaves more than
+    /// `surviving` (so none with one beats a solution that leaves that much).
+    ///
+    /// With the attack forced in, target j's least value is price_ij plus the least value
+    /// of the rest of the set, which faces a target worth (1 - p_ij) v_j with one attack of
+    /// i fewer: at least (1 - p_ij) least_j, so the bound rises by at least
+    /// price_ij - p_ij least_j. Where that does not settle it, the rest is searched.
+    #[cfg(test)]
+    fn rules_out(&self, s: &Scenario, i: usize, j: usize, surviving: f64) -> bool {
+        self.rules_out_among(s, i, j, surviving, &self.units(s, j))
+    }
+
+    /// Target `j`'s units at the bound's prices.
+    fn units(&self, s: &Scenario, j: usize) -> Vec<Unit> {
+        units(s, &self.rows, j, &self.prices)
+    }
+
+    /// [`Self::rules_out`] with target `j`'s units at the bound's prices.
+    fn rules_out_among(
+        &self,
+        s: &Scenario,
+        i: usize,
+        j: usize,
+        surviving: f64,
+        units: &[Unit],
+    ) -> bool {
+        let Some(d) = self.rows[i].dist[j] else {
+            return true;
+        };
+        let price = self.prices[i].0 + self.prices[i].1 * d;
+        let others = self.surviving - self.least[j];
+        if others + price + (1.0 - s.p(i, j)) * self.least[j] > surviving {
+            return true;
+        }
+        // The rise is at most about the price (target j's own least set, less an attack of
+        // i where it had all of them, plus one more): where that cannot settle it, no search.
+        if self.surviving + price <= surviving {
+            return false;
+        }
+        let mut rest = units.to_vec();
+        match rest.iter_mut().find(|u| u.uav == i) {
+            Some(u) if u.cap > 0 => u.cap -= 1,
+            _ => return false,
+        }
+        let v = (1.0 - s.p(i, j)) * s.targets[j].value;
+        match cheapest_set(v, &mut rest, FIXING_NODES).0 {
+            Some(least) => others + price + least > surviving,
+            None => false,
+        }
+    }
+}
+
+/// The Lagrangian bound of `s` where every UAV is counts, as an upper bound on E, with the
+/// attacks it shows no solution better than `incumbent` takes fixed at 0 in `model` (the
+/// MILP of `milp`); `None` where some UAV is patterns.
+pub(super) fn tighten(
+    s: &Scenario,
+    milp: &super::Milp,
+    incumbent: &Solution,
+    model: &mut Model,
+    deadline: Instant,
+) -> Result<Option<f64>, String> {
+    let Some(lagrange) = bound(s, &milp.parts, incumbent, deadline) else {
+        return Ok(None);
+    };
+    let total: f64 = s.targets.iter().map(|t| t.value).sum();
+    let left = total - uav_model::effectiveness(s, incumbent);
+    if lagrange.surviving > left + 1e-9 * total {
+        return Err(format!(
+            "the Lagrangian bound {} on the surviving value is above the {left} of a feasible \
+             solution",
+            lagrange.surviving
+        ));
+    }
+    // The margin keeps every attack of the incumbent in: its own surviving value bounds
+    // the ones with it.
+    let ruled_out = ruled_out_columns(s, milp, &lagrange, left + 1e-9 * total);
+    tracing::debug!(
+        surviving = lagrange.surviving,
+        rounds = lagrange.rounds,
+        columns = lagrange.columns,
+        converged = lagrange.converged,
+        ruled_out = ruled_out.len(),
+        "exact: Lagrangian bound"
+    );
+    fix_to_zero(model, &ruled_out)?;
+    Ok(Some(total - lagrange.surviving))
+}
+
+/// The count columns of attacks that `lagrange` shows leave more than `surviving`.
+fn ruled_out_columns(
+    s: &Scenario,
+    milp: &super::Milp,
+    lagrange: &LagrangeBound,
+    surviving: f64,
+) -> Vec<i32> {
+    let mut out = Vec::new();
+    for j in 0..s.n_targets() {
+        let units = lagrange.units(s, j);
+        for (i, part) in milp.parts.iter().enumerate() {
+            let UavPart::Counts { cols, .. } = part else {
+                continue;
+            };
+            if let Some(c) =
+                cols[j].filter(|_| lagrange.rules_out_among(s, i, j, surviving, &units))
+            {
+                out.push(c as i32);
+            }
+        }
+    }
+    out
+}
+
+/// The Lagrangian bound of `s`, where every UAV is counts (else `None`), from the prices of
+/// `start`; stopped at `deadline` (the bound at the best prices by then still holds).
+pub(super) fn bound(
+    s: &Scenario,
+    parts: &[UavPart],
+    start: &Solution,
+    deadline: Instant,
+) -> Option<LagrangeBound> {
+    let rows = uav_rows(s, parts)?;
+    let mut master = Master::new(s, &rows, start);
+    let mut center = starting_prices(s, start, rows.len());
+    let (mut best, mut least) = master
+        .price_and_add(&center, None)
+        .unwrap_or((f64::NEG_INFINITY, Vec::new()));
+    let mut rounds = 0;
+    let converged = loop {
+        if Instant::now() >= deadline {
+            break false;
+        }
+        rounds += 1;
+        let (lp, duals) = master.solve();
+        if lp - best <= 1e-7 * lp.abs().max(1e-9) {
+            break true;
+        }
+        let mut added = false;
+        for weight in [SMOOTHING, 0.0] {
+            let prices: Vec<(f64, f64)> = center
+                .iter()
+                .zip(&duals.uav)
+                .map(|(c, d)| {
+                    (
+                        weight * c.0 + (1.0 - weight) * d.0,
+                        weight * c.1 + (1.0 - weight) * d.1,
+                    )
+                })
+                .collect();
+            let (value, n) = master.price_and_add_counted(&prices, &duals);
+            if let Some((value, at)) = value.filter(|v| v.0 > best) {
+                best = value;
+                least = at;
+                center = prices;
+            }
+            if n > 0 {
+                added = true;
+                break;
+            }
+        }
+        if !added {
+            break true;
+        }
+    };
+    let columns = master.columns;
+    drop(master);
+    if least.is_empty() {
+        // No target's search finished at any prices tried: no bound.
+        return None;
+    }
+    Some(LagrangeBound {
+        surviving: best,
+        rounds,
+        columns,
+        converged,
+        prices: center,
+        least,
+        rows,
+    })
+}
+
+/// Each UAV's attack price: the least value one of its attacks in `start` removes (what
+/// taking it out would cost), 0 for UAVs `start` leaves idle; budgets start unpriced.
+fn starting_prices(s: &Scenario, start: &Solution, n: usize) -> Vec<(f64, f64)> {
+    let mut log_surv = vec![0.0; s.n_targets()];
+    for (i, plan) in start.plans.iter().enumerate() {
+        plan.iter()
+            .for_each(|&j| log_surv[j] += log_miss(s.p(i, j)));
+    }
+    (0..n)
+        .map(|i| {
+            let least = start.plans[i]
+                .iter()
+                .map(|&j| {
+                    let without = (log_surv[j] - log_miss(s.p(i, j))).exp();
+                    s.targets[j].value * without * s.p(i, j)
+                })
+                .fold(f64::INFINITY, f64::min);
+            (if least.is_finite() { least } else { 0.0 }, 0.0)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Greedy, Solver};
+    use proptest::prelude::*;
+    use uav_model::generator::{Formation, GeneratorConfig, generate};
+    use uav_model::{DistanceModel, check, effectiveness};
+
+    /// Every solution of a tiny instance, the best kept: per UAV each target multiset of at
+    /// most its attacks, the ones that fly.
+    fn best_solution(s: &Scenario) -> Solution {
+        let nv = s.n_targets();
+        let mut plans_of: Vec<Vec<Vec<usize>>> = Vec::new();
+        for i in 0..s.n_uavs() {
+            let mut plans = vec![Vec::new()];
+            let mut frontier = vec![Vec::new()];
+            for _ in 0..s.uavs[i].attacks {
+                let mut next = Vec::new();
+                for plan in &frontier {
+                    let from = plan.last().copied().unwrap_or(0);
+                    for j in from..nv {
+                        let mut longer: Vec<usize> = plan.clone();
+                        longer.push(j);
+                        let mut alone = Solution::empty(s.n_uavs());
+                        alone.plans[i] = longer.clone();
+                        if check(s, &alone).is_ok() {
+                            next.push(longer);
+                        }
+                    }
+                }
+                plans.extend(next.iter().cloned());
+                frontier = next;
+            }
+            plans_of.push(plans);
+        }
+        let mut best = Solution::empty(s.n_uavs());
+        let mut pick = vec![0usize; s.n_uavs()];
+        loop {
+            let candidate = Solution::new(
+                pick.iter()
+                    .enumerate()
+                    .map(|(i, &k)| plans_of[i][k].clone())
+                    .collect(),
+            );
+            if effectiveness(s, &candidate) > effectiveness(s, &best) {
+                best = candidate;
+            }
+            let mut i = 0;
+            while i < pick.len() && pick[i] + 1 == plans_of[i].len() {
+                pick[i] = 0;
+                i += 1;
+            }
+            if i == pick.len() {
+                return best;
+            }
+            pick[i] += 1;
+        }
+    }
+
+    /// Tiny instances where every UAV is counts: WTA ones and `from-start` ones.
+    fn tiny_counts() -> impl Strategy<Value = Scenario> {
+        prop_oneof![
+            (1usize..=3, 1u32..=2, any::<u64>()).prop_map(|(w, mu, seed)| {
+                use rand::SeedableRng;
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+                uav_model::generator::random_wta("tiny", w, mu, &mut rng)
+            }),
+            (1usize..=3, 1usize..=3, 0.03f64..0.12, any::<u64>()).prop_map(|(m, n, t, seed)| {
+                let config = GeneratorConfig {
+                    n_uavs: m,
+                    formation: Formation::Uniform { count: n },
+                    time_limit_h: t,
+                    distance_model: DistanceModel::FromStart,
+                    ..GeneratorConfig::default()
+                };
+                generate(&config, seed)
+            }),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// The bound never lies above the least surviving value, and no attack of a best
+        /// solution is ruled out at that solution's surviving value.
+        #[test]
+        fn the_bound_and_its_fixings_keep_the_optimum(s in tiny_counts()) {
+            let total: f64 = s.targets.iter().map(|t| t.value).sum();
+            let best = best_solution(&s);
+            let least = total - effectiveness(&s, &best);
+            let (_, milp) = super::super::build(&s, &super::super::ExactConfig::default()).unwrap();
+            let start = Greedy.solve(&s, 0).unwrap();
+            let deadline = Instant::now() + std::time::Duration::from_secs(60);
+            let b = bound(&s, &milp.parts, &start, deadline).expect("every UAV is counts");
+            prop_assert!(b.converged);
+            prop_assert!(b.surviving <= least + 1e-9 * total, "{} above {least}", b.surviving);
+            for (i, plan) in best.plans.iter().enumerate() {
+                for &j in plan {
+                    prop_assert!(!b.rules_out(&s, i, j, least + 1e-9 * total), "UAV {i} on {j}");
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod strength {
+    use super::*;
+    use crate::{Greedy, Solver};
+    use uav_model::effectiveness;
+
+    /// On a random WTA instance the bound lies close below the search's value, where the
+    /// MILP's LP leaves most of it open, and it rules out most attacks.
+    #[test]
+    fn the_bound_is_close_and_rules_out_most_attacks() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3000);
+        let s = uav_model::generator::random_wta("strength", 20, 2, &mut rng);
+        let total: f64 = s.targets.iter().map(|t| t.value).sum();
+        let greedy = Greedy.solve(&s, 0).unwrap();
+        let budget = std::time::Duration::from_secs(60);
+        let found = crate::vlsn::search_kicks(&s, &greedy, budget, Some(2000), 0);
+        let surviving = total - effectiveness(&s, &found);
+        let (_, milp) = super::super::build(&s, &super::super::ExactConfig::default()).unwrap();
+        let far = Instant::now() + std::time::Duration::from_secs(60);
+        let b = bound(&s, &milp.parts, &greedy, far).unwrap();
+        let out = (0..s.n_uavs())
+            .flat_map(|i| (0..s.n_targets()).map(move |j| (i, j)))
+            .filter(|&(i, j)| b.rules_out(&s, i, j, surviving))
+            .count();
+        // Measured: 98.283 below 98.809, 732 of 800 ruled out.
+        assert!(b.converged);
+        assert!(b.surviving <= surviving && b.surviving >= 0.99 * surviving);
+        assert!(out >= 600, "{out} of 800 ruled out");
+    }
+}

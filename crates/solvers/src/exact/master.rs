@@ -1,0 +1,252 @@
+//! The master LP of the Lagrangian bound's column generation ([`super::lagrange`]): per
+//! target, the weights of its attack sets, summing to 1; per UAV, its attack row and, under
+//! `from-start`, its budget row; each set's cost the target's surviving value under it.
+
+use highs::{ColProblem, Model, Row, Sense};
+use uav_model::geometry::leg;
+use uav_model::{BUDGET_TOLERANCE_KM, DistanceModel, Scenario, Solution};
+
+use super::log_miss;
+use super::patterns::UavPart;
+use super::pricing::{NODE_LIMIT, Unit, cheapest_set};
+
+/// One UAV's rows: its attacks and, under `from-start`, its flight budget.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct UavRows {
+    pub attacks: f64,
+    /// The budget and the distance to each target (`None` where out of reach).
+    pub room: Option<f64>,
+    pub dist: Vec<Option<f64>>,
+}
+
+/// The rows of each UAV, if every UAV is counts.
+pub(super) fn uav_rows(s: &Scenario, parts: &[UavPart]) -> Option<Vec<UavRows>> {
+    parts
+        .iter()
+        .enumerate()
+        .map(|(i, part)| match part {
+            UavPart::Patterns { .. } => None,
+            UavPart::Counts { cols, attacks, .. } => {
+                let uav = &s.uavs[i];
+                let knapsack = s.distance_model == DistanceModel::FromStart;
+                let dist = s
+                    .targets
+                    .iter()
+                    .zip(cols)
+                    .map(|(t, c)| c.map(|_| leg([uav.x, uav.y], [t.x, t.y], uav.range_km).0))
+                    .collect();
+                Some(UavRows {
+                    attacks: *attacks as f64,
+                    room: knapsack.then(|| s.budget_km(i) + BUDGET_TOLERANCE_KM),
+                    dist,
+                })
+            }
+        })
+        .collect()
+}
+
+/// The master's row duals, as prices: per UAV (attack, budget), per target its own.
+pub(super) struct Duals {
+    pub uav: Vec<(f64, f64)>,
+    pub target: Vec<f64>,
+}
+
+/// The master LP: one row per target (its sets' weights sum to 1), one per UAV row.
+pub(super) struct Master<'a> {
+    s: &'a Scenario,
+    rows: &'a [UavRows],
+    model: Option<Model>,
+    pending: Option<ColProblem>,
+    /// Each row and its index among the master's rows (targets', then UAVs').
+    target_rows: Vec<(Row, usize)>,
+    attack_rows: Vec<(Row, usize)>,
+    budget_rows: Vec<Option<(Row, usize)>>,
+    pub columns: usize,
+}
+
+impl<'a> Master<'a> {
+    /// The master with, per target, the empty set and `start`'s set.
+    pub(super) fn new(s: &'a Scenario, rows: &'a [UavRows], start: &Solution) -> Self {
+        let mut pb = ColProblem::default();
+        let mut n = 0;
+        let mut row = |pb: &mut ColProblem, bounds: std::ops::RangeInclusive<f64>| {
+            n += 1;
+            (pb.add_row(bounds), n - 1)
+        };
+        let target_rows = (0..s.n_targets())
+            .map(|_| row(&mut pb, 1.0..=1.0))
+            .collect();
+        let attack_rows = rows
+            .iter()
+            .map(|r| row(&mut pb, f64::NEG_INFINITY..=r.attacks))
+            .collect();
+        let budget_rows = rows
+            .iter()
+            .map(|r| r.room.map(|room| row(&mut pb, f64::NEG_INFINITY..=room)))
+            .collect();
+        let mut master = Master {
+            s,
+            rows,
+            model: None,
+            pending: Some(pb),
+            target_rows,
+            attack_rows,
+            budget_rows,
+            columns: 0,
+        };
+        let mut sets: Vec<Vec<(usize, u32)>> = vec![Vec::new(); s.n_targets()];
+        for (i, plan) in start.plans.iter().enumerate() {
+            for &j in plan {
+                match sets[j].iter_mut().find(|e| e.0 == i) {
+                    Some(e) => e.1 += 1,
+                    None => sets[j].push((i, 1)),
+                }
+            }
+        }
+        for (j, set) in sets.iter().enumerate() {
+            master.add(j, &[]);
+            if !set.is_empty() {
+                master.add(j, set);
+            }
+        }
+        master
+    }
+
+    /// Adds target `j`'s set `set` as a column.
+    fn add(&mut self, j: usize, set: &[(usize, u32)]) {
+        let s = self.s;
+        let surv: f64 = set
+            .iter()
+            .map(|&(i, n)| (1.0 - s.p(i, j)).powi(n as i32))
+            .product();
+        let mut factors = vec![(self.target_rows[j].0, 1.0)];
+        for &(i, n) in set {
+            factors.push((self.attack_rows[i].0, n as f64));
+            if let (Some((row, _)), Some(d)) = (self.budget_rows[i], self.rows[i].dist[j]) {
+                factors.push((row, d * n as f64));
+            }
+        }
+        let cost = s.targets[j].value * surv;
+        match (&mut self.model, &mut self.pending) {
+            (Some(model), _) => {
+                model.add_col(cost, 0.0.., factors);
+            }
+            (None, Some(pb)) => pb.add_column(cost, 0.0.., factors),
+            (None, None) => unreachable!("the master is a problem or a model"),
+        }
+        self.columns += 1;
+    }
+
+    /// Solves the master: its value and its row duals as prices.
+    pub(super) fn solve(&mut self) -> (f64, Duals) {
+        let model = match self.model.take() {
+            Some(model) => model,
+            None => {
+                let mut model = self
+                    .pending
+                    .take()
+                    .expect("the master is a problem or a model")
+                    .optimise(Sense::Minimise);
+                model.make_quiet();
+                model
+            }
+        };
+        let solved = model.solve();
+        let value = solved.objective_value();
+        let dual = solved.get_solution().dual_rows().to_vec();
+        self.model = Some(Model::from(solved));
+        // A <= row's dual is <= 0 in a minimization; its price is the opposite.
+        let price = |(_, k): (Row, usize)| (-dual[k]).max(0.0);
+        let uav = (0..self.rows.len())
+            .map(|i| {
+                let beta = self.budget_rows[i].map_or(0.0, price);
+                (price(self.attack_rows[i]), beta)
+            })
+            .collect();
+        let target = self.target_rows.iter().map(|&(_, k)| dual[k]).collect();
+        (value, Duals { uav, target })
+    }
+
+    /// The bound at `prices` (`None` if a target's search did not finish), adding each
+    /// target's cheapest set where its reduced cost at `duals` is negative (all, without).
+    pub(super) fn price_and_add(
+        &mut self,
+        prices: &[(f64, f64)],
+        duals: Option<&Duals>,
+    ) -> Option<(f64, Vec<f64>)> {
+        let s = self.s;
+        let mut value = -prices
+            .iter()
+            .zip(self.rows)
+            .map(|(p, r)| p.0 * r.attacks + p.1 * r.room.unwrap_or(0.0))
+            .sum::<f64>();
+        let mut exact = true;
+        let mut least_of = Vec::with_capacity(s.n_targets());
+        for j in 0..s.n_targets() {
+            let mut units = units(s, self.rows, j, prices);
+            let (least, set) = cheapest_set(s.targets[j].value, &mut units, NODE_LIMIT);
+            match least {
+                Some(v) => {
+                    value += v;
+                    least_of.push(v);
+                }
+                None => exact = false,
+            }
+            let enters = match duals {
+                None => !set.is_empty(),
+                Some(d) => self.reduced_cost(j, &set, d) < -1e-6,
+            };
+            if enters {
+                self.add(j, &set);
+            }
+        }
+        exact.then_some((value, least_of))
+    }
+
+    /// [`Self::price_and_add`] at the master's `duals`, with the number of sets added.
+    pub(super) fn price_and_add_counted(
+        &mut self,
+        prices: &[(f64, f64)],
+        duals: &Duals,
+    ) -> (Option<(f64, Vec<f64>)>, usize) {
+        let before = self.columns;
+        let value = self.price_and_add(prices, Some(duals));
+        (value, self.columns - before)
+    }
+
+    /// Target `j`'s set's cost less what the master's duals pay for it.
+    fn reduced_cost(&self, j: usize, set: &[(usize, u32)], d: &Duals) -> f64 {
+        let s = self.s;
+        let mut surv = 1.0;
+        let mut paid = 0.0;
+        for &(i, n) in set {
+            surv *= (1.0 - s.p(i, j)).powi(n as i32);
+            let dist = self.rows[i].dist[j].unwrap_or(0.0);
+            paid += n as f64 * (d.uav[i].0 + d.uav[i].1 * dist);
+        }
+        s.targets[j].value * surv + paid - d.target[j]
+    }
+}
+
+/// Target `j`'s units at `prices`.
+pub(super) fn units(s: &Scenario, rows: &[UavRows], j: usize, prices: &[(f64, f64)]) -> Vec<Unit> {
+    rows.iter()
+        .enumerate()
+        .filter_map(|(i, r)| {
+            let d = r.dist[j]?;
+            let p = s.p(i, j);
+            // Under a budget, no more attacks than the budget flies.
+            let fits = match r.room {
+                Some(room) if d > 0.0 => (room / d).floor().min(r.attacks),
+                _ => r.attacks,
+            };
+            Some(Unit {
+                uav: i,
+                p,
+                kill: -log_miss(p),
+                cap: fits as u32,
+                price: prices[i].0 + prices[i].1 * d,
+            })
+        })
+        .collect()
+}
