@@ -102,19 +102,15 @@ impl LagrangeBound {
     }
 }
 
-/// The Lagrangian bound of `s` where every UAV is counts, as an upper bound on E, with the
-/// attacks it shows no solution better than `incumbent` takes fixed at 0 in `model` (the
-/// MILP of `milp`); `None` where some UAV is patterns.
-pub(super) fn tighten(
+/// Fixes at 0 in `model` (the MILP of `milp`) the attacks that `lagrange` shows no solution
+/// better than `incumbent` takes; an error if the bound lies above the incumbent.
+pub(super) fn fix_ruled_out(
     s: &Scenario,
     milp: &super::Milp,
+    lagrange: &LagrangeBound,
     incumbent: &Solution,
     model: &mut Model,
-    deadline: Instant,
-) -> Result<Option<f64>, String> {
-    let Some(lagrange) = bound(s, &milp.parts, incumbent, deadline) else {
-        return Ok(None);
-    };
+) -> Result<(), String> {
     let total: f64 = s.targets.iter().map(|t| t.value).sum();
     let left = total - uav_model::effectiveness(s, incumbent);
     if lagrange.surviving > left + 1e-9 * total {
@@ -126,7 +122,7 @@ pub(super) fn tighten(
     }
     // The margin keeps every attack of the incumbent in: its own surviving value bounds
     // the ones with it.
-    let ruled_out = ruled_out_columns(s, milp, &lagrange, left + 1e-9 * total);
+    let ruled_out = ruled_out_columns(s, milp, lagrange, left + 1e-9 * total);
     tracing::debug!(
         surviving = lagrange.surviving,
         rounds = lagrange.rounds,
@@ -135,8 +131,7 @@ pub(super) fn tighten(
         ruled_out = ruled_out.len(),
         "exact: Lagrangian bound"
     );
-    fix_to_zero(model, &ruled_out)?;
-    Ok(Some(total - lagrange.surviving))
+    fix_to_zero(model, &ruled_out)
 }
 
 /// The count columns of attacks that `lagrange` shows leave more than `surviving`.

@@ -403,13 +403,8 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     let started = Instant::now();
     let mut env = Env::new(s);
     greedy_episode(&mut env);
-    // Greedy improved by the neighbourhood search (a tenth of the time limit, at most 10 s)
-    // is the incumbent the MILP starts from.
-    let warm = Duration::from_secs_f64((0.1 * config.time_limit_s).clamp(0.0, 10.0));
-    let mut best = crate::vlsn::search(s, &env.solution(), warm, 0);
-    let mut lower = effectiveness(s, &best);
+    let greedy = env.solution();
     let total_value: f64 = s.targets.iter().map(|t| t.value).sum();
-    let mut upper = total_value;
 
     // Whether the bounds are close enough, and the absolute gap HiGHS may stop at.
     let closed = |upper: f64, lower: f64| match config.gap_on_surviving {
@@ -422,6 +417,25 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     };
 
     let (mut pb, milp) = build(s, config)?;
+    // Where every UAV is counts, the Lagrangian bound, from greedy's prices.
+    let deadline = started + Duration::from_secs_f64(LAGRANGE_SHARE * config.time_limit_s);
+    let lagrange = lagrange::bound(s, &milp.parts, &greedy, deadline);
+    let mut upper = lagrange
+        .as_ref()
+        .map_or(total_value, |b| total_value - b.surviving);
+    // Greedy improved by the neighbourhood search (a tenth of the time limit, at most 10 s)
+    // is the incumbent the MILP starts from. Below a Lagrangian bound, its first second
+    // may already meet the bound, and the rest is not spent.
+    let warm = Duration::from_secs_f64((0.1 * config.time_limit_s).clamp(0.0, 10.0));
+    let first = match lagrange {
+        Some(_) => warm.min(Duration::from_secs(1)),
+        None => warm,
+    };
+    let mut best = crate::vlsn::search(s, &greedy, first, 0);
+    if warm > first && !closed(upper, effectiveness(s, &best)) {
+        best = crate::vlsn::search(s, &best, warm - first, 1);
+    }
+    let mut lower = effectiveness(s, &best);
     // The starting tangents and union bounds go into the problem before HiGHS gets it: added
     // to a model one at a time, each row costs HiGHS a pass over its whole matrix (on
     // `random:500:2:7`, 26,000 rows: the first solve began at 54 s instead of 6 s).
@@ -443,11 +457,9 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     }
     let mut model = pb.optimise(Sense::Maximise);
     model.make_quiet();
-    // Where every UAV is counts, the Lagrangian bound, and the attacks it rules out leave
-    // the MILP.
-    let deadline = started + Duration::from_secs_f64(LAGRANGE_SHARE * config.time_limit_s);
-    if let Some(bound) = lagrange::tighten(s, &milp, &best, &mut model, deadline)? {
-        upper = upper.min(bound);
+    if let Some(bound) = &lagrange {
+        // The attacks the bound shows no solution better than the incumbent takes.
+        lagrange::fix_ruled_out(s, &milp, bound, &best, &mut model)?;
     }
     let highs_rel_gap = if config.gap_on_surviving {
         0.0
