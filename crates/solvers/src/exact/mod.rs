@@ -424,17 +424,16 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
         .as_ref()
         .map_or(total_value, |b| total_value - b.surviving);
     // Greedy improved by the neighbourhood search (a tenth of the time limit, at most 10 s)
-    // is the incumbent the MILP starts from. Below a Lagrangian bound, its first second
-    // may already meet the bound, and the rest is not spent.
+    // is the incumbent the MILP starts from; the search stops once it meets the bound.
     let warm = Duration::from_secs_f64((0.1 * config.time_limit_s).clamp(0.0, 10.0));
-    let first = match lagrange {
-        Some(_) => warm.min(Duration::from_secs(1)),
-        None => warm,
+    let r = config.rel_gap;
+    // The surviving value at which `closed` holds.
+    let goal = match config.gap_on_surviving {
+        true if r >= 1.0 => f64::INFINITY,
+        true => (total_value - upper) / (1.0 - r),
+        false => (total_value - upper + r * total_value) / (1.0 + r),
     };
-    let mut best = crate::vlsn::search(s, &greedy, first, 0);
-    if warm > first && !closed(upper, effectiveness(s, &best)) {
-        best = crate::vlsn::search(s, &best, warm - first, 1);
-    }
+    let mut best = crate::vlsn::search_to_goal(s, &greedy, warm, 0, goal);
     let mut lower = effectiveness(s, &best);
     // The starting tangents and union bounds go into the problem before HiGHS gets it: added
     // to a model one at a time, each row costs HiGHS a pass over its whole matrix (on

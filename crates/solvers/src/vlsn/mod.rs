@@ -175,6 +175,19 @@ pub fn search_kicks(
     search_with_work(s, start, budget, max_kicks, seed).0
 }
 
+/// [`search`], stopped as soon as its best solution leaves at most `goal` surviving value
+/// (for a caller that knows no solution can leave much less, as the exact solver's bound
+/// says).
+pub fn search_to_goal(
+    s: &Scenario,
+    start: &Solution,
+    budget: Duration,
+    seed: u64,
+    goal: f64,
+) -> Solution {
+    search_until(s, start, budget, None, seed, goal).0
+}
+
 /// [`search_kicks`], and the work it did: its kicks, and whether its clock stopped it.
 pub fn search_with_work(
     s: &Scenario,
@@ -182,6 +195,19 @@ pub fn search_with_work(
     budget: Duration,
     max_kicks: Option<usize>,
     seed: u64,
+) -> (Solution, SearchWork) {
+    search_until(s, start, budget, max_kicks, seed, f64::NEG_INFINITY)
+}
+
+/// The search, stopped by its clock, `max_kicks`, its last stale restart, or a best solution
+/// that leaves at most `goal`.
+fn search_until(
+    s: &Scenario,
+    start: &Solution,
+    budget: Duration,
+    max_kicks: Option<usize>,
+    seed: u64,
+    goal: f64,
 ) -> (Solution, SearchWork) {
     if uav_model::check(s, start).is_err() {
         return (start.clone(), SearchWork::default());
@@ -212,7 +238,10 @@ pub fn search_with_work(
     let mut record = best.clone();
     // Whether the search ended on its own: its last restart went stale.
     let mut converged = false;
-    while Instant::now() < deadline && max_kicks.is_none_or(|m| kicks < m) {
+    while Instant::now() < deadline
+        && max_kicks.is_none_or(|m| kicks < m)
+        && best.surviving() > goal
+    {
         if stale == stale_limit {
             if restarts == RESTARTS {
                 converged = true;
