@@ -11,8 +11,8 @@
 //!
 //! The bound is the convex hull of each target's own integer choices, where the MILP's LP
 //! lets a UAV spread fractional attacks: on `random:500:3:1` (`wta_search`), the MILP's
-//! bound stopped 11.7% below the best known value after 1800 s, where this one is 1.2%
-//! below it after 50 s.
+//! bound stopped 11.7% below the best known surviving value (10.9535) after 1800 s, where
+//! this one, 10.8197, is 1.2% below it (2222d1e, 600 s).
 
 use std::time::Instant;
 

@@ -98,3 +98,24 @@ fn the_search_says_how_much_it_did_and_whether_its_clock_stopped_it() {
     );
     assert!(check(&s, &same).is_ok());
 }
+
+/// A search with a goal stops once its best solution meets it: at once where the start's
+/// descent already does, and no later than the plain search where the goal is that search's
+/// own result.
+#[test]
+fn the_search_stops_at_its_goal() {
+    let s = generate(&GeneratorConfig::paper(5, 3), 2);
+    let start = Greedy.solve(&s, 0).unwrap();
+    let total: f64 = s.targets.iter().map(|t| t.value).sum();
+    let left = |sol: &Solution| total - effectiveness(&s, sol);
+    let budget = Duration::from_secs(600);
+    let (plain, work) = search_with_work(&s, &start, budget, None, 1);
+    let (met, met_work) = search_until(&s, &start, budget, None, 1, left(&plain));
+    assert!(left(&met) <= left(&plain) + 1e-9 * total);
+    assert!(
+        met_work.kicks <= work.kicks,
+        "{met_work:?} against {work:?}"
+    );
+    let (_, at_once) = search_until(&s, &start, budget, None, 1, left(&start));
+    assert_eq!(at_once.kicks, 0);
+}
