@@ -20,10 +20,9 @@ use highs::Model;
 use uav_model::{Scenario, Solution};
 
 use super::highs_calls::fix_to_zero;
-use super::log_miss;
 use super::master::{Master, UavRows, uav_rows, units};
 use super::patterns::UavPart;
-use super::pricing::{Unit, cheapest_set};
+use super::pricing::{Unit, cheapest_set, log_miss};
 
 /// The nodes each search of [`LagrangeBound::rules_out`] may visit (past them the attack
 /// stays in).
@@ -102,11 +101,11 @@ impl LagrangeBound {
     }
 }
 
-/// Fixes at 0 in `model` (the MILP of `milp`) the attacks that `lagrange` shows no solution
+/// Fixes at 0 in `model` (the MILP whose UAVs are `parts`) the attacks that `lagrange` shows no solution
 /// better than `incumbent` takes; an error if the bound lies above the incumbent.
 pub(super) fn fix_ruled_out(
     s: &Scenario,
-    milp: &super::Milp,
+    parts: &[UavPart],
     lagrange: &LagrangeBound,
     incumbent: &Solution,
     model: &mut Model,
@@ -122,7 +121,7 @@ pub(super) fn fix_ruled_out(
     }
     // The margin keeps every attack of the incumbent in: its own surviving value bounds
     // the ones with it.
-    let ruled_out = ruled_out_columns(s, milp, lagrange, left + 1e-9 * total);
+    let ruled_out = ruled_out_columns(s, parts, lagrange, left + 1e-9 * total);
     tracing::debug!(
         surviving = lagrange.surviving,
         rounds = lagrange.rounds,
@@ -137,14 +136,14 @@ pub(super) fn fix_ruled_out(
 /// The count columns of attacks that `lagrange` shows leave more than `surviving`.
 fn ruled_out_columns(
     s: &Scenario,
-    milp: &super::Milp,
+    parts: &[UavPart],
     lagrange: &LagrangeBound,
     surviving: f64,
 ) -> Vec<i32> {
     let mut out = Vec::new();
     for j in 0..s.n_targets() {
         let units = lagrange.units(s, j);
-        for (i, part) in milp.parts.iter().enumerate() {
+        for (i, part) in parts.iter().enumerate() {
             let UavPart::Counts { cols, .. } = part else {
                 continue;
             };
@@ -256,6 +255,28 @@ mod tests {
     use uav_model::generator::{Formation, GeneratorConfig, generate};
     use uav_model::{DistanceModel, check, effectiveness};
 
+    /// The UAVs of a counts instance as the MILP holds them.
+    pub(super) fn parts_of(s: &Scenario) -> Vec<UavPart> {
+        use crate::exact::patterns::{UavForm, uav_form};
+        let mut next = 0;
+        (0..s.n_uavs())
+            .map(|i| match uav_form(s, i, usize::MAX).unwrap() {
+                UavForm::Counts { reach, ordered, .. } => UavPart::Counts {
+                    cols: reach
+                        .iter()
+                        .map(|&r| {
+                            next += usize::from(r);
+                            r.then_some(next - 1)
+                        })
+                        .collect(),
+                    ordered,
+                    attacks: s.uavs[i].attacks as usize,
+                },
+                UavForm::Patterns(_) => panic!("UAV {i} is not counts"),
+            })
+            .collect()
+    }
+
     /// Every solution of a tiny instance, the best kept: per UAV each target multiset of at
     /// most its attacks, the ones that fly.
     fn best_solution(s: &Scenario) -> Solution {
@@ -338,10 +359,10 @@ mod tests {
             let total: f64 = s.targets.iter().map(|t| t.value).sum();
             let best = best_solution(&s);
             let least = total - effectiveness(&s, &best);
-            let (_, milp) = super::super::build(&s, &super::super::ExactConfig::default()).unwrap();
+            let parts = parts_of(&s);
             let start = Greedy.solve(&s, 0).unwrap();
             let deadline = Instant::now() + std::time::Duration::from_secs(60);
-            let b = bound(&s, &milp.parts, &start, deadline).expect("every UAV is counts");
+            let b = bound(&s, &parts, &start, deadline).expect("every UAV is counts");
             prop_assert!(b.converged);
             prop_assert!(b.surviving <= least + 1e-9 * total, "{} above {least}", b.surviving);
             for (i, plan) in best.plans.iter().enumerate() {
@@ -355,6 +376,7 @@ mod tests {
 
 #[cfg(test)]
 mod strength {
+    use super::tests::parts_of;
     use super::*;
     use crate::{Greedy, Solver};
     use uav_model::effectiveness;
@@ -371,9 +393,9 @@ mod strength {
         let budget = std::time::Duration::from_secs(60);
         let found = crate::vlsn::search_kicks(&s, &greedy, budget, Some(2000), 0);
         let surviving = total - effectiveness(&s, &found);
-        let (_, milp) = super::super::build(&s, &super::super::ExactConfig::default()).unwrap();
+        let parts = parts_of(&s);
         let far = Instant::now() + std::time::Duration::from_secs(60);
-        let b = bound(&s, &milp.parts, &greedy, far).unwrap();
+        let b = bound(&s, &parts, &greedy, far).unwrap();
         let out = (0..s.n_uavs())
             .flat_map(|i| (0..s.n_targets()).map(move |j| (i, j)))
             .filter(|&(i, j)| b.rules_out(&s, i, j, surviving))

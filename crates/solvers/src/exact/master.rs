@@ -6,9 +6,8 @@ use highs::{ColProblem, Model, Row, Sense};
 use uav_model::geometry::leg;
 use uav_model::{BUDGET_TOLERANCE_KM, DistanceModel, Scenario, Solution};
 
-use super::log_miss;
 use super::patterns::UavPart;
-use super::pricing::{NODE_LIMIT, Unit, cheapest_set};
+use super::pricing::{NODE_LIMIT, Unit, cheapest_set, log_miss};
 
 /// One UAV's rows: its attacks and, under `from-start`, its flight budget.
 #[derive(Debug, Clone, PartialEq)]

@@ -66,6 +66,7 @@ mod tangents;
 
 use highs_calls::mip_dual_bound;
 use patterns::{UavForm, UavPart, uav_form};
+use pricing::log_miss;
 pub use tangents::{DEFAULT_TANGENT_ERROR, tangent_error_in_range};
 use tangents::{initial_tangents, new_tangent};
 
@@ -125,11 +126,6 @@ impl Solver for Exact {
         })?;
         Ok((solution, Some(bounds)))
     }
-}
-
-/// ln(1 - p), kept finite for p = 1 (a survival of 1e-15 is zero to every digit of E).
-fn log_miss(p: f64) -> f64 {
-    (1.0 - p).max(1e-15).ln()
 }
 
 /// The MILP's columns and what they mean.
@@ -459,7 +455,7 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     model.make_quiet();
     if let Some(bound) = &lagrange {
         // The attacks the bound shows no solution better than the incumbent takes.
-        lagrange::fix_ruled_out(s, &milp, bound, &best, &mut model)?;
+        lagrange::fix_ruled_out(s, &milp.parts, bound, &best, &mut model)?;
     }
     let highs_rel_gap = if config.gap_on_surviving {
         0.0
