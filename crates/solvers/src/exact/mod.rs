@@ -33,9 +33,10 @@
 //! target's integer choices, far above the MILP's LP where every target takes several
 //! attacks; the warm-start search stops once it meets it, and it rules out, before the first
 //! solve, every attack that no solution better than the incumbent can take (fixed at 0). On
-//! random WTA instances (`wta_search`, 600 s, at 2222d1e): `random:100:2:1` proved in 28 s
-//! instead of 130 s, `random:100:3:1` in 45 s instead of 272-525 s (98% of the count columns
-//! fixed); on the public ones, `results/wta/20261224-*`.
+//! random WTA instances (`wta_search`, 600 s, at 9cd43de beside a CI build): `random:500:1:1`
+//! proved in 3.1 s instead of 231 s, `random:100:2:1` in 12.0 s instead of about 130 s,
+//! `random:100:3:1` in 104 s instead of 272-525 s; on the public ones,
+//! `results/wta/20261224-*`.
 //!
 //! Why the union bound: the tangents alone let the LP spread a UAV fractionally over many
 //! targets, each share worth more than its part of a whole attack. On random WTA instances
