@@ -266,7 +266,7 @@ mod tests {
                         .iter()
                         .map(|&r| {
                             next += usize::from(r);
-                            r.then_some(next - 1)
+                            r.then(|| next - 1)
                         })
                         .collect(),
                     ordered,
