@@ -20,9 +20,10 @@ use highs::Model;
 use uav_model::{Scenario, Solution};
 
 use super::highs_calls::fix_to_zero;
-use super::master::{Master, UavRows, uav_rows, units};
+use super::master::{Master, UavRows, price_at, uav_rows, units};
 use super::patterns::UavPart;
-use super::pricing::{Unit, cheapest_set, log_miss};
+use super::pricing::{Unit, cheapest_set};
+use super::survival::{log_miss, log_survival_of};
 
 /// The nodes each search of [`LagrangeBound::rules_out`] may visit (past them the attack
 /// stays in).
@@ -78,7 +79,7 @@ impl LagrangeBound {
         let Some(d) = self.rows[i].dist[j] else {
             return true;
         };
-        let price = self.prices[i].0 + self.prices[i].1 * d;
+        let price = price_at(self.prices[i], d);
         let others = self.surviving - self.least[j];
         if others + price + (1.0 - s.p(i, j)) * self.least[j] > surviving {
             return true;
@@ -101,8 +102,8 @@ impl LagrangeBound {
     }
 }
 
-/// Fixes at 0 in `model` (the MILP whose UAVs are `parts`) the attacks that `lagrange` shows no solution
-/// better than `incumbent` takes; an error if the bound lies above the incumbent.
+/// Fixes at 0 in `model` (the MILP whose UAVs are `parts`) the attacks that `lagrange` shows
+/// no solution better than `incumbent` takes; an error if the bound lies above the incumbent.
 pub(super) fn fix_ruled_out(
     s: &Scenario,
     parts: &[UavPart],
@@ -228,11 +229,7 @@ pub(super) fn bound(
 /// Each UAV's attack price: the least value one of its attacks in `start` removes (what
 /// taking it out would cost), 0 for UAVs `start` leaves idle; budgets start unpriced.
 fn starting_prices(s: &Scenario, start: &Solution, n: usize) -> Vec<(f64, f64)> {
-    let mut log_surv = vec![0.0; s.n_targets()];
-    for (i, plan) in start.plans.iter().enumerate() {
-        plan.iter()
-            .for_each(|&j| log_surv[j] += log_miss(s.p(i, j)));
-    }
+    let log_surv = log_survival_of(s, start);
     (0..n)
         .map(|i| {
             let least = start.plans[i]

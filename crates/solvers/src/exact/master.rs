@@ -7,7 +7,8 @@ use uav_model::geometry::leg;
 use uav_model::{BUDGET_TOLERANCE_KM, DistanceModel, Scenario, Solution};
 
 use super::patterns::UavPart;
-use super::pricing::{NODE_LIMIT, Unit, cheapest_set, log_miss};
+use super::pricing::{NODE_LIMIT, Unit, cheapest_set};
+use super::survival::log_miss;
 
 /// One UAV's rows: its attacks and, under `from-start`, its flight budget.
 #[derive(Debug, Clone, PartialEq)]
@@ -113,11 +114,6 @@ impl<'a> Master<'a> {
 
     /// Adds target `j`'s set `set` as a column.
     fn add(&mut self, j: usize, set: &[(usize, u32)]) {
-        let s = self.s;
-        let surv: f64 = set
-            .iter()
-            .map(|&(i, n)| (1.0 - s.p(i, j)).powi(n as i32))
-            .product();
         let mut factors = vec![(self.target_rows[j].0, 1.0)];
         for &(i, n) in set {
             factors.push((self.attack_rows[i].0, n as f64));
@@ -125,7 +121,7 @@ impl<'a> Master<'a> {
                 factors.push((row, d * n as f64));
             }
         }
-        let cost = s.targets[j].value * surv;
+        let cost = self.cost(j, set);
         match (&mut self.model, &mut self.pending) {
             (Some(model), _) => {
                 model.add_col(cost, 0.0.., factors);
@@ -213,17 +209,23 @@ impl<'a> Master<'a> {
         (value, self.columns - before)
     }
 
+    /// Target `j`'s set's cost: the value the target keeps under it.
+    fn cost(&self, j: usize, set: &[(usize, u32)]) -> f64 {
+        let s = self.s;
+        let surv: f64 = set
+            .iter()
+            .map(|&(i, n)| (1.0 - s.p(i, j)).powi(n as i32))
+            .product();
+        s.targets[j].value * surv
+    }
+
     /// Target `j`'s set's cost less what the master's duals pay for it.
     fn reduced_cost(&self, j: usize, set: &[(usize, u32)], d: &Duals) -> f64 {
-        let s = self.s;
-        let mut surv = 1.0;
-        let mut paid = 0.0;
-        for &(i, n) in set {
-            surv *= (1.0 - s.p(i, j)).powi(n as i32);
-            let dist = self.rows[i].dist[j].unwrap_or(0.0);
-            paid += n as f64 * (d.uav[i].0 + d.uav[i].1 * dist);
-        }
-        s.targets[j].value * surv + paid - d.target[j]
+        let paid: f64 = set
+            .iter()
+            .map(|&(i, n)| n as f64 * price_at(d.uav[i], self.rows[i].dist[j].unwrap_or(0.0)))
+            .sum();
+        self.cost(j, set) + paid - d.target[j]
     }
 }
 
@@ -244,8 +246,13 @@ pub(super) fn units(s: &Scenario, rows: &[UavRows], j: usize, prices: &[(f64, f6
                 p,
                 kill: -log_miss(p),
                 cap: fits as u32,
-                price: prices[i].0 + prices[i].1 * d,
+                price: price_at(prices[i], d),
             })
         })
         .collect()
+}
+
+/// The price of one attack `d` km away at a UAV's (attack, budget km) prices.
+pub(super) fn price_at((attack, km): (f64, f64), d: f64) -> f64 {
+    attack + km * d
 }

@@ -63,11 +63,12 @@ mod lagrange;
 mod master;
 mod patterns;
 mod pricing;
+mod survival;
 mod tangents;
 
 use highs_calls::mip_dual_bound;
 use patterns::{UavForm, UavPart, uav_form};
-use pricing::log_miss;
+use survival::{log_miss, log_survival_of};
 pub use tangents::{DEFAULT_TANGENT_ERROR, tangent_error_in_range};
 use tangents::{initial_tangents, new_tangent};
 
@@ -357,16 +358,6 @@ impl Milp {
     fn parts_cols(&self) -> usize {
         self.n_cols - 2 * self.z.len()
     }
-}
-
-fn log_survival_of(s: &Scenario, solution: &Solution) -> Vec<f64> {
-    let mut ls = vec![0.0; s.n_targets()];
-    for (i, plan) in solution.plans.iter().enumerate() {
-        for &j in plan {
-            ls[j] += log_miss(s.p(i, j));
-        }
-    }
-    ls
 }
 
 /// The share of the time limit one MILP solve may take before it is stopped and tangents

@@ -13,11 +13,6 @@
 //!   (price_u / -ln(1 - p_u)) among the units still allowed;
 //! - the units are tried cheapest log-kill first, so good sets are found early.
 
-/// ln(1 - p), kept finite for p = 1 (a survival of 1e-15 is zero to every digit of E).
-pub(super) fn log_miss(p: f64) -> f64 {
-    (1.0 - p).max(1e-15).ln()
-}
-
 /// One UAV's units at this target.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Unit {
