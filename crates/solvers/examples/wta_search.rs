@@ -8,12 +8,14 @@
 //! `EXACT_GAP` (default 1e-6), on the surviving value for WTA instances, on E for the others.
 //! With `KICKS=N`, the search stops after N kicks (or SECONDS): the time of a fixed amount of
 //! search. `SEED=N` seeds its kicks (default 0). `CHAINS=N` runs N searches at once, a
-//! thread each, the best kept (default 1).
+//! thread each, the best kept (default 1). The search runs as the `vlsn` method does, from
+//! its start ([`uav_solvers::vlsn_method`]), within SECONDS in all; with `FROM=greedy`, or
+//! with `KICKS`, from greedy's solution alone.
 
 use std::time::{Duration, Instant};
 
 use uav_model::io::{is_wta_file, read_any_instance};
-use uav_solvers::{Greedy, Solver, vlsn};
+use uav_solvers::{Greedy, Solver, Vlsn, vlsn};
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -35,7 +37,15 @@ fn main() {
         let start = Greedy.solve(&s, 0).unwrap();
         let t = Instant::now();
         let budget = Duration::from_secs_f64(seconds);
-        let (found, work) = vlsn::search_chains(&s, &start, budget, kicks, seed, chains);
+        let from_greedy = kicks.is_some() || std::env::var("FROM").is_ok_and(|f| f == "greedy");
+        let (found, work) = match from_greedy {
+            true => vlsn::search_chains(&s, &start, budget, kicks, seed, chains),
+            false => {
+                let method = Vlsn { budget, chains };
+                let outcome = method.solve_reported(&s, seed).unwrap();
+                (outcome.solution, outcome.search.unwrap_or_default())
+            }
+        };
         let secs = t.elapsed().as_secs_f64();
         assert!(uav_model::check(&s, &found).is_ok());
         if let Some(limit) = env("EXACT_SECONDS") {

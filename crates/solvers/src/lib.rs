@@ -7,8 +7,10 @@
 //! - [`Ga`]: a genetic algorithm over attack-slot encodings (see [`ga`]);
 //! - [`Exact`]: proven optima with bounds, a MILP over task patterns solved by HiGHS (see
 //!   [`exact`]);
-//! - [`Vlsn`]: greedy, then a very large-scale neighbourhood search (cyclic transfers and
-//!   ejection chains as negative cycles of an improvement graph), iterated (see [`vlsn`]);
+//! - [`Vlsn`]: greedy (or, where every UAV is counts, a start from the exact solver's
+//!   Lagrangian bound), then a very large-scale neighbourhood search (cyclic transfers and
+//!   ejection chains as negative cycles of an improvement graph), iterated (see [`vlsn`]
+//!   and [`vlsn_method`]);
 //! - `{method}+polish`: any method followed by the local search of [`polish`].
 //!
 //! Every method name is parsed once into a [`Method`] ([`method`]): the registry of
@@ -24,6 +26,7 @@ mod multistart;
 pub mod polish;
 mod rsa;
 pub mod vlsn;
+pub mod vlsn_method;
 
 use uav_model::{Scenario, Solution};
 
@@ -36,7 +39,7 @@ pub use method::{
 pub use multistart::MultiStartGreedy;
 pub use polish::{Polished, polish, polish_starts, polish_starts_with_work};
 pub use rsa::{Rsa, random_episode};
-pub use vlsn::Vlsn;
+pub use vlsn_method::Vlsn;
 
 /// A method that turns a scenario into a feasible solution.
 pub trait Solver: Send + Sync {

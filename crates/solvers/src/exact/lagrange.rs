@@ -20,10 +20,11 @@ use highs::Model;
 use uav_model::{Scenario, Solution};
 
 use super::highs_calls::fix_to_zero;
-use super::master::{Master, UavRows, price_at, uav_rows, units};
+use super::master::{Master, UavRows, price_at, units};
 use super::patterns::UavPart;
 use super::pricing::{Unit, cheapest_set};
-use super::survival::{log_miss, log_survival_of};
+use super::restricted::{TargetSet, best_integer};
+use super::survival::log_survival_of;
 
 /// The nodes each search of [`LagrangeBound::rules_out`] may visit (past them the attack
 /// stays in).
@@ -46,6 +47,8 @@ pub(super) struct LagrangeBound {
     /// at them: what fixes attacks no better solution takes ([`LagrangeBound::rules_out`]).
     pub prices: Vec<(f64, f64)>,
     pub least: Vec<f64>,
+    /// The attack sets the column generation found, with their targets.
+    sets: Vec<TargetSet>,
     rows: Vec<UavRows>,
 }
 
@@ -60,6 +63,12 @@ impl LagrangeBound {
     #[cfg(test)]
     fn rules_out(&self, s: &Scenario, i: usize, j: usize, surviving: f64) -> bool {
         self.rules_out_among(s, i, j, surviving, &self.units(s, j))
+    }
+
+    /// The best solution in which each target takes one of the sets the column generation
+    /// found for it, searched for until `until` ([`restricted`](super::restricted)).
+    pub fn best_integer(&self, s: &Scenario, until: Instant) -> Option<Solution> {
+        best_integer(s, &self.rows, &self.sets, until)
     }
 
     /// Target `j`'s units at the bound's prices.
@@ -158,17 +167,16 @@ fn ruled_out_columns(
     out
 }
 
-/// The Lagrangian bound of `s`, where every UAV is counts (else `None`), from the prices of
+/// The Lagrangian bound of `s`, whose UAVs are counts with `rows`, from the prices of
 /// `start`; stopped at `deadline` (the bound at the best prices by then still holds).
 pub(super) fn bound(
     s: &Scenario,
-    parts: &[UavPart],
+    rows: Vec<UavRows>,
     start: &Solution,
     deadline: Instant,
 ) -> Option<LagrangeBound> {
-    let rows = uav_rows(s, parts)?;
     let mut master = Master::new(s, &rows, start);
-    let mut center = starting_prices(s, start, rows.len());
+    let mut center = starting_prices(s, start, &rows);
     let (mut best, mut least) = master
         .price_and_add(&center, None)
         .unwrap_or((f64::NEG_INFINITY, Vec::new()));
@@ -210,7 +218,7 @@ pub(super) fn bound(
         }
     };
     let columns = master.columns;
-    drop(master);
+    let sets = master.into_sets();
     if least.is_empty() {
         // No target's search finished at any prices tried: no bound.
         return None;
@@ -222,30 +230,35 @@ pub(super) fn bound(
         converged,
         prices: center,
         least,
+        sets,
         rows,
     })
 }
 
-/// Each UAV's attack price: the least value one of its attacks in `start` removes (what
-/// taking it out would cost), 0 for UAVs `start` leaves idle; budgets start unpriced.
-fn starting_prices(s: &Scenario, start: &Solution, n: usize) -> Vec<(f64, f64)> {
-    let log_surv = log_survival_of(s, start);
-    (0..n)
-        .map(|i| {
-            let least = start.plans[i]
-                .iter()
-                .map(|&j| {
-                    let without = (log_surv[j] - log_miss(s.p(i, j))).exp();
-                    s.targets[j].value * without * s.p(i, j)
-                })
-                .fold(f64::INFINITY, f64::min);
-            (if least.is_finite() { least } else { 0.0 }, 0.0)
+/// Each UAV's attack price: the most one more attack of it would remove from `start`, on
+/// any target it reaches; budgets start unpriced.
+///
+/// An attack's price lies between what one more would remove and what taking one out would
+/// cost. From the second (the earlier start), the column generation took 63 rounds on
+/// `random:500:3:3001`, the first 20 of them with a negative bound, and from the first 39,
+/// to the same bound.
+fn starting_prices(s: &Scenario, start: &Solution, rows: &[UavRows]) -> Vec<(f64, f64)> {
+    let survival: Vec<f64> = log_survival_of(s, start).iter().map(|l| l.exp()).collect();
+    rows.iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let gain = (0..s.n_targets())
+                .filter(|&j| r.dist[j].is_some())
+                .map(|j| s.targets[j].value * survival[j] * s.p(i, j))
+                .fold(0.0, f64::max);
+            (gain, 0.0)
         })
         .collect()
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::master::{plain_counts_rows, uav_rows};
     use super::*;
     use crate::{Greedy, Solver};
     use proptest::prelude::*;
@@ -253,7 +266,7 @@ mod tests {
     use uav_model::{DistanceModel, check, effectiveness};
 
     /// The UAVs of a counts instance as the MILP holds them.
-    pub(super) fn parts_of(s: &Scenario) -> Vec<UavPart> {
+    fn parts_of(s: &Scenario) -> Vec<UavPart> {
         use crate::exact::patterns::{UavForm, uav_form};
         let mut next = 0;
         (0..s.n_uavs())
@@ -357,11 +370,18 @@ mod tests {
             let best = best_solution(&s);
             let least = total - effectiveness(&s, &best);
             let parts = parts_of(&s);
+            let rows = uav_rows(&s, &parts).expect("every UAV is counts");
+            // The rows read from the scenario alone are the MILP's.
+            prop_assert_eq!(Some(rows.clone()), plain_counts_rows(&s));
             let start = Greedy.solve(&s, 0).unwrap();
             let deadline = Instant::now() + std::time::Duration::from_secs(60);
-            let b = bound(&s, &parts, &start, deadline).expect("every UAV is counts");
+            let b = bound(&s, rows, &start, deadline).expect("a bound");
             prop_assert!(b.converged);
             prop_assert!(b.surviving <= least + 1e-9 * total, "{} above {least}", b.surviving);
+            // The restricted master's solution flies and leaves no less than the optimum.
+            let found = b.best_integer(&s, deadline).expect("HiGHS solves a tiny master");
+            prop_assert!(check(&s, &found).is_ok());
+            prop_assert!(total - effectiveness(&s, &found) >= least - 1e-9 * total);
             for (i, plan) in best.plans.iter().enumerate() {
                 for &j in plan {
                     prop_assert!(!b.rules_out(&s, i, j, least + 1e-9 * total), "UAV {i} on {j}");
@@ -373,13 +393,14 @@ mod tests {
 
 #[cfg(test)]
 mod strength {
-    use super::tests::parts_of;
+    use super::super::master::plain_counts_rows;
     use super::*;
     use crate::{Greedy, Solver};
     use uav_model::effectiveness;
 
     /// On a random WTA instance the bound lies close below the search's value, where the
-    /// MILP's LP leaves most of it open, and it rules out most attacks.
+    /// MILP's LP leaves most of it open, and it rules out most attacks; the best solution
+    /// over its attack sets lies close above it.
     #[test]
     fn the_bound_is_close_and_rules_out_most_attacks() {
         use rand::SeedableRng;
@@ -390,15 +411,23 @@ mod strength {
         let budget = std::time::Duration::from_secs(60);
         let found = crate::vlsn::search_kicks(&s, &greedy, budget, Some(2000), 0);
         let surviving = total - effectiveness(&s, &found);
-        let parts = parts_of(&s);
+        let rows = plain_counts_rows(&s).unwrap();
         let far = Instant::now() + std::time::Duration::from_secs(60);
-        let b = bound(&s, &parts, &greedy, far).unwrap();
+        let b = bound(&s, rows, &greedy, far).unwrap();
         let out = (0..s.n_uavs())
             .flat_map(|i| (0..s.n_targets()).map(move |j| (i, j)))
             .filter(|&(i, j)| b.rules_out(&s, i, j, surviving))
             .count();
-        // Measured: 98.283 below 98.809, 732 of 800 ruled out.
+        let restricted = b.best_integer(&s, far).unwrap();
+        let restricted = total - effectiveness(&s, &restricted);
+        // Measured: 98.283 below 98.809, 732 of 800 ruled out; the restricted master's
+        // solution 98.876.
         assert!(b.converged);
+        assert!(
+            restricted <= 1.01 * b.surviving,
+            "{restricted} against {}",
+            b.surviving
+        );
         assert!(b.surviving <= surviving && b.surviving >= 0.99 * surviving);
         assert!(out >= 600, "{out} of 800 ruled out");
     }

@@ -27,22 +27,44 @@ pub(super) fn uav_rows(s: &Scenario, parts: &[UavPart]) -> Option<Vec<UavRows>> 
         .map(|(i, part)| match part {
             UavPart::Patterns { .. } => None,
             UavPart::Counts { cols, attacks, .. } => {
-                let uav = &s.uavs[i];
-                let knapsack = s.distance_model == DistanceModel::FromStart;
-                let dist = s
-                    .targets
-                    .iter()
-                    .zip(cols)
-                    .map(|(t, c)| c.map(|_| leg([uav.x, uav.y], [t.x, t.y], uav.range_km).0))
-                    .collect();
-                Some(UavRows {
-                    attacks: *attacks as f64,
-                    room: knapsack.then(|| s.budget_km(i) + BUDGET_TOLERANCE_KM),
-                    dist,
-                })
+                Some(rows_of(s, i, *attacks, |j| cols[j].is_some()))
             }
         })
         .collect()
+}
+
+/// The rows of each UAV where every UAV is counts without the MILP's pattern search:
+/// under `from-start`, or where no UAV moves (the WTA case); else `None`.
+pub(super) fn plain_counts_rows(s: &Scenario) -> Option<Vec<UavRows>> {
+    let room = |i: usize| s.budget_km(i) + BUDGET_TOLERANCE_KM;
+    let rows: Vec<UavRows> = (0..s.n_uavs())
+        .map(|i| {
+            let attacks = s.uavs[i].attacks as usize;
+            rows_of(s, i, attacks, |j| {
+                attacks > 0 && distance(s, i, j) <= room(i)
+            })
+        })
+        .collect();
+    let still = (0..s.n_uavs()).all(|i| (0..s.n_targets()).all(|j| distance(s, i, j) == 0.0));
+    (s.distance_model == DistanceModel::FromStart || still).then_some(rows)
+}
+
+/// UAV `i`'s rows, with the targets it `reaches`.
+fn rows_of(s: &Scenario, i: usize, attacks: usize, reaches: impl Fn(usize) -> bool) -> UavRows {
+    let knapsack = s.distance_model == DistanceModel::FromStart;
+    UavRows {
+        attacks: attacks as f64,
+        room: knapsack.then(|| s.budget_km(i) + BUDGET_TOLERANCE_KM),
+        dist: (0..s.n_targets())
+            .map(|j| reaches(j).then(|| distance(s, i, j)))
+            .collect(),
+    }
+}
+
+/// The flight from UAV `i`'s start to target `j`.
+fn distance(s: &Scenario, i: usize, j: usize) -> f64 {
+    let (uav, t) = (&s.uavs[i], &s.targets[j]);
+    leg([uav.x, uav.y], [t.x, t.y], uav.range_km).0
 }
 
 /// The master's row duals, as prices: per UAV (attack, budget), per target its own.
@@ -62,6 +84,8 @@ pub(super) struct Master<'a> {
     attack_rows: Vec<(Row, usize)>,
     budget_rows: Vec<Option<(Row, usize)>>,
     pub columns: usize,
+    /// Each column's target and set, in column order.
+    sets: Vec<(usize, Vec<(usize, u32)>)>,
 }
 
 impl<'a> Master<'a> {
@@ -93,6 +117,7 @@ impl<'a> Master<'a> {
             attack_rows,
             budget_rows,
             columns: 0,
+            sets: Vec::new(),
         };
         let mut sets: Vec<Vec<(usize, u32)>> = vec![Vec::new(); s.n_targets()];
         for (i, plan) in start.plans.iter().enumerate() {
@@ -130,6 +155,12 @@ impl<'a> Master<'a> {
             (None, None) => unreachable!("the master is a problem or a model"),
         }
         self.columns += 1;
+        self.sets.push((j, set.to_vec()));
+    }
+
+    /// Each column's target and set, in column order.
+    pub(super) fn into_sets(self) -> Vec<(usize, Vec<(usize, u32)>)> {
+        self.sets
     }
 
     /// Solves the master: its value and its row duals as prices.
@@ -209,14 +240,8 @@ impl<'a> Master<'a> {
         (value, self.columns - before)
     }
 
-    /// Target `j`'s set's cost: the value the target keeps under it.
     fn cost(&self, j: usize, set: &[(usize, u32)]) -> f64 {
-        let s = self.s;
-        let surv: f64 = set
-            .iter()
-            .map(|&(i, n)| (1.0 - s.p(i, j)).powi(n as i32))
-            .product();
-        s.targets[j].value * surv
+        set_cost(self.s, j, set)
     }
 
     /// Target `j`'s set's cost less what the master's duals pay for it.
@@ -227,6 +252,15 @@ impl<'a> Master<'a> {
             .sum();
         self.cost(j, set) + paid - d.target[j]
     }
+}
+
+/// Target `j`'s set's cost: the value the target keeps under it.
+pub(super) fn set_cost(s: &Scenario, j: usize, set: &[(usize, u32)]) -> f64 {
+    let surv: f64 = set
+        .iter()
+        .map(|&(i, n)| (1.0 - s.p(i, j)).powi(n as i32))
+        .product();
+    s.targets[j].value * surv
 }
 
 /// Target `j`'s units at `prices`.

@@ -63,11 +63,15 @@ mod lagrange;
 mod master;
 mod patterns;
 mod pricing;
+mod restricted;
+mod start;
 mod survival;
 mod tangents;
 
 use highs_calls::mip_dual_bound;
+use master::uav_rows;
 use patterns::{UavForm, UavPart, uav_form};
+pub(crate) use start::{has_lagrangian_start, lagrangian_start};
 use survival::{log_miss, log_survival_of};
 pub use tangents::{DEFAULT_TANGENT_ERROR, tangent_error_in_range};
 use tangents::{initial_tangents, new_tangent};
@@ -408,13 +412,20 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     let (mut pb, milp) = build(s, config)?;
     // Where every UAV is counts, the Lagrangian bound, from greedy's prices.
     let deadline = started + Duration::from_secs_f64(LAGRANGE_SHARE * config.time_limit_s);
-    let lagrange = lagrange::bound(s, &milp.parts, &greedy, deadline);
+    let lagrange =
+        uav_rows(s, &milp.parts).and_then(|rows| lagrange::bound(s, rows, &greedy, deadline));
     let mut upper = lagrange
         .as_ref()
         .map_or(total_value, |b| total_value - b.surviving);
-    // Greedy improved by the neighbourhood search (a tenth of the time limit, at most 10 s)
-    // is the incumbent the MILP starts from; the search stops once it meets the bound.
+    // The better of greedy and the best solution over the bound's attack sets, improved by
+    // the neighbourhood search, is the incumbent the MILP starts from (each of the two
+    // steps a tenth of the time limit, at most 10 s); the search stops once it meets the
+    // bound.
     let warm = Duration::from_secs_f64((0.1 * config.time_limit_s).clamp(0.0, 10.0));
+    let restricted = lagrange
+        .as_ref()
+        .and_then(|b| b.best_integer(s, Instant::now() + warm))
+        .filter(|r| effectiveness(s, r) > effectiveness(s, &greedy));
     let r = config.rel_gap;
     // The surviving value at which `closed` holds.
     let goal = match config.gap_on_surviving {
@@ -422,7 +433,8 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
         true => (total_value - upper) / (1.0 - r),
         false => (total_value - upper + r * total_value) / (1.0 + r),
     };
-    let mut best = crate::vlsn::search_to_goal(s, &greedy, warm, 0, goal);
+    let from = restricted.as_ref().unwrap_or(&greedy);
+    let mut best = crate::vlsn::search_to_goal(s, from, warm, 0, goal);
     let mut lower = effectiveness(s, &best);
     // The starting tangents and union bounds go into the problem before HiGHS gets it: added
     // to a model one at a time, each row costs HiGHS a pass over its whole matrix (on

@@ -3,15 +3,21 @@
 //! min over counts x_u <= cap_u of v prod_u (1 - p_u)^x_u + sum_u price_u x_u,
 //! solved exactly by a depth-first search over multisets.
 //!
-//! Three rules keep the search small, each exact:
+//! The search starts from the greedy set (the unit that lowers the value most, while one
+//! does), and four rules keep it small, each exact:
 //! - an attack whose price is at least what it removes at the survival it joins
 //!   (v S p_u <= price_u) is never needed: dropping it from a set never costs more, so some
 //!   optimal set has none; the survival only falls as a set grows, so a unit ruled out at a
 //!   node stays ruled out below it;
+//! - a unit is in no set better than the greedy one if its price plus the least completion
+//!   of the rest (rule three, at v (1 - p_u) and the lowest price per log-kill of all)
+//!   reaches the greedy set's value: on random 500x1000 instances with mu = 3 this leaves
+//!   about 8 of a target's 500 units;
 //! - below a node of survival S and cost C, no completion costs less than
 //!   C + min over A >= 0 of v S e^-A + r A, with r the lowest price per unit of log-kill
 //!   (price_u / -ln(1 - p_u)) among the units still allowed;
-//! - the units are tried cheapest log-kill first, so good sets are found early.
+//! - the units are tried cheapest log-kill first, so the third rule's r is the next unit's,
+//!   and once it fails for one unit it fails for every later one.
 
 /// One UAV's units at this target.
 #[derive(Debug, Clone, Copy)]
@@ -43,20 +49,60 @@ pub(super) fn cheapest_set(
 ) -> (Option<f64>, Vec<(usize, u32)>) {
     units.retain(|u| u.cap > 0 && u.kill > 0.0 && v * u.p > u.price);
     let ratio = |u: &Unit| u.price / u.kill;
+    let start = greedy_set(v, units);
+    // A unit of a set better than the greedy one costs its price plus at least the least
+    // completion of the rest, which faces v (1 - p_u) at no lower price per log-kill than
+    // the lowest of all.
+    let lowest = units.iter().map(ratio).fold(f64::INFINITY, f64::min);
+    units.retain(|u| u.price + completion(v * (1.0 - u.p), lowest) < start.value);
     units.sort_by(|a, b| ratio(a).total_cmp(&ratio(b)).then(a.uav.cmp(&b.uav)));
     let mut search = Search {
         units,
         v,
-        best: Priced {
-            value: v,
-            set: Vec::new(),
-        },
+        best: start,
         set: Vec::new(),
         nodes: 0,
         limit,
     };
     let finished = search.from(1.0, 0.0, 0, 0);
     (finished.then_some(search.best.value), search.best.set)
+}
+
+/// The set that adds, one at a time, the unit that lowers the value most, while one does.
+fn greedy_set(v: f64, units: &[Unit]) -> Priced {
+    let mut taken = vec![0u32; units.len()];
+    let (mut surv, mut cost) = (1.0, 0.0);
+    loop {
+        let at = v * surv;
+        let pick = (0..units.len())
+            .filter(|&k| taken[k] < units[k].cap)
+            .map(|k| (at * units[k].p - units[k].price, k))
+            .filter(|&(gain, _)| gain > 0.0)
+            .max_by(|a, b| a.0.total_cmp(&b.0));
+        let Some((_, k)) = pick else { break };
+        taken[k] += 1;
+        surv *= 1.0 - units[k].p;
+        cost += units[k].price;
+    }
+    let set = (0..units.len())
+        .filter(|&k| taken[k] > 0)
+        .map(|k| (units[k].uav, taken[k]))
+        .collect();
+    Priced {
+        value: v * surv + cost,
+        set,
+    }
+}
+
+/// The least value a set's completion can add at surviving value `at`, where every unit
+/// costs at least `r` per unit of log-kill: min over A >= 0 of at e^-A + r A (non-decreasing
+/// in r).
+fn completion(at: f64, r: f64) -> f64 {
+    match r > 0.0 && at > r {
+        true => r * (1.0 + (at / r).ln()),
+        false if r <= 0.0 => 0.0,
+        false => at,
+    }
 }
 
 struct Search<'a> {
@@ -88,25 +134,17 @@ impl Search<'_> {
             let left = if k == first { u.cap - used } else { u.cap };
             left > 0 && at * u.p > u.price
         };
-        let r = (first..self.units.len())
-            .filter(|&k| allowed(k, &self.units[k]))
-            .map(|k| self.units[k].price / self.units[k].kill)
-            .fold(f64::INFINITY, f64::min);
-        if r == f64::INFINITY {
-            return true;
-        }
-        let rest = match r > 0.0 && at > r {
-            true => r * (1.0 + (at / r).ln()),
-            false if r == 0.0 => 0.0,
-            false => at,
-        };
-        if cost + rest >= self.best.value {
-            return true;
-        }
+        let ratio = |u: &Unit| u.price / u.kill;
         for k in first..self.units.len() {
             let u = self.units[k];
             if !allowed(k, &u) {
                 continue;
+            }
+            // Every set below takes units from k on, whose prices per log-kill are at least
+            // unit k's (the units are in that order): where even that cannot beat the best
+            // set, no later unit can either.
+            if cost + completion(at, ratio(&u)) >= self.best.value {
+                break;
             }
             match self.set.last_mut() {
                 Some(last) if last.0 == u.uav => last.1 += 1,

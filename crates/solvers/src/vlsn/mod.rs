@@ -1,4 +1,5 @@
-//! `vlsn`: greedy, then a very large-scale neighbourhood search, iterated.
+//! A very large-scale neighbourhood search, iterated: the search of the `vlsn` method
+//! ([`crate::vlsn_method`]) and of the exact solver's warm start.
 //!
 //! The descent applies the cheap moves of [`local`] (relocate, swap; O(1) each from the
 //! targets' surviving values, [`state`]) until none helps, then the cyclic transfers and
@@ -46,7 +47,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use uav_model::{Scenario, Solution};
 
-use crate::{Greedy, Outcome, SearchWork, SolveError, Solver};
+use crate::SearchWork;
 use lists::Lists;
 use reach::Reach;
 use state::{State, Tables};
@@ -76,35 +77,6 @@ const RESTART_SHARE: usize = 7;
 /// 10 s searches no lower (`random:{250..500}:3:*`, and the 500x100 tuning swarms at 4 s,
 /// within the noise of a run). So it stays one search.
 const FULL_EVERY: usize = 8;
-
-/// The search from greedy's solution; `budget` bounds its time. `chains` searches run at
-/// once, each on a thread of its own ([`search_chains`]); 1 is the single search.
-#[derive(Debug, Clone)]
-pub struct Vlsn {
-    pub budget: Duration,
-    pub chains: usize,
-}
-
-impl Solver for Vlsn {
-    fn name(&self) -> String {
-        "vlsn".into()
-    }
-
-    fn solve(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError> {
-        Ok(self.solve_reported(scenario, seed)?.solution)
-    }
-
-    fn solve_reported(&self, scenario: &Scenario, seed: u64) -> Result<Outcome, SolveError> {
-        let start = Greedy.solve(scenario, seed)?;
-        let (solution, work) =
-            search_chains(scenario, &start, self.budget, None, seed, self.chains);
-        Ok(Outcome::searched(solution, work))
-    }
-
-    fn chains(&self) -> Option<usize> {
-        Some(self.chains)
-    }
-}
 
 /// [`search_kicks`] as `chains` independent searches at once, each on a thread of its own,
 /// from the same `start` with kicks of its own seed (the first chain's is `seed`, so one

@@ -1,4 +1,5 @@
 use super::*;
+use crate::{Greedy, Solver};
 use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::{check, effectiveness};
 

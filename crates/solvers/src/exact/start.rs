@@ -1,0 +1,39 @@
+//! A start for the neighbourhood search from the Lagrangian bound: on instances whose UAVs
+//! are counts with no flight budget to keep (the WTA case: UAVs that never move), the best
+//! solution over the attack sets the bound's column generation found ([`super::restricted`]).
+//!
+//! Under `from-start` the budget rows make the restricted master a multi-knapsack problem,
+//! on which HiGHS's root heuristics ran for minutes on swarms of 60 UAVs with equal
+//! probabilities (the solvers' property test); the search alone is within 0.01% of the
+//! bound there (`large.toml`), so those instances keep greedy's start.
+
+use std::time::Instant;
+
+use uav_model::{Scenario, Solution};
+
+use super::lagrange;
+use super::master::{UavRows, plain_counts_rows};
+
+/// The restricted master's best solution for `s`, the column generation starting from the
+/// prices of `from` and stopping by `bound_until`, HiGHS by `until`; `None` where `s` has
+/// no such start ([`has_lagrangian_start`]), no bound was found, or HiGHS found no solution
+/// in time.
+pub(crate) fn lagrangian_start(
+    s: &Scenario,
+    from: &Solution,
+    bound_until: Instant,
+    until: Instant,
+) -> Option<Solution> {
+    let rows = start_rows(s)?;
+    lagrange::bound(s, rows, from, bound_until)?.best_integer(s, until)
+}
+
+/// Whether every UAV of `s` is counts with no budget row, so that [`lagrangian_start`]
+/// can find a start.
+pub(crate) fn has_lagrangian_start(s: &Scenario) -> bool {
+    start_rows(s).is_some()
+}
+
+fn start_rows(s: &Scenario) -> Option<Vec<UavRows>> {
+    plain_counts_rows(s).filter(|rows| rows.iter().all(|r| r.room.is_none()))
+}
