@@ -1,11 +1,14 @@
 //! The `vlsn` method: a start, then the neighbourhood search of [`crate::vlsn`].
 //!
-//! The start is greedy's solution, or, where every UAV is counts without a pattern search
-//! (the WTA case and `from-start`), the better of it and the restricted master of the exact
-//! solver's Lagrangian bound: the best solution over the attack sets its column generation
-//! found ([`crate::exact`]'s `restricted`). The column generation may take up to
-//! [`BOUND_SHARE`] of the budget, HiGHS on the restricted master up to [`START_SHARE`] of
-//! it in all, and the search the rest.
+//! The start is greedy's solution. Where every UAV is counts with no flight budget (the WTA
+//! case: UAVs that never move), the exact solver's Lagrangian bound gives a second one, the
+//! best solution over the attack sets its column generation found (the restricted master,
+//! by HiGHS): the column generation may take up to [`BOUND_SHARE`] of the budget, the
+//! whole start up to [`START_SHARE`]. It runs on a thread of its own while the search goes
+//! on from greedy beside it, until [`START_SHARE`] of the budget or its stale-kick limit;
+//! then the search goes on, with the rest of the budget, from the better of the two. Where
+//! the first search ended on its own and the start is no better, that is the answer (so
+//! the same seed gives the same solution whenever neither stops on the clock).
 //!
 //! From greedy alone, the search's progress at mu = 3 comes in rare jumps: on random
 //! 500x1000 instances 10 s end 1.3% above the bound and 60 s 0.7% (`random:500:3:3001`:
@@ -61,11 +64,13 @@ impl Solver for Vlsn {
                 .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
             (lagrangian, early)
         });
-        let from = match lagrangian {
-            Some(found) if effectiveness(scenario, &found) > effectiveness(scenario, &early) => {
-                found
-            }
-            _ => early,
+        let better =
+            lagrangian.filter(|l| effectiveness(scenario, l) > effectiveness(scenario, &early));
+        let from = match (better, early_work.timed_out) {
+            (Some(found), _) => found,
+            (None, true) => early,
+            // The search ended on its own and the start is no better: nothing to go on with.
+            (None, false) => return Ok(Outcome::searched(early, early_work)),
         };
         let left = self.budget.saturating_sub(started.elapsed());
         let (solution, work) = vlsn::search_chains(scenario, &from, left, None, seed, self.chains);

@@ -417,15 +417,11 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     let mut upper = lagrange
         .as_ref()
         .map_or(total_value, |b| total_value - b.surviving);
-    // The better of greedy and the best solution over the bound's attack sets, improved by
-    // the neighbourhood search, is the incumbent the MILP starts from (each of the two
-    // steps a tenth of the time limit, at most 10 s); the search stops once it meets the
-    // bound.
+    // Greedy improved by the neighbourhood search (a tenth of the time limit, at most 10 s)
+    // is the incumbent the MILP starts from; the search stops once it meets the bound. Where
+    // it does not, the best solution over the bound's attack sets, if better, and the search
+    // from it (each again a tenth, at most 10 s).
     let warm = Duration::from_secs_f64((0.1 * config.time_limit_s).clamp(0.0, 10.0));
-    let restricted = lagrange
-        .as_ref()
-        .and_then(|b| b.best_integer(s, Instant::now() + warm))
-        .filter(|r| effectiveness(s, r) > effectiveness(s, &greedy));
     let r = config.rel_gap;
     // The surviving value at which `closed` holds.
     let goal = match config.gap_on_surviving {
@@ -433,8 +429,15 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
         true => (total_value - upper) / (1.0 - r),
         false => (total_value - upper + r * total_value) / (1.0 + r),
     };
-    let from = restricted.as_ref().unwrap_or(&greedy);
-    let mut best = crate::vlsn::search_to_goal(s, from, warm, 0, goal);
+    let mut best = crate::vlsn::search_to_goal(s, &greedy, warm, 0, goal);
+    let restricted = lagrange
+        .as_ref()
+        .filter(|_| total_value - effectiveness(s, &best) > goal)
+        .and_then(|b| b.best_integer(s, Instant::now() + warm))
+        .filter(|r| effectiveness(s, r) > effectiveness(s, &best));
+    if let Some(from) = restricted {
+        best = crate::vlsn::search_to_goal(s, &from, warm, 0, goal);
+    }
     let mut lower = effectiveness(s, &best);
     // The starting tangents and union bounds go into the problem before HiGHS gets it: added
     // to a model one at a time, each row costs HiGHS a pass over its whole matrix (on
