@@ -64,8 +64,12 @@ impl Solver for Vlsn {
                 .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
             (lagrangian, early)
         });
-        let better =
-            lagrangian.filter(|l| effectiveness(scenario, l) > effectiveness(scenario, &early));
+        // Better beyond rounding: the same assignment in another order differs in its last
+        // digits.
+        let total: f64 = scenario.targets.iter().map(|t| t.value).sum();
+        let margin = 1e-9 * total.max(1.0);
+        let better = lagrangian
+            .filter(|l| effectiveness(scenario, l) > effectiveness(scenario, &early) + margin);
         let from = match (better, early_work.timed_out) {
             (Some(found), _) => found,
             (None, true) => early,
