@@ -13,7 +13,8 @@
 //! From greedy alone, the search's progress at mu = 3 comes in rare jumps: on random
 //! 500x1000 instances 10 s end 1.3% above the bound and 60 s 0.7% (`random:500:3:3001`:
 //! 11.5551 and 11.4854, bound 11.4062), where the restricted master alone reaches 11.4130
-//! in about 7 s.
+//! in about 7 s. On 2 cores beside the search, the start does not finish in time at 400 to
+//! 500 weapons with mu = 3 and a 10 s budget, and the search ends as from greedy (README).
 
 use std::time::{Duration, Instant};
 
@@ -93,9 +94,8 @@ mod tests {
     use uav_model::DistanceModel;
     use uav_model::generator::{Formation, GeneratorConfig, generate, random_wta};
 
-    /// On WTA instances (the Lagrangian start), `from-start` ones (the start under budget
-    /// rows) and `sequential` ones (greedy's start only), the method's solution flies and
-    /// is no worse than greedy's.
+    /// On WTA instances (the Lagrangian start), `from-start` and `sequential` ones
+    /// (greedy's start only), the method's solution flies and is no worse than greedy's.
     #[test]
     fn flies_and_never_falls_below_greedy() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3001);

@@ -2,8 +2,9 @@
 //! attack sets the Lagrangian bound's column generation found for it ([`super::lagrange`]),
 //! each UAV within its rows. It is a heuristic (a better solution may take a set the column
 //! generation never priced in), and where the bound is close, a close one: on random
-//! 500x1000 instances with mu = 3 it ends within about 0.1% of the bound, where the
-//! neighbourhood search from greedy ends 1-2% above it in the same time.
+//! instances with mu = 3 (`random:300:3:3001`, `random:500:3:3001`) it ended 0.16% and
+//! 0.06% above the bound after 2-4 s of HiGHS, where 10 s of the neighbourhood search from
+//! greedy end 1.9% and 1.3% above it.
 
 use std::time::Instant;
 
