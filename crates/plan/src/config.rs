@@ -55,6 +55,12 @@ pub struct TrainConfig {
     /// run starts from instead of random ones, with fresh optimizers and episode count: a
     /// stage of a curriculum. Its network sizes are the run's.
     pub init_from: Option<std::path::PathBuf>,
+    /// A classical method (`greedy+polish`, ...) whose solutions the rollouts play instead
+    /// of sampling from the policy, and which the actor learns to reproduce: its loss is the
+    /// cross-entropy of the teacher's steps (behaviour cloning), whatever the baseline (a
+    /// critic still learns their returns). `None`: Algorithm 1 as configured.
+    #[serde(default)]
+    pub imitate: Option<String>,
 }
 
 /// The number format a learning pass computes in.
@@ -117,6 +123,7 @@ impl Default for TrainConfig {
             precision: TrainPrecision::F32,
             step_fraction: 1.0,
             init_from: None,
+            imitate: None,
         }
     }
 }

@@ -10,6 +10,11 @@
 //! times the mean entropy of the policy over the steps; the critic descends
 //! sum (G_t - v(s_t))^2 / episodes.
 //!
+//! With `imitate` (behaviour cloning from a teacher's steps, see [`crate::rollout`]) every
+//! step's delta is 1: the actor descends the teacher's steps' cross-entropy,
+//! -sum log pi(a_t | s_t) / episodes, and the behaviour gap is that cross-entropy per step
+//! (the records hold a log-probability of 0 for the teacher's steps).
+//!
 //! The log-probabilities are recomputed here with gradient, batch norm in training mode,
 //! over all the update's live states of one scale at once (in chunks of at most
 //! [`CHUNK_PAIRS`] state-pairs, whose gradients add up). The records are read where they
@@ -310,16 +315,20 @@ pub fn update(
             let p = lp.exp();
             let entropy =
                 -(&p * lp.masked_fill(&lp.isinf(), 0.0)).sum_dim_intlist(1, false, Kind::Float);
-            let coef = match config.baseline {
-                Baseline::None => part(&discount) * part(&g),
-                Baseline::Critic => {
-                    let value = critic.value(&part(&x), true).to_kind(Kind::Float);
-                    let critic_loss = (part(&g) - &value).square().sum(Kind::Float) / n;
-                    critic_loss.backward();
-                    critic_sum += critic_loss.double_value(&[]);
-                    part(&discount) * (part(&g) - value.detach())
-                }
-                Baseline::Shared => part(&adv),
+            let value = (config.baseline == Baseline::Critic).then(|| {
+                let value = critic.value(&part(&x), true).to_kind(Kind::Float);
+                let critic_loss = (part(&g) - &value).square().sum(Kind::Float) / n;
+                critic_loss.backward();
+                critic_sum += critic_loss.double_value(&[]);
+                value.detach()
+            });
+            let coef = match (&config.imitate, config.baseline, value) {
+                // Behaviour cloning: every teacher step weighs 1.
+                (Some(_), ..) => log_pi.ones_like().detach(),
+                (None, Baseline::None, _) => part(&discount) * part(&g),
+                (None, Baseline::Critic, Some(value)) => part(&discount) * (part(&g) - value),
+                (None, Baseline::Shared, _) => part(&adv),
+                (None, Baseline::Critic, None) => unreachable!("the critic's value"),
             };
             let actor = -(coef * &log_pi).sum(Kind::Float) / n;
             let ent = entropy.sum(Kind::Float) / live_steps;

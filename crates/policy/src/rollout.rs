@@ -8,6 +8,10 @@
 //! records the same episodes from the same weights, and a fleet run with policy lag 0 is
 //! the single-process run.
 //!
+//! With `imitate` in the training file each task's rollouts play its teacher's steps
+//! instead ([`uav_solvers::teacher`]): the teacher's solve follows from the scenario and its
+//! seed, so the records still depend on nothing but the configuration.
+//!
 //! The behaviour policy runs with batch norm in evaluation mode and no gradient, in the
 //! policy's inference precision (bfloat16 when the training file says `precision =
 //! "bf16"`, see [`crate::train`]); the learner recomputes the log-probabilities with
@@ -20,6 +24,7 @@ use tch::{Device, Tensor};
 use uav_model::Scenario;
 use uav_model::sim::{EnvBatch, FEATURES, Pair, Record, RecordBuf, RecordMut, RecordShape};
 use uav_plan::{Task, TrainConfig};
+use uav_solvers::Teacher;
 
 use crate::policy::{Policy, sample_index, sizes_in_order};
 
@@ -28,6 +33,9 @@ pub struct Game<'a> {
     pub scenario: &'a Scenario,
     pub rng: ChaCha8Rng,
     pub out: RecordMut<'a>,
+    /// A teacher's steps ([`uav_solvers::teacher`]): every rollout of the game plays them
+    /// instead of sampling, without the network, and records a log-probability of 0.
+    pub teacher: Option<Vec<Pair>>,
 }
 
 /// Plays every game's rollouts from `policy` (sampling, evaluation mode, no gradient),
@@ -104,6 +112,13 @@ fn play_lockstep<'a>(
                 for (k, e) in envs.enumerate() {
                     let env = &batch.envs()[e];
                     acted[e] = !env.is_done();
+                    if let Some(steps) = &game.teacher {
+                        if acted[e] {
+                            actions[e] = steps[t];
+                            chosen[e] = 0.0;
+                        }
+                        continue;
+                    }
                     match env.n_feasible() {
                         0 => {}
                         1 => {
@@ -146,7 +161,7 @@ fn play_lockstep<'a>(
             }
             batch
                 .step(&actions, &mut rewards)
-                .expect("sampled pairs are feasible");
+                .expect("sampled pairs and a teacher's steps are feasible");
             for (g, game) in games.iter_mut().enumerate() {
                 if steps[g] != t + 1 {
                     continue;
@@ -196,6 +211,9 @@ pub fn play_chunk_into(
     outs: Vec<RecordMut<'_>>,
     each_step: &mut dyn FnMut(),
 ) -> Vec<usize> {
+    let teacher = config.imitate.as_deref().map(|name| {
+        Teacher::named(name).unwrap_or_else(|e| panic!("the training file's `imitate`: {e}"))
+    });
     let games = chunk
         .iter()
         .zip(outs)
@@ -203,6 +221,10 @@ pub fn play_chunk_into(
             scenario,
             rng: task.rng(config.seed),
             out,
+            teacher: teacher.as_ref().map(|t| {
+                t.steps(scenario, task.scenario_seed)
+                    .unwrap_or_else(|e| panic!("the teacher of task {}: {e}", task.index))
+            }),
         })
         .collect();
     play_games(policy, games, each_step)

@@ -25,6 +25,7 @@ pub mod method;
 mod multistart;
 pub mod polish;
 mod rsa;
+pub mod teacher;
 pub mod vlsn;
 pub mod vlsn_method;
 
@@ -39,6 +40,7 @@ pub use method::{
 pub use multistart::MultiStartGreedy;
 pub use polish::{Polished, polish, polish_starts, polish_starts_with_work};
 pub use rsa::{Rsa, random_episode};
+pub use teacher::Teacher;
 pub use vlsn_method::Vlsn;
 
 /// A method that turns a scenario into a feasible solution.

@@ -314,6 +314,13 @@ impl std::fmt::Display for Plan<'_> {
             c.precision.as_str(),
             c.step_fraction
         )?;
+        if let Some(teacher) = &c.imitate {
+            writeln!(
+                f,
+                "  imitates {teacher}: the rollouts play its solutions, the actor learns their \
+                 cross-entropy"
+            )?;
+        }
         let scales: Vec<String> = c
             .validation_scales()
             .iter()

@@ -77,6 +77,10 @@ pub struct TrainFile {
     /// random weights (to undo a `base` file's).
     #[serde(default)]
     pub init_from: Option<PathBuf>,
+    /// A classical method (`greedy+polish`, ...) whose solutions the rollouts play and the
+    /// actor learns to reproduce (behaviour cloning); default: none, Algorithm 1.
+    #[serde(default)]
+    pub imitate: Option<String>,
     /// Output folder for the curve and the checkpoint (`train --out` or the experiment's
     /// run folder otherwise).
     #[serde(default)]
@@ -194,6 +198,13 @@ impl TrainFile {
                 LrSchedule::NAMES.join(" or ")
             )
         })?;
+        // "" trains by Algorithm 1, also over a base file's teacher.
+        let imitate = self.imitate.clone().filter(|m| !m.is_empty());
+        if let Some(name) = &imitate {
+            uav_solvers::Teacher::named(name).map_err(|e| {
+                format!("key `imitate`: {e} (a teacher is a method that needs no policy)")
+            })?;
+        }
         let n = &self.network;
         let checks = [
             (scales.is_empty(), "scales", "must name at least one scale"),
@@ -219,6 +230,11 @@ impl TrainFile {
                 "must be at least 1",
             ),
             (self.play_chunk == 0, "play_chunk", "must be at least 1"),
+            (
+                imitate.is_some() && self.samples_per_instance != 1,
+                "samples_per_instance",
+                "must be 1 with `imitate`: every rollout of a task plays the same teacher steps",
+            ),
             (
                 self.advantage != Advantage::Raw && self.baseline != Baseline::Shared,
                 "advantage",
@@ -262,6 +278,7 @@ impl TrainFile {
             step_fraction: self.step_fraction,
             // "" starts from random weights, also over a base file's checkpoint.
             init_from: self.init_from.clone().filter(|p| !p.as_os_str().is_empty()),
+            imitate,
         };
         Ok((config, self.network))
     }
