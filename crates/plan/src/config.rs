@@ -61,6 +61,35 @@ pub struct TrainConfig {
     /// critic still learns their returns). `None`: Algorithm 1 as configured.
     #[serde(default)]
     pub imitate: Option<String>,
+    /// How a teacher's solution's steps are ordered (its UAVs' steps interleave freely).
+    #[serde(default)]
+    pub imitate_order: ImitationOrder,
+}
+
+/// Which of the next steps of a teacher's solution (one per UAV with a planned target left,
+/// see `uav_solvers::teacher`) an imitating rollout takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ImitationOrder {
+    /// The largest marginal return, as greedy marginal return orders its own steps: the
+    /// policy learns the teacher's solution and this order.
+    #[default]
+    Gain,
+    /// The one the policy rates most likely: the policy learns which pairs to take and
+    /// keeps its own order (the cross-entropy of its favourite among them).
+    Policy,
+}
+
+impl ImitationOrder {
+    pub const ALL: [ImitationOrder; 2] = [ImitationOrder::Gain, ImitationOrder::Policy];
+
+    /// Its name in training files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ImitationOrder::Gain => "gain",
+            ImitationOrder::Policy => "policy",
+        }
+    }
 }
 
 /// The number format a learning pass computes in.
@@ -124,6 +153,7 @@ impl Default for TrainConfig {
             step_fraction: 1.0,
             init_from: None,
             imitate: None,
+            imitate_order: ImitationOrder::Gain,
         }
     }
 }

@@ -8,9 +8,11 @@
 //! records the same episodes from the same weights, and a fleet run with policy lag 0 is
 //! the single-process run.
 //!
-//! With `imitate` in the training file each task's rollouts play its teacher's steps
-//! instead ([`uav_solvers::teacher`]): the teacher's solve follows from the scenario and its
-//! seed, so the records still depend on nothing but the configuration.
+//! With `imitate` in the training file each task's rollouts carry out its teacher's solution
+//! instead ([`uav_solvers::teacher`]), in the order `imitate_order` says: by marginal return,
+//! or the policy's favourite of the teacher's next steps (argmax, no draw). The teacher's
+//! solve follows from the scenario and its seed, so the records still depend on nothing but
+//! the configuration and the weights.
 //!
 //! The behaviour policy runs with batch norm in evaluation mode and no gradient, in the
 //! policy's inference precision (bfloat16 when the training file says `precision =
@@ -21,11 +23,13 @@ use std::ops::Range;
 
 use rand_chacha::ChaCha8Rng;
 use tch::{Device, Tensor};
-use uav_model::Scenario;
 use uav_model::sim::{EnvBatch, FEATURES, Pair, Record, RecordBuf, RecordMut, RecordShape};
-use uav_plan::{Task, TrainConfig};
-use uav_solvers::Teacher;
+use uav_model::{Scenario, Solution};
+use uav_plan::{ImitationOrder, Task, TrainConfig};
+use uav_solvers::teacher::{TEACHER_BUDGET, Tutor};
+use uav_solvers::{Base, Method, Teacher, polish_starts_with_work};
 
+use crate::decode::decode_candidates_batch;
 use crate::policy::{Policy, sample_index, sizes_in_order};
 
 /// One task being played: its scenario, its random stream and where its record goes.
@@ -33,9 +37,10 @@ pub struct Game<'a> {
     pub scenario: &'a Scenario,
     pub rng: ChaCha8Rng,
     pub out: RecordMut<'a>,
-    /// A teacher's steps ([`uav_solvers::teacher`]): every rollout of the game plays them
-    /// instead of sampling, without the network, and records a log-probability of 0.
-    pub teacher: Option<Vec<Pair>>,
+    /// A teacher's solution ([`uav_solvers::teacher`]) and how its steps are ordered: every
+    /// rollout of the game carries it out instead of sampling, and records a
+    /// log-probability of 0 for each step.
+    pub teacher: Option<(Solution, ImitationOrder)>,
 }
 
 /// Plays every game's rollouts from `policy` (sampling, evaluation mode, no gradient),
@@ -93,6 +98,16 @@ fn play_lockstep<'a>(
     let mut actions = vec![Pair { uav: 0, target: 0 }; n];
     let mut chosen = vec![0f32; n];
     let mut acted = vec![false; n];
+    // Per environment of a game with a teacher: its tutor, and the heads the policy
+    // chooses among this step (empty where it does not choose).
+    let mut tutors: Vec<Option<Tutor>> = games
+        .iter()
+        .flat_map(|g| {
+            let tutor = g.teacher.as_ref().map(|(s, _)| Tutor::new(s));
+            std::iter::repeat_n(tutor, g.out.shape.rollouts)
+        })
+        .collect();
+    let mut among: Vec<Vec<Pair>> = vec![Vec::new(); n];
     let mut steps = vec![0usize; games.len()];
     let (mut xs, mut ms, mut asked, mut probs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut t = 0;
@@ -112,10 +127,20 @@ fn play_lockstep<'a>(
                 for (k, e) in envs.enumerate() {
                     let env = &batch.envs()[e];
                     acted[e] = !env.is_done();
-                    if let Some(steps) = &game.teacher {
-                        if acted[e] {
-                            actions[e] = steps[t];
-                            chosen[e] = 0.0;
+                    if let (Some((_, order)), Some(tutor)) = (&game.teacher, &tutors[e]) {
+                        chosen[e] = 0.0;
+                        among[e].clear();
+                        if !acted[e] {
+                            continue;
+                        }
+                        let heads = tutor.heads(env);
+                        if *order == ImitationOrder::Policy && heads.len() > 1 {
+                            among[e] = heads;
+                            asked.push((g, e));
+                            xs.extend_from_slice(&features[k * per_row..(k + 1) * per_row]);
+                            ms.extend_from_slice(env.mask());
+                        } else {
+                            actions[e] = tutor.by_gain(env).expect("a feasible pair");
                         }
                         continue;
                     }
@@ -149,6 +174,16 @@ fn play_lockstep<'a>(
                 let lp = Vec::<f32>::try_from(lp.view([-1])).expect("f32 log-probabilities");
                 for (row, &(g, e)) in asked.iter().enumerate() {
                     let lp = &lp[row * pairs..(row + 1) * pairs];
+                    if !among[e].is_empty() {
+                        // The policy's favourite of the teacher's next steps.
+                        let score = |p: &Pair| lp[p.uav * v + p.target];
+                        let best = among[e]
+                            .iter()
+                            .copied()
+                            .reduce(|a, b| if score(&b) > score(&a) { b } else { a });
+                        actions[e] = best.expect("two heads or more");
+                        continue;
+                    }
                     probs.clear();
                     probs.extend(lp.iter().map(|l| l.exp()));
                     let pick = sample_index(&probs, &mut games[g].rng);
@@ -162,6 +197,11 @@ fn play_lockstep<'a>(
             batch
                 .step(&actions, &mut rewards)
                 .expect("sampled pairs and a teacher's steps are feasible");
+            for (e, tutor) in tutors.iter_mut().enumerate() {
+                if let Some(tutor) = tutor.as_mut().filter(|_| acted[e]) {
+                    tutor.took(actions[e]);
+                }
+            }
             for (g, game) in games.iter_mut().enumerate() {
                 if steps[g] != t + 1 {
                     continue;
@@ -201,6 +241,51 @@ pub fn chunk_of(config: &TrainConfig, tasks: Range<u64>) -> Vec<(Task, Scenario)
         .collect()
 }
 
+/// The solutions of `config`'s teacher (`imitate`) for the tasks of `chunk`, `None` where
+/// it has none. An RL method is decoded by `policy`, the weights that play the chunk (the
+/// policy imitates its own decoding improved by `+polish`: self-improvement), seeded by each
+/// task's scenario seed; `+polish` searches from its rollouts within the teacher's budget.
+///
+/// # Panics
+/// Where the training file's method is unknown (a checked file never has one) or a
+/// teacher's search ran into its budget (see [`uav_solvers::teacher`]).
+fn teacher_solutions(
+    policy: &Policy,
+    config: &TrainConfig,
+    chunk: &[(Task, Scenario)],
+) -> Option<Vec<Solution>> {
+    let name = config.imitate.as_deref()?;
+    let method: Method = name
+        .parse()
+        .unwrap_or_else(|e| panic!("the training file's `imitate`: {e}"));
+    let seeds: Vec<u64> = chunk.iter().map(|(t, _)| t.scenario_seed).collect();
+    let Base::Rl(decoding) = method.base else {
+        let teacher = Teacher::named(name).unwrap_or_else(|e| panic!("`imitate`: {e}"));
+        let solve = |((task, s), &seed): (&(Task, Scenario), &u64)| {
+            teacher
+                .solution(s, seed)
+                .unwrap_or_else(|e| panic!("the teacher of task {}: {e}", task.index))
+        };
+        return Some(chunk.iter().zip(&seeds).map(solve).collect());
+    };
+    let scenarios: Vec<&Scenario> = chunk.iter().map(|(_, s)| s).collect();
+    let candidates = decode_candidates_batch(policy, &scenarios, decoding, &seeds);
+    let solutions = chunk.iter().zip(candidates).map(|((task, s), starts)| {
+        if !method.polish {
+            return starts.into_iter().next().expect("one rollout or more");
+        }
+        let (best, work) = polish_starts_with_work(s, &starts, TEACHER_BUDGET);
+        assert!(
+            !work.timed_out,
+            "the teacher of task {}: {name}'s search ran into its {} s budget",
+            task.index,
+            TEACHER_BUDGET.as_secs()
+        );
+        best
+    });
+    Some(solutions.collect())
+}
+
 /// Plays the tasks of `chunk` together, each into its record in `outs` (in the same
 /// order; the fleet's are loaned shared-memory samples), calling `each_step` after every
 /// step. Returns each record's steps.
@@ -211,20 +296,18 @@ pub fn play_chunk_into(
     outs: Vec<RecordMut<'_>>,
     each_step: &mut dyn FnMut(),
 ) -> Vec<usize> {
-    let teacher = config.imitate.as_deref().map(|name| {
-        Teacher::named(name).unwrap_or_else(|e| panic!("the training file's `imitate`: {e}"))
-    });
+    let teachers = teacher_solutions(policy, config, chunk);
     let games = chunk
         .iter()
         .zip(outs)
-        .map(|((task, scenario), out)| Game {
+        .enumerate()
+        .map(|(k, ((task, scenario), out))| Game {
             scenario,
             rng: task.rng(config.seed),
             out,
-            teacher: teacher.as_ref().map(|t| {
-                t.steps(scenario, task.scenario_seed)
-                    .unwrap_or_else(|e| panic!("the teacher of task {}: {e}", task.index))
-            }),
+            teacher: teachers
+                .as_ref()
+                .map(|t| (t[k].clone(), config.imitate_order)),
         })
         .collect();
     play_games(policy, games, each_step)

@@ -496,3 +496,96 @@ fn a_run_stopped_mid_chunk_keeps_every_later_best_validation_after_its_resume() 
     assert_eq!(state.best_ratio, Some(best));
     assert!(best_beside(&checkpoint).exists());
 }
+
+#[test]
+fn imitation_plays_the_teachers_steps_and_learns_them() {
+    use uav_plan::Task;
+    use uav_policy::rollout::play_chunk;
+    use uav_solvers::Teacher;
+    tch::set_num_threads(1);
+    let config = TrainConfig {
+        episodes_per_update: 4,
+        scales: vec![(10, 3), (5, 6)],
+        baseline: Baseline::None,
+        lr_policy: 1e-2,
+        imitate: Some("greedy+polish".into()),
+        ..TrainConfig::default()
+    };
+    let policy = Policy::seeded(tiny(), Device::Cpu, 1);
+    let records = play_chunk(&policy, &config, 0..4);
+    let teacher = Teacher::named("greedy+polish").unwrap();
+    for (k, rec) in records.iter().enumerate() {
+        let task = Task::new(&config, k as u64);
+        let steps = teacher.steps(&task.scenario(), task.scenario_seed).unwrap();
+        let v = task.scale.1;
+        let flat: Vec<i32> = steps
+            .iter()
+            .map(|p| (p.uav * v + p.target) as i32)
+            .collect();
+        let rec = rec.record();
+        assert_eq!(rec.actions(), flat, "task {k} plays its teacher's steps");
+        assert!(rec.log_probs().iter().all(|&l| l == 0.0));
+    }
+    // The cross-entropy of the teacher's steps (the behaviour gap) falls as it learns them.
+    let mut state = TrainState::new(&policy, &config);
+    let views: Vec<_> = records.iter().map(|r| r.record()).collect();
+    let first = uav_policy::learn::update(&policy, &config, &mut state, &views);
+    assert!(first.behaviour_gap > 0.0 && first.loss > 0.0);
+    let mut last = first.clone();
+    for _ in 0..30 {
+        last = uav_policy::learn::update(&policy, &config, &mut state, &views);
+    }
+    assert!(
+        last.behaviour_gap < 0.5 * first.behaviour_gap,
+        "cross-entropy per step {} -> {}",
+        first.behaviour_gap,
+        last.behaviour_gap
+    );
+}
+
+#[test]
+fn imitation_in_the_policy_s_order_carries_out_the_teachers_plans() {
+    use uav_model::sim::{Env, Pair};
+    use uav_plan::{ImitationOrder, Task};
+    use uav_policy::rollout::play_chunk;
+    use uav_solvers::Teacher;
+    tch::set_num_threads(1);
+    let config = TrainConfig {
+        episodes_per_update: 4,
+        scales: vec![(10, 3), (20, 6)],
+        imitate: Some("greedy+polish".into()),
+        imitate_order: ImitationOrder::Policy,
+        ..TrainConfig::default()
+    };
+    let policy = Policy::seeded(tiny(), Device::Cpu, 1);
+    let records = play_chunk(&policy, &config, 0..4);
+    let teacher = Teacher::named("greedy+polish").unwrap();
+    let mut reordered = 0;
+    for (k, rec) in records.iter().enumerate() {
+        let task = Task::new(&config, k as u64);
+        let s = task.scenario();
+        let solution = teacher.solution(&s, task.scenario_seed).unwrap();
+        let rec = rec.record();
+        let v = task.scale.1 as i32;
+        let mut env = Env::new(&s);
+        for &a in rec.actions() {
+            let (uav, target) = ((a / v) as usize, (a % v) as usize);
+            env.step(Pair { uav, target }).unwrap();
+        }
+        assert!(env.is_done() && rec.log_probs().iter().all(|&l| l == 0.0));
+        for (plan, done) in solution.plans.iter().zip(&env.solution().plans) {
+            assert_eq!(
+                plan[..],
+                done[..plan.len()],
+                "task {k}: each UAV's plan, in order"
+            );
+        }
+        assert!(env.effectiveness() >= uav_model::effectiveness(&s, &solution) - 1e-9);
+        let by_gain = teacher.steps(&s, task.scenario_seed).unwrap();
+        reordered += usize::from(env.actions() != by_gain);
+    }
+    assert!(
+        reordered > 0,
+        "the untrained policy orders some steps its own way"
+    );
+}

@@ -1,46 +1,102 @@
 //! A classical method's solution as the decision process's steps: what a policy learns to
 //! reproduce when it is trained by imitation (`imitate` in a training file).
 //!
-//! A solution fixes each UAV's targets in order, not how the UAVs' steps interleave. The
-//! steps here take, of the UAVs whose next planned target is feasible, the pair with the
-//! largest marginal return (ties: the lowest UAV index), the rule greedy marginal return
-//! applies to all pairs, so a greedy solution comes back as greedy's own episode. UAVs act
-//! apart (a step changes only its UAV's flight, attacks and mask row, and a target's value),
-//! so a feasible solution is replayed whole. Once no planned pair is left (or feasible),
-//! the episode ends as greedy marginal return would end it: the decision process only stops
-//! when no pair is feasible, and an attack left over only adds to E.
+//! A solution fixes each UAV's targets in order, not how the UAVs' steps interleave. A
+//! [`Tutor`] follows it: at each step its *heads* are the pairs of the UAVs whose next
+//! planned target is feasible, and the step takes one of them. Which one is the order's
+//! choice: the largest marginal return ([`Tutor::by_gain`], ties: the lowest UAV index), the
+//! rule greedy marginal return applies to all pairs, so a greedy solution comes back as
+//! greedy's own episode ([`steps_of`]); or whichever the learner's policy rates most likely
+//! (the policy crate's play). UAVs act apart (a step changes only its UAV's flight, attacks
+//! and mask row, and a target's value), so a feasible solution is carried out whole in any
+//! order. Once no head is left, the episode ends as greedy marginal return would end it
+//! ([`greedy_pair`]): the decision process only stops when no pair is feasible, and an
+//! attack left over only adds to E.
 
 use std::time::Duration;
 
 use uav_model::sim::{Env, Pair};
 use uav_model::{Scenario, Solution};
 
-use crate::{SolveError, Solver, SolverOptions, by_name, greedy_episode};
+use crate::{SolveError, Solver, SolverOptions, by_name};
 
-/// The steps that carry out `solution` on `scenario`, then greedy to the episode's end.
+/// A solution being carried out, one step at a time.
+#[derive(Debug, Clone)]
+pub struct Tutor {
+    plans: Vec<Vec<usize>>,
+    /// Per UAV: how many of its planned targets it has attacked.
+    next: Vec<usize>,
+}
+
+impl Tutor {
+    pub fn new(solution: &Solution) -> Tutor {
+        Tutor {
+            plans: solution.plans.clone(),
+            next: vec![0; solution.plans.len()],
+        }
+    }
+
+    /// The feasible next planned pairs, by UAV.
+    pub fn heads(&self, env: &Env) -> Vec<Pair> {
+        let n_targets = env.scenario().n_targets();
+        (0..self.plans.len())
+            .filter_map(|uav| {
+                let &target = self.plans[uav].get(self.next[uav])?;
+                let pair = Pair { uav, target };
+                (target < n_targets && env.is_feasible(pair)).then_some(pair)
+            })
+            .collect()
+    }
+
+    /// The step by marginal return: the head with the largest (ties: the lowest UAV), or
+    /// greedy's pair once no head is left; `None` when the episode is over.
+    pub fn by_gain(&self, env: &Env) -> Option<Pair> {
+        largest_gain(env, self.heads(env)).or_else(|| greedy_pair(env))
+    }
+
+    /// Records the step `pair` taken: a head moves its UAV on to its next planned target.
+    pub fn took(&mut self, pair: Pair) {
+        if self.plans[pair.uav].get(self.next[pair.uav]) == Some(&pair.target) {
+            self.next[pair.uav] += 1;
+        }
+    }
+}
+
+/// Of `pairs`, the one with the largest marginal return; ties: the first.
+fn largest_gain(env: &Env, pairs: impl IntoIterator<Item = Pair>) -> Option<Pair> {
+    let mut choice: Option<(f64, Pair)> = None;
+    for pair in pairs {
+        let gain = env.marginal_return(pair);
+        if choice.is_none_or(|(g, _)| gain > g) {
+            choice = Some((gain, pair));
+        }
+    }
+    choice.map(|(_, pair)| pair)
+}
+
+/// Greedy marginal return's step: the feasible pair with the largest val_j^t * p_ij (ties:
+/// the first in UAV-major order), `None` when none is feasible.
+pub fn greedy_pair(env: &Env) -> Option<Pair> {
+    let v = env.scenario().n_targets();
+    let feasible = env.mask().iter().enumerate().filter(|(_, f)| **f);
+    largest_gain(
+        env,
+        feasible.map(|(k, _)| Pair {
+            uav: k / v,
+            target: k % v,
+        }),
+    )
+}
+
+/// The steps that carry out `solution` on `scenario` by marginal return
+/// ([`Tutor::by_gain`]), then greedy to the episode's end.
 pub fn steps_of(scenario: &Scenario, solution: &Solution) -> Vec<Pair> {
     let mut env = Env::new(scenario);
-    let mut next = vec![0usize; scenario.n_uavs()];
-    loop {
-        let mut choice: Option<(f64, Pair)> = None;
-        for (uav, plan) in solution.plans.iter().enumerate() {
-            let Some(&target) = plan.get(next[uav]) else {
-                continue;
-            };
-            let pair = Pair { uav, target };
-            if target >= scenario.n_targets() || !env.is_feasible(pair) {
-                continue;
-            }
-            let gain = env.marginal_return(pair);
-            if choice.is_none_or(|(g, _)| gain > g) {
-                choice = Some((gain, pair));
-            }
-        }
-        let Some((_, pair)) = choice else { break };
+    let mut tutor = Tutor::new(solution);
+    while let Some(pair) = tutor.by_gain(&env) {
         env.step(pair).expect("a feasible pair");
-        next[pair.uav] += 1;
+        tutor.took(pair);
     }
-    greedy_episode(&mut env);
     env.actions().to_vec()
 }
 
@@ -72,8 +128,13 @@ impl Teacher {
         self.solver.name()
     }
 
-    /// The teacher's steps on `scenario` (its solve drawn from `seed`).
+    /// The teacher's steps on `scenario` (its solve drawn from `seed`) by marginal return.
     pub fn steps(&self, scenario: &Scenario, seed: u64) -> Result<Vec<Pair>, SolveError> {
+        Ok(steps_of(scenario, &self.solution(scenario, seed)?))
+    }
+
+    /// The teacher's solution of `scenario` (drawn from `seed`), checked.
+    pub fn solution(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError> {
         let outcome = self.solver.solve_reported(scenario, seed)?;
         if outcome.search.is_some_and(|w| w.timed_out) {
             return Err(SolveError {
@@ -91,7 +152,7 @@ impl Teacher {
                 message: format!("its solution is infeasible: {v}"),
             });
         }
-        Ok(steps_of(scenario, &outcome.solution))
+        Ok(outcome.solution)
     }
 }
 
@@ -100,7 +161,7 @@ mod tests {
     use uav_model::generator::{GeneratorConfig, generate};
 
     use super::*;
-    use crate::Greedy;
+    use crate::{Greedy, greedy_episode};
 
     fn scenario(u: usize, v: usize, seed: u64) -> Scenario {
         generate(&GeneratorConfig::paper(u, v), seed)
@@ -160,6 +221,9 @@ mod tests {
     fn a_method_that_needs_a_policy_is_no_teacher() {
         assert!(Teacher::named("rl-greedy").is_err());
         assert!(Teacher::named("nonsense").is_err());
-        assert_eq!(Teacher::named("greedy+polish").unwrap().name(), "greedy+polish");
+        assert_eq!(
+            Teacher::named("greedy+polish").unwrap().name(),
+            "greedy+polish"
+        );
     }
 }

@@ -47,16 +47,16 @@ impl Solver for Vlsn {
     fn solve_reported(&self, scenario: &Scenario, seed: u64) -> Result<Outcome, SolveError> {
         let started = Instant::now();
         let greedy = Greedy.solve(scenario, seed)?;
-        if !exact::has_lagrangian_start(scenario) {
+        let Some(rows) = exact::start_rows(scenario) else {
             let (solution, work) =
                 vlsn::search_chains(scenario, &greedy, self.budget, None, seed, self.chains);
             return Ok(Outcome::searched(solution, work));
-        }
+        };
         // The start on a thread of its own, the search from greedy beside it.
         let at = |share: f64| started + self.budget.mul_f64(share);
         let (lagrangian, (early, early_work)) = std::thread::scope(|scope| {
             let start = scope.spawn(|| {
-                exact::lagrangian_start(scenario, &greedy, at(BOUND_SHARE), at(START_SHARE))
+                exact::lagrangian_start(scenario, rows, &greedy, at(BOUND_SHARE), at(START_SHARE))
             });
             let left = at(START_SHARE).saturating_duration_since(Instant::now());
             let early = vlsn::search_with_work(scenario, &greedy, left, None, seed);

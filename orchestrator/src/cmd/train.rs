@@ -317,8 +317,9 @@ impl std::fmt::Display for Plan<'_> {
         if let Some(teacher) = &c.imitate {
             writeln!(
                 f,
-                "  imitates {teacher}: the rollouts play its solutions, the actor learns their \
-                 cross-entropy"
+                "  imitates {teacher} (steps by {}): the rollouts carry out its solutions, the \
+                 actor learns their cross-entropy",
+                c.imitate_order.as_str()
             )?;
         }
         let scales: Vec<String> = c

@@ -7,7 +7,10 @@ use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 use uav_model::DistanceModel;
 use uav_model::generator::{Layout, PMode};
-use uav_plan::{Advantage, Baseline, Keep, LrSchedule, NetworkConfig, TrainConfig, TrainPrecision};
+use uav_plan::{
+    Advantage, Baseline, ImitationOrder, Keep, LrSchedule, NetworkConfig, TrainConfig,
+    TrainPrecision,
+};
 
 /// The `[fleet]` section of a training file.
 #[derive(Debug, Clone, Default, Deserialize, Serialize)]
@@ -81,6 +84,10 @@ pub struct TrainFile {
     /// actor learns to reproduce (behaviour cloning); default: none, Algorithm 1.
     #[serde(default)]
     pub imitate: Option<String>,
+    /// With `imitate`: which of the teacher's next steps a rollout takes, "gain" (default:
+    /// the largest marginal return) or "policy" (the policy's favourite).
+    #[serde(default)]
+    pub imitate_order: ImitationOrder,
     /// Output folder for the curve and the checkpoint (`train --out` or the experiment's
     /// run folder otherwise).
     #[serde(default)]
@@ -201,9 +208,11 @@ impl TrainFile {
         // "" trains by Algorithm 1, also over a base file's teacher.
         let imitate = self.imitate.clone().filter(|m| !m.is_empty());
         if let Some(name) = &imitate {
-            uav_solvers::Teacher::named(name).map_err(|e| {
-                format!("key `imitate`: {e} (a teacher is a method that needs no policy)")
-            })?;
+            let method: uav_solvers::Method =
+                name.parse().map_err(|e| format!("key `imitate`: {e}"))?;
+            if !method.needs_policy() {
+                uav_solvers::Teacher::named(name).map_err(|e| format!("key `imitate`: {e}"))?;
+            }
         }
         let n = &self.network;
         let checks = [
@@ -279,6 +288,7 @@ impl TrainFile {
             // "" starts from random weights, also over a base file's checkpoint.
             init_from: self.init_from.clone().filter(|p| !p.as_os_str().is_empty()),
             imitate,
+            imitate_order: self.imitate_order,
         };
         Ok((config, self.network))
     }
@@ -449,5 +459,45 @@ mod tests {
                 && err.contains("constant or cosine"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn a_teacher_is_a_known_method_and_plays_one_rollout_per_task() {
+        let dir = tempfile::tempdir().unwrap();
+        let read = |name: &str, samples: usize, imitate: &str| {
+            let text = small("none", &format!("scales = [\"10x3\"]\n{imitate}")).replace(
+                "samples_per_instance = 8",
+                &format!("samples_per_instance = {samples}"),
+            );
+            TrainFile::read(&write(dir.path(), name, &text)).map(|f| f.config().unwrap().0)
+        };
+        let taught = read("taught.toml", 1, "imitate = \"greedy+polish\"\n").unwrap();
+        assert_eq!(taught.imitate.as_deref(), Some("greedy+polish"));
+        // An RL method is decoded by the learning policy itself.
+        let own = read("own.toml", 1, "imitate = \"rl-greedy+polish\"\n").unwrap();
+        assert_eq!(own.imitate.as_deref(), Some("rl-greedy+polish"));
+        assert_eq!(read("plain.toml", 8, "").unwrap().imitate, None);
+        // "" trains by Algorithm 1, also over a base file's teacher.
+        assert_eq!(
+            read("undone.toml", 8, "imitate = \"\"\n").unwrap().imitate,
+            None
+        );
+        for (name, samples, imitate, key) in [
+            (
+                "typo.toml",
+                1,
+                "imitate = \"greedy+polsh\"\n",
+                "key `imitate`",
+            ),
+            (
+                "eight.toml",
+                8,
+                "imitate = \"greedy\"\n",
+                "key `samples_per_instance`",
+            ),
+        ] {
+            let err = format!("{:#}", read(name, samples, imitate).unwrap_err());
+            assert!(err.contains(name) && err.contains(key), "{err}");
+        }
     }
 }

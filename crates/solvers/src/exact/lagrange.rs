@@ -217,7 +217,7 @@ pub(super) fn bound(
             break true;
         }
     };
-    let columns = master.columns;
+    let columns = master.columns();
     let sets = master.into_sets();
     if least.is_empty() {
         // No target's search finished at any prices tried: no bound.

@@ -27,7 +27,8 @@ pub(super) fn uav_rows(s: &Scenario, parts: &[UavPart]) -> Option<Vec<UavRows>> 
         .map(|(i, part)| match part {
             UavPart::Patterns { .. } => None,
             UavPart::Counts { cols, attacks, .. } => {
-                Some(rows_of(s, i, *attacks, |j| cols[j].is_some()))
+                let reached = |j: usize| cols[j].is_some().then(|| distance(s, i, j));
+                Some(rows_of(s, i, *attacks, reached))
             }
         })
         .collect()
@@ -36,28 +37,32 @@ pub(super) fn uav_rows(s: &Scenario, parts: &[UavPart]) -> Option<Vec<UavRows>> 
 /// The rows of each UAV where every UAV is counts without the MILP's pattern search:
 /// under `from-start`, or where no UAV moves (the WTA case); else `None`.
 pub(super) fn plain_counts_rows(s: &Scenario) -> Option<Vec<UavRows>> {
+    let still = || (0..s.n_uavs()).all(|i| (0..s.n_targets()).all(|j| distance(s, i, j) == 0.0));
+    if s.distance_model != DistanceModel::FromStart && !still() {
+        return None;
+    }
     let room = |i: usize| s.budget_km(i) + BUDGET_TOLERANCE_KM;
-    let rows: Vec<UavRows> = (0..s.n_uavs())
-        .map(|i| {
-            let attacks = s.uavs[i].attacks as usize;
-            rows_of(s, i, attacks, |j| {
-                attacks > 0 && distance(s, i, j) <= room(i)
-            })
-        })
-        .collect();
-    let still = (0..s.n_uavs()).all(|i| (0..s.n_targets()).all(|j| distance(s, i, j) == 0.0));
-    (s.distance_model == DistanceModel::FromStart || still).then_some(rows)
+    let rows = (0..s.n_uavs()).map(|i| {
+        let attacks = s.uavs[i].attacks as usize;
+        let reached = |j| Some(distance(s, i, j)).filter(|&d| attacks > 0 && d <= room(i));
+        rows_of(s, i, attacks, reached)
+    });
+    Some(rows.collect())
 }
 
-/// UAV `i`'s rows, with the targets it `reaches`.
-fn rows_of(s: &Scenario, i: usize, attacks: usize, reaches: impl Fn(usize) -> bool) -> UavRows {
+/// UAV `i`'s rows, with the flight to each target it reaches (`reached`, `None` where it
+/// does not).
+fn rows_of(
+    s: &Scenario,
+    i: usize,
+    attacks: usize,
+    reached: impl Fn(usize) -> Option<f64>,
+) -> UavRows {
     let knapsack = s.distance_model == DistanceModel::FromStart;
     UavRows {
         attacks: attacks as f64,
         room: knapsack.then(|| s.budget_km(i) + BUDGET_TOLERANCE_KM),
-        dist: (0..s.n_targets())
-            .map(|j| reaches(j).then(|| distance(s, i, j)))
-            .collect(),
+        dist: (0..s.n_targets()).map(reached).collect(),
     }
 }
 
@@ -83,7 +88,6 @@ pub(super) struct Master<'a> {
     target_rows: Vec<(Row, usize)>,
     attack_rows: Vec<(Row, usize)>,
     budget_rows: Vec<Option<(Row, usize)>>,
-    pub columns: usize,
     /// Each column's target and set, in column order.
     sets: Vec<(usize, Vec<(usize, u32)>)>,
 }
@@ -116,7 +120,6 @@ impl<'a> Master<'a> {
             target_rows,
             attack_rows,
             budget_rows,
-            columns: 0,
             sets: Vec::new(),
         };
         let mut sets: Vec<Vec<(usize, u32)>> = vec![Vec::new(); s.n_targets()];
@@ -139,13 +142,13 @@ impl<'a> Master<'a> {
 
     /// Adds target `j`'s set `set` as a column.
     fn add(&mut self, j: usize, set: &[(usize, u32)]) {
-        let mut factors = vec![(self.target_rows[j].0, 1.0)];
-        for &(i, n) in set {
-            factors.push((self.attack_rows[i].0, n as f64));
-            if let (Some((row, _)), Some(d)) = (self.budget_rows[i], self.rows[i].dist[j]) {
-                factors.push((row, d * n as f64));
-            }
-        }
+        let factors = set_factors(
+            self.rows,
+            (j, set),
+            self.target_rows[j].0,
+            |i| self.attack_rows[i].0,
+            |i| self.budget_rows[i].map(|r| r.0),
+        );
         let cost = self.cost(j, set);
         match (&mut self.model, &mut self.pending) {
             (Some(model), _) => {
@@ -154,8 +157,12 @@ impl<'a> Master<'a> {
             (None, Some(pb)) => pb.add_column(cost, 0.0.., factors),
             (None, None) => unreachable!("the master is a problem or a model"),
         }
-        self.columns += 1;
         self.sets.push((j, set.to_vec()));
+    }
+
+    /// The master's columns.
+    pub(super) fn columns(&self) -> usize {
+        self.sets.len()
     }
 
     /// Each column's target and set, in column order.
@@ -235,9 +242,9 @@ impl<'a> Master<'a> {
         prices: &[(f64, f64)],
         duals: &Duals,
     ) -> (Option<(f64, Vec<f64>)>, usize) {
-        let before = self.columns;
+        let before = self.columns();
         let value = self.price_and_add(prices, Some(duals));
-        (value, self.columns - before)
+        (value, self.columns() - before)
     }
 
     fn cost(&self, j: usize, set: &[(usize, u32)]) -> f64 {
@@ -255,6 +262,25 @@ impl<'a> Master<'a> {
 }
 
 /// Target `j`'s set's cost: the value the target keeps under it.
+/// The coefficients of target `j`'s set `set` as a column: 1 in the target's row `target`,
+/// n in each of its UAVs' attack rows and n times the flight in their budget rows, if any.
+pub(super) fn set_factors(
+    rows: &[UavRows],
+    (j, set): (usize, &[(usize, u32)]),
+    target: Row,
+    attack: impl Fn(usize) -> Row,
+    budget: impl Fn(usize) -> Option<Row>,
+) -> Vec<(Row, f64)> {
+    let mut factors = vec![(target, 1.0)];
+    for &(i, n) in set {
+        factors.push((attack(i), n as f64));
+        if let (Some(row), Some(d)) = (budget(i), rows[i].dist[j]) {
+            factors.push((row, d * n as f64));
+        }
+    }
+    factors
+}
+
 pub(super) fn set_cost(s: &Scenario, j: usize, set: &[(usize, u32)]) -> f64 {
     let surv: f64 = set
         .iter()

@@ -71,7 +71,7 @@ mod tangents;
 use highs_calls::mip_dual_bound;
 use master::uav_rows;
 use patterns::{UavForm, UavPart, uav_form};
-pub(crate) use start::{has_lagrangian_start, lagrangian_start};
+pub(crate) use start::{lagrangian_start, start_rows};
 use survival::{log_miss, log_survival_of};
 pub use tangents::{DEFAULT_TANGENT_ERROR, tangent_error_in_range};
 use tangents::{initial_tangents, new_tangent};

@@ -11,7 +11,7 @@ use std::time::Instant;
 use highs::{ColProblem, HighsModelStatus, Row, Sense};
 use uav_model::{Scenario, Solution};
 
-use super::master::{UavRows, set_cost};
+use super::master::{UavRows, set_cost, set_factors};
 
 /// The branch-and-bound nodes HiGHS may spend on the restricted master.
 const MAX_NODES: i32 = 100;
@@ -46,13 +46,7 @@ pub(super) fn best_integer(
     // A set's column costs what it removes from its target's value (the empty set is no
     // column): the same optimum as its surviving value, with every column at 0 feasible.
     for (j, set) in sets.iter().filter(|(_, set)| !set.is_empty()) {
-        let mut factors = vec![(targets[*j], 1.0)];
-        for &(i, n) in set {
-            factors.push((attacks[i], n as f64));
-            if let (Some(row), Some(d)) = (budgets[i], rows[i].dist[*j]) {
-                factors.push((row, d * n as f64));
-            }
-        }
+        let factors = set_factors(rows, (*j, set), targets[*j], |i| attacks[i], |i| budgets[i]);
         let removed = s.targets[*j].value - set_cost(s, *j, set);
         pb.add_integer_column(-removed, 0.0..=1.0, factors);
     }

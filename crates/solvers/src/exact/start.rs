@@ -14,26 +14,27 @@ use uav_model::{Scenario, Solution};
 use super::lagrange;
 use super::master::{UavRows, plain_counts_rows};
 
-/// The restricted master's best solution for `s`, the column generation starting from the
-/// prices of `from` and stopping by `bound_until`, HiGHS by `until`; `None` where `s` has
-/// no such start ([`has_lagrangian_start`]), no bound was found, or HiGHS found no solution
-/// in time.
+/// What a Lagrangian start needs of an instance: its UAVs' rows, where every UAV is counts
+/// with no budget row ([`start_rows`]).
+pub(crate) struct StartRows(Vec<UavRows>);
+
+/// The rows of a Lagrangian start for `s`, `None` where `s` has none (some UAV moves with
+/// a flight budget to keep).
+pub(crate) fn start_rows(s: &Scenario) -> Option<StartRows> {
+    plain_counts_rows(s)
+        .filter(|rows| rows.iter().all(|r| r.room.is_none()))
+        .map(StartRows)
+}
+
+/// The restricted master's best solution for `s` (whose rows are `rows`), the column
+/// generation starting from the prices of `from` and stopping by `bound_until`, HiGHS by
+/// `until`; `None` where no bound was found or HiGHS found no solution in time.
 pub(crate) fn lagrangian_start(
     s: &Scenario,
+    rows: StartRows,
     from: &Solution,
     bound_until: Instant,
     until: Instant,
 ) -> Option<Solution> {
-    let rows = start_rows(s)?;
-    lagrange::bound(s, rows, from, bound_until)?.best_integer(s, until)
-}
-
-/// Whether every UAV of `s` is counts with no budget row, so that [`lagrangian_start`]
-/// can find a start.
-pub(crate) fn has_lagrangian_start(s: &Scenario) -> bool {
-    start_rows(s).is_some()
-}
-
-fn start_rows(s: &Scenario) -> Option<Vec<UavRows>> {
-    plain_counts_rows(s).filter(|rows| rows.iter().all(|r| r.room.is_none()))
+    lagrange::bound(s, rows.0, from, bound_until)?.best_integer(s, until)
 }
