@@ -54,6 +54,11 @@ impl Tutor {
         largest_gain(env, self.heads(env)).or_else(|| greedy_pair(env))
     }
 
+    /// The targets UAV `uav` still has to attack, in order.
+    pub fn remaining(&self, uav: usize) -> &[usize] {
+        &self.plans[uav][self.next[uav].min(self.plans[uav].len())..]
+    }
+
     /// Records the step `pair` taken: a head moves its UAV on to its next planned target.
     pub fn took(&mut self, pair: Pair) {
         if self.plans[pair.uav].get(self.next[pair.uav]) == Some(&pair.target) {
