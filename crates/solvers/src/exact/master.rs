@@ -90,6 +90,8 @@ pub(super) struct Master<'a> {
     budget_rows: Vec<Option<(Row, usize)>>,
     /// Each column's target and set, in column order.
     sets: Vec<(usize, Vec<(usize, u32)>)>,
+    /// Each target's units, whatever the prices.
+    units: Vec<TargetUnits>,
 }
 
 impl<'a> Master<'a> {
@@ -121,6 +123,9 @@ impl<'a> Master<'a> {
             attack_rows,
             budget_rows,
             sets: Vec::new(),
+            units: (0..s.n_targets())
+                .map(|j| TargetUnits::of(s, rows, j))
+                .collect(),
         };
         let mut sets: Vec<Vec<(usize, u32)>> = vec![Vec::new(); s.n_targets()];
         for (i, plan) in start.plans.iter().enumerate() {
@@ -216,7 +221,7 @@ impl<'a> Master<'a> {
         let mut exact = true;
         let mut least_of = Vec::with_capacity(s.n_targets());
         for j in 0..s.n_targets() {
-            let mut units = units(s, self.rows, j, prices);
+            let mut units = self.units[j].at(prices);
             let (least, set) = cheapest_set(s.targets[j].value, &mut units, NODE_LIMIT);
             match least {
                 Some(v) => {
@@ -291,25 +296,52 @@ pub(super) fn set_cost(s: &Scenario, j: usize, set: &[(usize, u32)]) -> f64 {
 
 /// Target `j`'s units at `prices`.
 pub(super) fn units(s: &Scenario, rows: &[UavRows], j: usize, prices: &[(f64, f64)]) -> Vec<Unit> {
-    rows.iter()
-        .enumerate()
-        .filter_map(|(i, r)| {
-            let d = r.dist[j]?;
+    TargetUnits::of(s, rows, j).at(prices)
+}
+
+/// What a target's units are whatever the prices: each reaching UAV's p, log-kill and
+/// attack cap, and its flight to the target. Built once per bound, it saves every pricing
+/// round a logarithm per (UAV, target) pair.
+pub(super) struct TargetUnits {
+    units: Vec<Unit>,
+    km: Vec<f64>,
+}
+
+impl TargetUnits {
+    /// Target `j`'s, with prices 0.
+    pub(super) fn of(s: &Scenario, rows: &[UavRows], j: usize) -> TargetUnits {
+        let (mut units, mut km) = (Vec::new(), Vec::new());
+        for (i, r) in rows.iter().enumerate() {
+            let Some(d) = r.dist[j] else { continue };
             let p = s.p(i, j);
             // Under a budget, no more attacks than the budget flies.
             let fits = match r.room {
                 Some(room) if d > 0.0 => (room / d).floor().min(r.attacks),
                 _ => r.attacks,
             };
-            Some(Unit {
+            units.push(Unit {
                 uav: i,
                 p,
                 kill: -log_miss(p),
                 cap: fits as u32,
-                price: price_at(prices[i], d),
+                price: 0.0,
+            });
+            km.push(d);
+        }
+        TargetUnits { units, km }
+    }
+
+    /// The units at `prices`.
+    pub(super) fn at(&self, prices: &[(f64, f64)]) -> Vec<Unit> {
+        self.units
+            .iter()
+            .zip(&self.km)
+            .map(|(u, &d)| Unit {
+                price: price_at(prices[u.uav], d),
+                ..*u
             })
-        })
-        .collect()
+            .collect()
+    }
 }
 
 /// The price of one attack `d` km away at a UAV's (attack, budget km) prices.
