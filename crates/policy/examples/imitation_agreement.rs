@@ -25,7 +25,8 @@ fn main() {
         .unwrap_or_else(|| "checkpoints/policy-mixed-balanced-lr5e-5.safetensors".into());
     let per_cell: u64 = args.next().map_or(5, |n| n.parse().expect("PER_CELL"));
     let policy = Policy::load(&checkpoint, Device::Cpu).expect("a policy checkpoint");
-    let greedy_polish = Teacher::named("greedy+polish").expect("a classical teacher");
+    let greedy_polish =
+        Teacher::named("greedy+polish", &uav_solvers::NoPolicy).expect("a classical teacher");
     println!("checkpoint {checkpoint}, {per_cell} instances per cell (seeds 9000..)");
     println!(
         "| teacher | scale | distance model | steps | argmax a next step | a later target of its UAV | elsewhere | cross-entropy per step |"
@@ -57,7 +58,7 @@ fn main() {
                     let scale = FeatureScale::of(&s);
                     let mut buf = Vec::new();
                     loop {
-                        let heads = tutor.heads(&env);
+                        let heads: Vec<_> = tutor.heads(&env).collect();
                         let pair = if heads.is_empty() {
                             match tutor.by_gain(&env) {
                                 Some(pair) => pair,

@@ -120,6 +120,23 @@ impl BuildRl for PolicyCheckpoint {
     }
 }
 
+/// The policy in memory as the source of the RL methods: each decoder gets a copy of its
+/// weights as they are now ([`Policy::decoding_copy`]). What an RL teacher is built from.
+pub struct PolicyInMemory<'a>(pub &'a Policy);
+
+impl BuildRl for PolicyInMemory<'_> {
+    fn build_rl(&self, decoding: Decoding) -> Result<Box<dyn Solver>, BuildError> {
+        let policy = self.0.decoding_copy().map_err(|e| BuildError {
+            method: Method::rl(decoding).name(),
+            message: format!("copying the policy: {e}"),
+        })?;
+        Ok(Box::new(RlSolver {
+            policy: Mutex::new(policy),
+            decoding,
+        }))
+    }
+}
+
 /// Plays the decoder's rollouts on one scenario and returns the best solution: a batch of
 /// one ([`decode_batch`]).
 pub fn decode(policy: &Policy, scenario: &Scenario, decoding: Decoding, seed: u64) -> Solution {

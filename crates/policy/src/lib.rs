@@ -17,7 +17,8 @@ pub mod throughput;
 pub mod train;
 
 pub use decode::{
-    Decoding, PolicyCheckpoint, RlSolver, decode, decode_batch, decode_candidates_batch,
+    Decoding, PolicyCheckpoint, PolicyInMemory, RlSolver, decode, decode_batch,
+    decode_candidates_batch,
 };
 pub use hardware::native_bf16;
 pub use network::{CriticNet, PolicyNet};

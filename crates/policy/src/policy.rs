@@ -122,6 +122,16 @@ impl Policy {
         }
     }
 
+    /// A copy of the policy network (weights and batch-norm statistics) on the same device,
+    /// decoding in the same precision; its critic is fresh. What an RL teacher decodes with
+    /// while the original trains on.
+    pub fn decoding_copy(&self) -> Result<Policy, PolicyError> {
+        let mut copy = Policy::new(self.config, self.device);
+        copy.policy_vs.copy(&self.policy_vs)?;
+        copy.set_precision(self.precision)?;
+        Ok(copy)
+    }
+
     /// The policy network's tensors (weights and batch-norm statistics) as one flat vector,
     /// in the order of their sorted names: what the learner ships to the workers.
     pub fn flat_weights(&self) -> Vec<f32> {

@@ -26,10 +26,10 @@ use tch::{Device, Tensor};
 use uav_model::sim::{EnvBatch, FEATURES, Pair, Record, RecordBuf, RecordMut, RecordShape};
 use uav_model::{Scenario, Solution};
 use uav_plan::{ImitationOrder, Task, TrainConfig};
-use uav_solvers::teacher::{TEACHER_BUDGET, Tutor};
-use uav_solvers::{Base, Method, Teacher, polish_starts_with_work};
+use uav_solvers::Teacher;
+use uav_solvers::teacher::Tutor;
 
-use crate::decode::decode_candidates_batch;
+use crate::decode::PolicyInMemory;
 use crate::policy::{Policy, sample_index, sizes_in_order};
 
 /// One task being played: its scenario, its random stream and where its record goes.
@@ -133,13 +133,15 @@ fn play_lockstep<'a>(
                         if !acted[e] {
                             continue;
                         }
-                        let heads = tutor.heads(env);
-                        if *order == ImitationOrder::Policy && heads.len() > 1 {
-                            among[e] = heads;
+                        if *order == ImitationOrder::Policy {
+                            among[e].extend(tutor.heads(env));
+                        }
+                        if among[e].len() > 1 {
                             asked.push((g, e));
                             xs.extend_from_slice(&features[k * per_row..(k + 1) * per_row]);
                             ms.extend_from_slice(env.mask());
                         } else {
+                            among[e].clear();
                             actions[e] = tutor.by_gain(env).expect("a feasible pair");
                         }
                         continue;
@@ -242,9 +244,9 @@ pub fn chunk_of(config: &TrainConfig, tasks: Range<u64>) -> Vec<(Task, Scenario)
 }
 
 /// The solutions of `config`'s teacher (`imitate`) for the tasks of `chunk`, `None` where
-/// it has none. An RL method is decoded by `policy`, the weights that play the chunk (the
-/// policy imitates its own decoding improved by `+polish`: self-improvement), seeded by each
-/// task's scenario seed; `+polish` searches from its rollouts within the teacher's budget.
+/// it has none, each drawn from its task's scenario seed. An RL method decodes with
+/// `policy`, the weights that play the chunk (the policy imitates its own decoding improved
+/// by `+polish`: self-improvement).
 ///
 /// # Panics
 /// Where the training file's method is unknown (a checked file never has one) or a
@@ -255,35 +257,15 @@ fn teacher_solutions(
     chunk: &[(Task, Scenario)],
 ) -> Option<Vec<Solution>> {
     let name = config.imitate.as_deref()?;
-    let method: Method = name
-        .parse()
+    let teacher = Teacher::named(name, &PolicyInMemory(policy))
         .unwrap_or_else(|e| panic!("the training file's `imitate`: {e}"));
-    let seeds: Vec<u64> = chunk.iter().map(|(t, _)| t.scenario_seed).collect();
-    let Base::Rl(decoding) = method.base else {
-        let teacher = Teacher::named(name).unwrap_or_else(|e| panic!("`imitate`: {e}"));
-        let solve = |((task, s), &seed): (&(Task, Scenario), &u64)| {
-            teacher
-                .solution(s, seed)
-                .unwrap_or_else(|e| panic!("the teacher of task {}: {e}", task.index))
-        };
-        return Some(chunk.iter().zip(&seeds).map(solve).collect());
-    };
     let scenarios: Vec<&Scenario> = chunk.iter().map(|(_, s)| s).collect();
-    let candidates = decode_candidates_batch(policy, &scenarios, decoding, &seeds);
-    let solutions = chunk.iter().zip(candidates).map(|((task, s), starts)| {
-        if !method.polish {
-            return starts.into_iter().next().expect("one rollout or more");
-        }
-        let (best, work) = polish_starts_with_work(s, &starts, TEACHER_BUDGET);
-        assert!(
-            !work.timed_out,
-            "the teacher of task {}: {name}'s search ran into its {} s budget",
-            task.index,
-            TEACHER_BUDGET.as_secs()
-        );
-        best
-    });
-    Some(solutions.collect())
+    let seeds: Vec<u64> = chunk.iter().map(|(t, _)| t.scenario_seed).collect();
+    let first = chunk.first().map_or(0, |(t, _)| t.index);
+    let solutions = teacher
+        .solutions(&scenarios, &seeds)
+        .unwrap_or_else(|e| panic!("the teacher of the chunk from task {first}: {e}"));
+    Some(solutions)
 }
 
 /// Plays the tasks of `chunk` together, each into its record in `outs` (in the same

@@ -513,7 +513,7 @@ fn imitation_plays_the_teachers_steps_and_learns_them() {
     };
     let policy = Policy::seeded(tiny(), Device::Cpu, 1);
     let records = play_chunk(&policy, &config, 0..4);
-    let teacher = Teacher::named("greedy+polish").unwrap();
+    let teacher = Teacher::named("greedy+polish", &uav_solvers::NoPolicy).unwrap();
     for (k, rec) in records.iter().enumerate() {
         let task = Task::new(&config, k as u64);
         let steps = teacher.steps(&task.scenario(), task.scenario_seed).unwrap();
@@ -559,7 +559,7 @@ fn imitation_in_the_policy_s_order_carries_out_the_teachers_plans() {
     };
     let policy = Policy::seeded(tiny(), Device::Cpu, 1);
     let records = play_chunk(&policy, &config, 0..4);
-    let teacher = Teacher::named("greedy+polish").unwrap();
+    let teacher = Teacher::named("greedy+polish", &uav_solvers::NoPolicy).unwrap();
     let mut reordered = 0;
     for (k, rec) in records.iter().enumerate() {
         let task = Task::new(&config, k as u64);
@@ -588,4 +588,42 @@ fn imitation_in_the_policy_s_order_carries_out_the_teachers_plans() {
         reordered > 0,
         "the untrained policy orders some steps its own way"
     );
+}
+
+#[test]
+fn an_rl_teacher_decodes_with_the_weights_in_training() {
+    use uav_plan::{ImitationOrder, Task};
+    use uav_policy::rollout::play_chunk;
+    use uav_policy::{Decoding, Precision, decode};
+    tch::set_num_threads(1);
+    let config = TrainConfig {
+        episodes_per_update: 3,
+        scales: vec![(10, 3), (5, 6)],
+        imitate: Some("rl-greedy".into()),
+        imitate_order: ImitationOrder::Policy,
+        ..TrainConfig::default()
+    };
+    // Two different policies: each is taught its own greedy decoding, step for step (the
+    // policy's favourite of the heads is its overall favourite, so no step is reordered).
+    for seed in [1, 2] {
+        let mut policy = Policy::seeded(tiny(), Device::Cpu, seed);
+        policy.set_precision(Precision::F32).unwrap();
+        let records = play_chunk(&policy, &config, 0..3);
+        for (k, rec) in records.iter().enumerate() {
+            let task = Task::new(&config, k as u64);
+            let s = task.scenario();
+            let own = decode(&policy, &s, Decoding::Greedy, task.scenario_seed);
+            let rec = rec.record();
+            let v = task.scale.1;
+            let mut env = uav_model::sim::Env::new(&s);
+            for &a in rec.actions() {
+                let pair = uav_model::sim::Pair {
+                    uav: a as usize / v,
+                    target: a as usize % v,
+                };
+                env.step(pair).unwrap();
+            }
+            assert_eq!(env.solution(), own, "policy {seed}, task {k}");
+        }
+    }
 }

@@ -29,6 +29,33 @@ impl Solver for Greedy {
     }
 }
 
+/// Greedy's rule for one step, by its plain definition: the feasible pair with the largest
+/// val_j^t * p_ij (ties: the first in UAV-major order), `None` when none is feasible. A scan
+/// of every pair; [`greedy_episode`] plays the same steps incrementally.
+pub fn greedy_step(env: &Env) -> Option<Pair> {
+    let v = env.scenario().n_targets();
+    let feasible = env.mask().iter().enumerate().filter(|(_, f)| **f);
+    largest_gain(
+        env,
+        feasible.map(|(k, _)| Pair {
+            uav: k / v,
+            target: k % v,
+        }),
+    )
+}
+
+/// Of `pairs`, the one with the largest marginal return; ties: the first.
+pub(crate) fn largest_gain(env: &Env, pairs: impl IntoIterator<Item = Pair>) -> Option<Pair> {
+    let mut choice: Option<(f64, Pair)> = None;
+    for pair in pairs {
+        let gain = env.marginal_return(pair);
+        if choice.is_none_or(|(g, _)| gain > g) {
+            choice = Some((gain, pair));
+        }
+    }
+    choice.map(|(_, pair)| pair)
+}
+
 /// Plays the episode to its end, each step taking the largest marginal return; returns the
 /// episode's return.
 pub fn greedy_episode(env: &mut Env) -> f64 {

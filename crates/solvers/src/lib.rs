@@ -33,7 +33,7 @@ use uav_model::{Scenario, Solution};
 
 pub use exact::{Exact, ExactConfig, tangent_error_in_range};
 pub use ga::{Ga, GaConfig};
-pub use greedy::{Greedy, greedy_episode};
+pub use greedy::{Greedy, greedy_episode, greedy_step};
 pub use method::{
     Base, BuildError, BuildRl, Decoding, Method, NoPolicy, Param, UnknownMethod, classical_names,
 };

@@ -10,15 +10,19 @@
 //! (the policy crate's play). UAVs act apart (a step changes only its UAV's flight, attacks
 //! and mask row, and a target's value), so a feasible solution is carried out whole in any
 //! order. Once no head is left, the episode ends as greedy marginal return would end it
-//! ([`greedy_pair`]): the decision process only stops when no pair is feasible, and an
+//! ([`greedy_step`]): the decision process only stops when no pair is feasible, and an
 //! attack left over only adds to E.
+//!
+//! A [`Teacher`] is any method, built like every other ([`Method::build`]): a classical one,
+//! or an RL decoder over the policy being trained (self-improvement), `+polish` or not.
 
 use std::time::Duration;
 
 use uav_model::sim::{Env, Pair};
 use uav_model::{Scenario, Solution};
 
-use crate::{SolveError, Solver, SolverOptions, by_name};
+use crate::greedy::largest_gain;
+use crate::{BuildError, BuildRl, Method, SolveError, Solver, SolverOptions, greedy_step};
 
 /// A solution being carried out, one step at a time.
 #[derive(Debug, Clone)]
@@ -37,21 +41,19 @@ impl Tutor {
     }
 
     /// The feasible next planned pairs, by UAV.
-    pub fn heads(&self, env: &Env) -> Vec<Pair> {
+    pub fn heads<'a>(&'a self, env: &'a Env) -> impl Iterator<Item = Pair> + 'a {
         let n_targets = env.scenario().n_targets();
-        (0..self.plans.len())
-            .filter_map(|uav| {
-                let &target = self.plans[uav].get(self.next[uav])?;
-                let pair = Pair { uav, target };
-                (target < n_targets && env.is_feasible(pair)).then_some(pair)
-            })
-            .collect()
+        (0..self.plans.len()).filter_map(move |uav| {
+            let &target = self.plans[uav].get(self.next[uav])?;
+            let pair = Pair { uav, target };
+            (target < n_targets && env.is_feasible(pair)).then_some(pair)
+        })
     }
 
     /// The step by marginal return: the head with the largest (ties: the lowest UAV), or
-    /// greedy's pair once no head is left; `None` when the episode is over.
+    /// greedy's step once no head is left; `None` when the episode is over.
     pub fn by_gain(&self, env: &Env) -> Option<Pair> {
-        largest_gain(env, self.heads(env)).or_else(|| greedy_pair(env))
+        largest_gain(env, self.heads(env)).or_else(|| greedy_step(env))
     }
 
     /// The targets UAV `uav` still has to attack, in order.
@@ -65,32 +67,6 @@ impl Tutor {
             self.next[pair.uav] += 1;
         }
     }
-}
-
-/// Of `pairs`, the one with the largest marginal return; ties: the first.
-fn largest_gain(env: &Env, pairs: impl IntoIterator<Item = Pair>) -> Option<Pair> {
-    let mut choice: Option<(f64, Pair)> = None;
-    for pair in pairs {
-        let gain = env.marginal_return(pair);
-        if choice.is_none_or(|(g, _)| gain > g) {
-            choice = Some((gain, pair));
-        }
-    }
-    choice.map(|(_, pair)| pair)
-}
-
-/// Greedy marginal return's step: the feasible pair with the largest val_j^t * p_ij (ties:
-/// the first in UAV-major order), `None` when none is feasible.
-pub fn greedy_pair(env: &Env) -> Option<Pair> {
-    let v = env.scenario().n_targets();
-    let feasible = env.mask().iter().enumerate().filter(|(_, f)| **f);
-    largest_gain(
-        env,
-        feasible.map(|(k, _)| Pair {
-            uav: k / v,
-            target: k % v,
-        }),
-    )
 }
 
 /// The steps that carry out `solution` on `scenario` by marginal return
@@ -116,15 +92,19 @@ pub struct Teacher {
 pub const TEACHER_BUDGET: Duration = Duration::from_secs(600);
 
 impl Teacher {
-    /// The teacher of method `name` (`greedy+polish`, ...): any method that needs no
-    /// policy.
-    pub fn named(name: &str) -> Result<Teacher, crate::BuildError> {
+    /// The teacher of method `name` (`greedy+polish`, `rl-greedy+polish`, ...), its RL
+    /// decoders built by `rl`, its search given [`TEACHER_BUDGET`].
+    pub fn named(name: &str, rl: &dyn BuildRl) -> Result<Teacher, BuildError> {
+        let method: Method = name.parse().map_err(|e| BuildError {
+            method: name.to_string(),
+            message: format!("{e}"),
+        })?;
         let options = SolverOptions {
             polish_budget: TEACHER_BUDGET,
             ..SolverOptions::default()
         };
         Ok(Teacher {
-            solver: by_name(name, &options)?,
+            solver: method.build(&options, rl)?,
         })
     }
 
@@ -140,24 +120,38 @@ impl Teacher {
 
     /// The teacher's solution of `scenario` (drawn from `seed`), checked.
     pub fn solution(&self, scenario: &Scenario, seed: u64) -> Result<Solution, SolveError> {
-        let outcome = self.solver.solve_reported(scenario, seed)?;
-        if outcome.search.is_some_and(|w| w.timed_out) {
-            return Err(SolveError {
-                method: self.name(),
-                message: format!(
-                    "its search ran into the teacher's {} s budget, so its steps would \
-                     depend on the machine's speed",
-                    TEACHER_BUDGET.as_secs()
-                ),
-            });
-        }
-        if let Err(v) = uav_model::check(scenario, &outcome.solution) {
-            return Err(SolveError {
-                method: self.name(),
-                message: format!("its solution is infeasible: {v}"),
-            });
-        }
-        Ok(outcome.solution)
+        let mut one = self.solutions(&[scenario], &[seed])?;
+        Ok(one.pop().expect("one solution"))
+    }
+
+    /// The teacher's solutions of `scenarios` (each drawn from its seed in `seeds`), checked:
+    /// one batch for a method that batches (an RL decoder).
+    pub fn solutions(
+        &self,
+        scenarios: &[&Scenario],
+        seeds: &[u64],
+    ) -> Result<Vec<Solution>, SolveError> {
+        let outcomes = self.solver.solve_batch_reported(scenarios, seeds)?;
+        let fail = |message: String| SolveError {
+            method: self.name(),
+            message,
+        };
+        outcomes
+            .into_iter()
+            .zip(scenarios)
+            .map(|(outcome, s)| {
+                if outcome.search.is_some_and(|w| w.timed_out) {
+                    return Err(fail(format!(
+                        "its search ran into the teacher's {} s budget, so its steps would \
+                         depend on the machine's speed",
+                        TEACHER_BUDGET.as_secs()
+                    )));
+                }
+                uav_model::check(s, &outcome.solution)
+                    .map_err(|v| fail(format!("its solution is infeasible: {v}")))?;
+                Ok(outcome.solution)
+            })
+            .collect()
     }
 }
 
@@ -166,7 +160,7 @@ mod tests {
     use uav_model::generator::{GeneratorConfig, generate};
 
     use super::*;
-    use crate::{Greedy, greedy_episode};
+    use crate::{Greedy, NoPolicy, greedy_episode};
 
     fn scenario(u: usize, v: usize, seed: u64) -> Scenario {
         generate(&GeneratorConfig::paper(u, v), seed)
@@ -185,7 +179,7 @@ mod tests {
 
     #[test]
     fn the_steps_carry_out_the_teachers_plan_and_end_the_episode() {
-        let teacher = Teacher::named("greedy+polish").unwrap();
+        let teacher = Teacher::named("greedy+polish", &NoPolicy).unwrap();
         for seed in 0..5 {
             let s = scenario(20, 10, seed);
             let solution = teacher.solver.solve(&s, seed).unwrap();
@@ -223,11 +217,11 @@ mod tests {
     }
 
     #[test]
-    fn a_method_that_needs_a_policy_is_no_teacher() {
-        assert!(Teacher::named("rl-greedy").is_err());
-        assert!(Teacher::named("nonsense").is_err());
+    fn an_rl_teacher_needs_a_policy_and_a_teacher_is_a_method() {
+        assert!(Teacher::named("rl-greedy+polish", &NoPolicy).is_err());
+        assert!(Teacher::named("nonsense", &NoPolicy).is_err());
         assert_eq!(
-            Teacher::named("greedy+polish").unwrap().name(),
+            Teacher::named("greedy+polish", &NoPolicy).unwrap().name(),
             "greedy+polish"
         );
     }

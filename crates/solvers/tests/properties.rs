@@ -6,7 +6,8 @@ use uav_model::generator::{Formation, GeneratorConfig, PMode, generate};
 use uav_model::sim::Env;
 use uav_model::{DistanceModel, Scenario, check, effectiveness};
 use uav_solvers::{
-    ExactConfig, SolverOptions, by_name, classical_names, greedy_episode, polish, polish_starts,
+    ExactConfig, SolverOptions, by_name, classical_names, greedy_episode, greedy_step, polish,
+    polish_starts,
 };
 
 fn scenarios() -> impl Strategy<Value = Scenario> {
@@ -117,23 +118,11 @@ proptest! {
     }
 }
 
-/// The plain definition of greedy: scan every pair, take the largest gain, first on ties.
+/// Greedy by its plain definition: a scan of every pair each step ([`greedy_step`]).
 fn greedy_by_full_scan(s: &Scenario) -> uav_model::Solution {
-    let nv = s.n_targets();
     let mut env = Env::new(s);
-    while !env.is_done() {
-        let mut best = (f64::NEG_INFINITY, 0);
-        for k in 0..env.mask().len() {
-            let gain = env.value_left()[k % nv] * s.p(k / nv, k % nv);
-            if env.mask()[k] && gain > best.0 {
-                best = (gain, k);
-            }
-        }
-        env.step(uav_model::sim::Pair {
-            uav: best.1 / nv,
-            target: best.1 % nv,
-        })
-        .unwrap();
+    while let Some(pair) = greedy_step(&env) {
+        env.step(pair).unwrap();
     }
     env.solution()
 }

@@ -208,11 +208,9 @@ impl TrainFile {
         // "" trains by Algorithm 1, also over a base file's teacher.
         let imitate = self.imitate.clone().filter(|m| !m.is_empty());
         if let Some(name) = &imitate {
-            let method: uav_solvers::Method =
-                name.parse().map_err(|e| format!("key `imitate`: {e}"))?;
-            if !method.needs_policy() {
-                uav_solvers::Teacher::named(name).map_err(|e| format!("key `imitate`: {e}"))?;
-            }
+            // Any method teaches: a classical one, or an RL one over the weights in training.
+            name.parse::<uav_solvers::Method>()
+                .map_err(|e| format!("key `imitate`: {e}"))?;
         }
         let n = &self.network;
         let checks = [
