@@ -20,10 +20,10 @@ use highs::Model;
 use uav_model::{Scenario, Solution};
 
 use super::highs_calls::fix_to_zero;
-use super::master::{Master, UavRows, price_at, units};
+use super::master::{Master, TargetSet, UavRows, price_at, units};
 use super::patterns::UavPart;
 use super::pricing::{Unit, cheapest_set};
-use super::restricted::{TargetSet, best_integer};
+use super::restricted::{MAX_NODES, best_integer, rounded};
 use super::survival::log_survival_of;
 
 /// The nodes each search of [`LagrangeBound::rules_out`] may visit (past them the attack
@@ -47,8 +47,9 @@ pub(super) struct LagrangeBound {
     /// at them: what fixes attacks no better solution takes ([`LagrangeBound::rules_out`]).
     pub prices: Vec<(f64, f64)>,
     pub least: Vec<f64>,
-    /// The attack sets the column generation found, with their targets.
-    sets: Vec<TargetSet>,
+    /// The attack sets the column generation found, with their targets and their weights
+    /// in the master LP's last solve.
+    sets: Vec<(TargetSet, f64)>,
     rows: Vec<UavRows>,
 }
 
@@ -68,7 +69,14 @@ impl LagrangeBound {
     /// The best solution in which each target takes one of the sets the column generation
     /// found for it, searched for until `until` ([`restricted`](super::restricted)).
     pub fn best_integer(&self, s: &Scenario, until: Instant) -> Option<Solution> {
-        best_integer(s, &self.rows, &self.sets, until)
+        let sets: Vec<&TargetSet> = self.sets.iter().map(|(set, _)| set).collect();
+        best_integer(s, &self.rows, &sets, until, MAX_NODES)
+    }
+
+    /// The master LP's last primal made integral, the MIP over its free targets searched
+    /// for until `until` ([`rounded`]).
+    pub fn rounded(&self, s: &Scenario, until: Instant) -> Solution {
+        rounded(s, &self.rows, &self.sets, until)
     }
 
     /// Target `j`'s units at the bound's prices.
@@ -218,7 +226,7 @@ pub(super) fn bound(
         }
     };
     let columns = master.columns();
-    let sets = master.into_sets();
+    let sets = master.into_weighted_sets();
     if least.is_empty() {
         // No target's search finished at any prices tried: no bound.
         return None;
@@ -382,6 +390,10 @@ mod tests {
             let found = b.best_integer(&s, deadline).expect("HiGHS solves a tiny master");
             prop_assert!(check(&s, &found).is_ok());
             prop_assert!(total - effectiveness(&s, &found) >= least - 1e-9 * total);
+            // So does its rounding of the master LP's primal, whatever the LP splits.
+            let rounded = b.rounded(&s, deadline);
+            prop_assert!(check(&s, &rounded).is_ok());
+            prop_assert!(total - effectiveness(&s, &rounded) >= least - 1e-9 * total);
             for (i, plan) in best.plans.iter().enumerate() {
                 for &j in plan {
                     prop_assert!(!b.rules_out(&s, i, j, least + 1e-9 * total), "UAV {i} on {j}");
@@ -421,7 +433,7 @@ mod strength {
         let restricted = b.best_integer(&s, far).unwrap();
         let restricted = total - effectiveness(&s, &restricted);
         // Measured: 98.283 below 98.809, 732 of 800 ruled out; the restricted master's
-        // solution 98.876.
+        // solution 98.876, and its rounding the same.
         assert!(b.converged);
         assert!(
             restricted <= 1.01 * b.surviving,
@@ -430,5 +442,14 @@ mod strength {
         );
         assert!(b.surviving <= surviving && b.surviving >= 0.99 * surviving);
         assert!(out >= 600, "{out} of 800 ruled out");
+        // The master LP's primal made integral flies and lies close above the bound too.
+        let rounded = b.rounded(&s, far);
+        assert!(uav_model::check(&s, &rounded).is_ok());
+        let rounded = total - effectiveness(&s, &rounded);
+        assert!(
+            rounded <= 1.01 * b.surviving,
+            "{rounded} against {}",
+            b.surviving
+        );
     }
 }

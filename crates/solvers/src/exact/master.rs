@@ -78,6 +78,9 @@ pub(super) struct Duals {
     pub target: Vec<f64>,
 }
 
+/// A target and one of its attack sets, as (UAV, count).
+pub(super) type TargetSet = (usize, Vec<(usize, u32)>);
+
 /// The master LP: one row per target (its sets' weights sum to 1), one per UAV row.
 pub(super) struct Master<'a> {
     s: &'a Scenario,
@@ -89,7 +92,9 @@ pub(super) struct Master<'a> {
     attack_rows: Vec<(Row, usize)>,
     budget_rows: Vec<Option<(Row, usize)>>,
     /// Each column's target and set, in column order.
-    sets: Vec<(usize, Vec<(usize, u32)>)>,
+    sets: Vec<TargetSet>,
+    /// Each column's weight in the last solve's primal (the columns added since: none).
+    weights: Vec<f64>,
     /// Each target's units, whatever the prices.
     units: Vec<TargetUnits>,
 }
@@ -123,6 +128,7 @@ impl<'a> Master<'a> {
             attack_rows,
             budget_rows,
             sets: Vec::new(),
+            weights: Vec::new(),
             units: (0..s.n_targets())
                 .map(|j| TargetUnits::of(s, rows, j))
                 .collect(),
@@ -170,9 +176,11 @@ impl<'a> Master<'a> {
         self.sets.len()
     }
 
-    /// Each column's target and set, in column order.
-    pub(super) fn into_sets(self) -> Vec<(usize, Vec<(usize, u32)>)> {
-        self.sets
+    /// Each column's target, set and weight in the last solve (0 for a column added since),
+    /// in column order.
+    pub(super) fn into_weighted_sets(self) -> Vec<(TargetSet, f64)> {
+        let weights = self.weights.into_iter().chain(std::iter::repeat(0.0));
+        self.sets.into_iter().zip(weights).collect()
     }
 
     /// Solves the master: its value and its row duals as prices.
@@ -191,7 +199,9 @@ impl<'a> Master<'a> {
         };
         let solved = model.solve();
         let value = solved.objective_value();
-        let dual = solved.get_solution().dual_rows().to_vec();
+        let solution = solved.get_solution();
+        let dual = solution.dual_rows().to_vec();
+        self.weights = solution.columns().to_vec();
         self.model = Some(Model::from(solved));
         // A <= row's dual is <= 0 in a minimization; its price is the opposite.
         let price = |(_, k): (Row, usize)| (-dual[k]).max(0.0);

@@ -4,28 +4,33 @@
 //! generation never priced in), and where the bound is close, a close one: on random
 //! instances with mu = 3 (`random:300:3:3001`, `random:500:3:3001`) it ended 0.16% and
 //! 0.06% above the bound after 2-4 s of HiGHS, where 10 s of the neighbourhood search from
-//! greedy end 1.9% and 1.3% above it.
+//! greedy end 1.9% and 1.3% above it. The exact solver improves its incumbent with it.
+//!
+//! The search's start ([`rounded`]) solves it over a fraction of the targets only: those
+//! the master LP's last primal splits, and those whose whole set shares a UAV with them.
 
 use std::time::Instant;
 
 use highs::{ColProblem, HighsModelStatus, Row, Sense};
+use uav_model::sim::{Env, Pair};
 use uav_model::{Scenario, Solution};
 
-use super::master::{UavRows, set_cost, set_factors};
+use crate::greedy_episode;
 
-/// The branch-and-bound nodes HiGHS may spend on the restricted master.
-const MAX_NODES: i32 = 100;
+use super::master::{TargetSet, UavRows, set_cost, set_factors};
 
-/// A target and one of its attack sets, as (UAV, count).
-pub(super) type TargetSet = (usize, Vec<(usize, u32)>);
+/// The branch-and-bound nodes HiGHS may spend on the whole restricted master.
+pub(super) const MAX_NODES: i32 = 100;
 
-/// The best solution over `sets` found by HiGHS until `until` (`None` where it found none
-/// by then, or the time is already spent).
+/// The best solution over `sets` found by HiGHS until `until` and within `max_nodes`
+/// branch-and-bound nodes (`None` where it found none by then, or the time is already
+/// spent).
 pub(super) fn best_integer(
     s: &Scenario,
     rows: &[UavRows],
-    sets: &[TargetSet],
+    sets: &[&TargetSet],
     until: Instant,
+    max_nodes: i32,
 ) -> Option<Solution> {
     let seconds = until
         .saturating_duration_since(Instant::now())
@@ -56,7 +61,7 @@ pub(super) fn best_integer(
     model.set_option("random_seed", 0);
     // A heuristic's effort, bounded whatever the time left: on the random 500x1000
     // instances HiGHS finds its best solution at the root, in its sub-MIPs.
-    model.set_option("mip_max_nodes", MAX_NODES);
+    model.set_option("mip_max_nodes", max_nodes);
     let solved = model.try_solve().ok()?;
     if !matches!(
         solved.status(),
@@ -79,4 +84,73 @@ pub(super) fn best_integer(
     }
     let solution = Solution::new(plans);
     uav_model::check(s, &solution).is_ok().then_some(solution)
+}
+
+/// How far from 0 or 1 a weight in the master LP's primal still counts as 0 or 1.
+const WHOLE: f64 = 1e-6;
+
+/// The master LP's last primal made integral, as a start for the search. A target the LP
+/// gives one set whole keeps it, unless the set shares a UAV with a set of a target the LP
+/// splits; those targets and the split ones then get the best of their sets that fits the
+/// attacks left ([`best_integer`] over them alone, until `until`); the attacks still left go
+/// by greedy marginal return.
+///
+/// Where the LP is nearly integral this is a fraction of the restricted master: on
+/// `random:500:3:3001` 347 of 1000 targets are free, and the start leaves 11.4440 in 0.65 s,
+/// where HiGHS took about 7 s over all of them to reach 11.4130 (bound 11.4062). Keeping
+/// every whole set and solving only the split targets was far worse there (12.41): their
+/// sets alone cannot be recombined.
+pub(super) fn rounded(
+    s: &Scenario,
+    rows: &[UavRows],
+    sets: &[(TargetSet, f64)],
+    until: Instant,
+) -> Solution {
+    let whole = |w: f64| w > 1.0 - WHOLE;
+    let mut kept = vec![false; s.n_targets()];
+    for ((j, _), w) in sets {
+        kept[*j] |= whole(*w);
+    }
+    let mut shared = vec![false; s.n_uavs()];
+    for ((j, set), w) in sets {
+        if !kept[*j] && *w > WHOLE {
+            for &(i, _) in set {
+                shared[i] = true;
+            }
+        }
+    }
+    for ((j, set), w) in sets {
+        if whole(*w) && set.iter().any(|&(i, _)| shared[i]) {
+            kept[*j] = false;
+        }
+    }
+    let mut left: Vec<UavRows> = rows.to_vec();
+    let mut plans = vec![Vec::new(); s.n_uavs()];
+    for ((j, set), w) in sets {
+        if kept[*j] && whole(*w) {
+            for &(i, n) in set {
+                left[i].attacks -= f64::from(n);
+                plans[i].extend(std::iter::repeat_n(*j, n as usize));
+            }
+        }
+    }
+    let free: Vec<&TargetSet> = sets
+        .iter()
+        .map(|(set, _)| set)
+        .filter(|(j, set)| !kept[*j] && set.iter().all(|&(i, n)| f64::from(n) <= left[i].attacks))
+        .collect();
+    if let Some(rest) = best_integer(s, &left, &free, until, i32::MAX) {
+        for (plan, more) in plans.iter_mut().zip(rest.plans) {
+            plan.extend(more);
+        }
+    }
+    let mut env = Env::new(s);
+    for (uav, plan) in plans.iter().enumerate() {
+        for &target in plan {
+            env.step(Pair { uav, target })
+                .expect("the kept sets and the best over the rest fit the UAVs' attacks");
+        }
+    }
+    greedy_episode(&mut env);
+    env.solution()
 }

@@ -1,5 +1,5 @@
 //! A start for the neighbourhood search from the Lagrangian bound: on instances whose UAVs
-//! are counts with no flight budget to keep (the WTA case: UAVs that never move), the best
+//! are counts with no flight budget to keep (the WTA case: UAVs that never move), a
 //! solution over the attack sets the bound's column generation found ([`super::restricted`]).
 //!
 //! Under `from-start` the budget rows make the restricted master a multi-knapsack problem,
@@ -9,7 +9,7 @@
 
 use std::time::Instant;
 
-use uav_model::{Scenario, Solution};
+use uav_model::{Scenario, Solution, effectiveness};
 
 use super::lagrange;
 use super::master::{UavRows, plain_counts_rows};
@@ -26,9 +26,11 @@ pub(crate) fn start_rows(s: &Scenario) -> Option<StartRows> {
         .map(StartRows)
 }
 
-/// The restricted master's best solution for `s` (whose rows are `rows`), the column
-/// generation starting from the prices of `from` and stopping by `bound_until`, HiGHS by
-/// `until`; `None` where no bound was found or HiGHS found no solution in time.
+/// A start for `s` (whose rows are `rows`) from the column generation, which starts from
+/// the prices of `from` and stops by `bound_until`: the master LP's primal made integral
+/// ([`super::restricted::rounded`], a fraction of a second at 500x1000), or the whole
+/// restricted master's best solution where HiGHS finds a better one by `until` (it does on
+/// instances up to about 400x800, and not in time beyond); `None` where no bound was found.
 pub(crate) fn lagrangian_start(
     s: &Scenario,
     rows: StartRows,
@@ -36,5 +38,9 @@ pub(crate) fn lagrangian_start(
     bound_until: Instant,
     until: Instant,
 ) -> Option<Solution> {
-    lagrange::bound(s, rows.0, from, bound_until)?.best_integer(s, until)
+    let bound = lagrange::bound(s, rows.0, from, bound_until)?;
+    let rounded = bound.rounded(s, until);
+    let e = effectiveness(s, &rounded);
+    let whole = bound.best_integer(s, until);
+    Some(whole.filter(|w| effectiveness(s, w) > e).unwrap_or(rounded))
 }
