@@ -89,17 +89,23 @@ pub(super) fn best_integer(
 /// How far from 0 or 1 a weight in the master LP's primal still counts as 0 or 1.
 const WHOLE: f64 = 1e-6;
 
+/// How many times [`rounded`] frees the targets whose whole set shares a UAV with a free
+/// target's set. On `random:300:3:3001` once left 12.5872 (bound 12.1528), twice 12.1935;
+/// on `random:500:3:3001` 11.4440 and 11.4346 (bound 11.4062), with 347 and 441 of 1000
+/// targets free.
+const RINGS: usize = 2;
+
 /// The master LP's last primal made integral, as a start for the search. A target the LP
 /// gives one set whole keeps it, unless the set shares a UAV with a set of a target the LP
-/// splits; those targets and the split ones then get the best of their sets that fits the
-/// attacks left ([`best_integer`] over them alone, until `until`); the attacks still left go
-/// by greedy marginal return.
+/// splits ([`RINGS`] deep); those targets and the split ones, the free ones, then get the
+/// best of their sets that fits the attacks left ([`best_integer`] over them alone, until
+/// `until`); the attacks still left go by greedy marginal return.
 ///
 /// Where the LP is nearly integral this is a fraction of the restricted master: on
-/// `random:500:3:3001` 347 of 1000 targets are free, and the start leaves 11.4440 in 0.65 s,
-/// where HiGHS took about 7 s over all of them to reach 11.4130 (bound 11.4062). Keeping
-/// every whole set and solving only the split targets was far worse there (12.41): their
-/// sets alone cannot be recombined.
+/// `random:500:3:3001` the start leaves 11.4346 in about 1 s, where HiGHS took about 7 s
+/// over all targets to reach 11.4130 (bound 11.4062). Keeping every whole set and solving
+/// only the split targets was far worse there (12.41): their sets alone cannot be
+/// recombined.
 pub(super) fn rounded(
     s: &Scenario,
     rows: &[UavRows],
@@ -111,17 +117,21 @@ pub(super) fn rounded(
     for ((j, _), w) in sets {
         kept[*j] |= whole(*w);
     }
+    // Twice: the targets whose whole set shares a UAV with a split target's set are freed,
+    // then those whose set shares one with a freed target's set.
     let mut shared = vec![false; s.n_uavs()];
-    for ((j, set), w) in sets {
-        if !kept[*j] && *w > WHOLE {
-            for &(i, _) in set {
-                shared[i] = true;
+    for _ in 0..RINGS {
+        for ((j, set), w) in sets {
+            if !kept[*j] && *w > WHOLE {
+                for &(i, _) in set {
+                    shared[i] = true;
+                }
             }
         }
-    }
-    for ((j, set), w) in sets {
-        if whole(*w) && set.iter().any(|&(i, _)| shared[i]) {
-            kept[*j] = false;
+        for ((j, set), w) in sets {
+            if whole(*w) && set.iter().any(|&(i, _)| shared[i]) {
+                kept[*j] = false;
+            }
         }
     }
     let mut left: Vec<UavRows> = rows.to_vec();
