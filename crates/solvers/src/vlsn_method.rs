@@ -1,20 +1,19 @@
 //! The `vlsn` method: a start, then the neighbourhood search of [`crate::vlsn`].
 //!
 //! The start is greedy's solution. Where every UAV is counts with no flight budget (the WTA
-//! case: UAVs that never move), the exact solver's Lagrangian bound gives a second one, the
-//! best solution over the attack sets its column generation found (the restricted master,
-//! by HiGHS): the column generation may take up to [`BOUND_SHARE`] of the budget, the
-//! whole start up to [`START_SHARE`]. It runs on a thread of its own while the search goes
-//! on from greedy beside it, until [`START_SHARE`] of the budget or its stale-kick limit;
-//! then the search goes on, with the rest of the budget, from the better of the two. Where
-//! the first search ended on its own and the start is no better, that is the answer (so
-//! the same seed gives the same solution whenever neither stops on the clock).
+//! case: UAVs that never move), the exact solver's Lagrangian bound gives a second one over
+//! the attack sets its column generation found ([`exact::lagrangian_start`]: the master LP's
+//! primal made integral, or the whole restricted master by HiGHS where that is better in
+//! time): the column generation may take up to [`BOUND_SHARE`] of the budget, the whole
+//! start up to [`START_SHARE`]. It runs on a thread of its own while the search goes on from
+//! greedy beside it, until [`START_SHARE`] of the budget or its stale-kick limit; then the
+//! search goes on, with the rest of the budget, from the better of the two. Where the first
+//! search ended on its own and the start is no better, that is the answer (so the same seed
+//! gives the same solution whenever neither stops on the clock).
 //!
 //! From greedy alone, the search's progress at mu = 3 comes in rare jumps: on random
 //! 500x1000 instances 10 s end 1.3% above the bound and 60 s 0.7% (`random:500:3:3001`:
-//! 11.5551 and 11.4854, bound 11.4062), where the restricted master alone reaches 11.4130
-//! in about 7 s. On 2 cores beside the search, the start does not finish in time at 400 to
-//! 500 weapons with mu = 3 and a 10 s budget, and the search ends as from greedy (README).
+//! 11.5551 and 11.4854, bound 11.4062). With the start, 10 s end at 11.4090 (README).
 
 use std::time::{Duration, Instant};
 

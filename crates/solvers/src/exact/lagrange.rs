@@ -17,7 +17,7 @@
 use std::time::Instant;
 
 use highs::Model;
-use uav_model::{Scenario, Solution};
+use uav_model::{Scenario, Solution, effectiveness};
 
 use super::highs_calls::fix_to_zero;
 use super::master::{Master, TargetSet, UavRows, price_at, units};
@@ -77,6 +77,17 @@ impl LagrangeBound {
     /// for until `until` ([`rounded`]).
     pub fn rounded(&self, s: &Scenario, until: Instant) -> Solution {
         rounded(s, &self.rows, &self.sets, until)
+    }
+
+    /// A solution over the column generation's sets, as a start for a search: the rounded
+    /// primal ([`Self::rounded`], a fraction of a second at 500x1000), or the whole
+    /// restricted master's best ([`Self::best_integer`]) where HiGHS finds a better one by
+    /// `until` (it does on instances up to about 300x600, and not in time beyond).
+    pub fn start(&self, s: &Scenario, until: Instant) -> Solution {
+        let rounded = self.rounded(s, until);
+        let e = effectiveness(s, &rounded);
+        let whole = self.best_integer(s, until);
+        whole.filter(|w| effectiveness(s, w) > e).unwrap_or(rounded)
     }
 
     /// Target `j`'s units at the bound's prices.

@@ -433,7 +433,7 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
     let restricted = lagrange
         .as_ref()
         .filter(|_| total_value - effectiveness(s, &best) > goal)
-        .and_then(|b| b.best_integer(s, Instant::now() + warm))
+        .map(|b| b.start(s, Instant::now() + warm))
         .filter(|r| effectiveness(s, r) > effectiveness(s, &best));
     if let Some(from) = restricted {
         best = crate::vlsn::search_to_goal(s, &from, warm, 0, goal);

@@ -134,20 +134,31 @@ pub(super) fn rounded(
             }
         }
     }
+    // What the kept sets leave of each UAV's rows: attacks and, under `from-start`, flight.
+    let flight = |i: usize, j: usize, n: u32| rows[i].dist[j].unwrap_or(0.0) * f64::from(n);
     let mut left: Vec<UavRows> = rows.to_vec();
     let mut plans = vec![Vec::new(); s.n_uavs()];
     for ((j, set), w) in sets {
         if kept[*j] && whole(*w) {
             for &(i, n) in set {
                 left[i].attacks -= f64::from(n);
+                if let Some(room) = &mut left[i].room {
+                    *room -= flight(i, *j, n);
+                }
                 plans[i].extend(std::iter::repeat_n(*j, n as usize));
             }
         }
     }
+    let fits = |(j, set): &TargetSet| {
+        set.iter().all(|&(i, n)| {
+            f64::from(n) <= left[i].attacks
+                && left[i].room.is_none_or(|room| flight(i, *j, n) <= room)
+        })
+    };
     let free: Vec<&TargetSet> = sets
         .iter()
         .map(|(set, _)| set)
-        .filter(|(j, set)| !kept[*j] && set.iter().all(|&(i, n)| f64::from(n) <= left[i].attacks))
+        .filter(|set| !kept[set.0] && fits(set))
         .collect();
     if let Some(rest) = best_integer(s, &left, &free, until, i32::MAX) {
         for (plan, more) in plans.iter_mut().zip(rest.plans) {
@@ -158,7 +169,7 @@ pub(super) fn rounded(
     for (uav, plan) in plans.iter().enumerate() {
         for &target in plan {
             env.step(Pair { uav, target })
-                .expect("the kept sets and the best over the rest fit the UAVs' attacks");
+                .expect("the kept sets and the best over the rest fit the UAVs' rows");
         }
     }
     greedy_episode(&mut env);

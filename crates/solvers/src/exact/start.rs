@@ -9,7 +9,7 @@
 
 use std::time::Instant;
 
-use uav_model::{Scenario, Solution, effectiveness};
+use uav_model::{Scenario, Solution};
 
 use super::lagrange;
 use super::master::{UavRows, plain_counts_rows};
@@ -26,11 +26,9 @@ pub(crate) fn start_rows(s: &Scenario) -> Option<StartRows> {
         .map(StartRows)
 }
 
-/// A start for `s` (whose rows are `rows`) from the column generation, which starts from
-/// the prices of `from` and stops by `bound_until`: the master LP's primal made integral
-/// ([`super::restricted::rounded`], a fraction of a second at 500x1000), or the whole
-/// restricted master's best solution where HiGHS finds a better one by `until` (it does on
-/// instances up to about 400x800, and not in time beyond); `None` where no bound was found.
+/// A start for `s` (whose rows are `rows`) over the sets of the column generation, which
+/// starts from the prices of `from` and stops by `bound_until`, its MIPs by `until`
+/// ([`lagrange::LagrangeBound::start`]); `None` where no bound was found.
 pub(crate) fn lagrangian_start(
     s: &Scenario,
     rows: StartRows,
@@ -38,9 +36,5 @@ pub(crate) fn lagrangian_start(
     bound_until: Instant,
     until: Instant,
 ) -> Option<Solution> {
-    let bound = lagrange::bound(s, rows.0, from, bound_until)?;
-    let rounded = bound.rounded(s, until);
-    let e = effectiveness(s, &rounded);
-    let whole = bound.best_integer(s, until);
-    Some(whole.filter(|w| effectiveness(s, w) > e).unwrap_or(rounded))
+    Some(lagrange::bound(s, rows.0, from, bound_until)?.start(s, until))
 }
