@@ -64,6 +64,9 @@ pub struct TrainConfig {
     /// How a teacher's solution's steps are ordered (its UAVs' steps interleave freely).
     #[serde(default)]
     pub imitate_order: ImitationOrder,
+    /// What the actor learns of a teacher's steps.
+    #[serde(default)]
+    pub imitate_loss: ImitationLoss,
 }
 
 /// Which of the next steps of a teacher's solution (one per UAV with a planned target left,
@@ -88,6 +91,32 @@ impl ImitationOrder {
         match self {
             ImitationOrder::Gain => "gain",
             ImitationOrder::Policy => "policy",
+        }
+    }
+}
+
+/// What an imitating actor learns of a teacher's steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ImitationLoss {
+    /// The step the rollout took: the cross-entropy -log pi(a_t | s_t).
+    #[default]
+    Step,
+    /// Any of the teacher's next steps, one per UAV with a planned target left (read from
+    /// the record: each UAV's next step in it, the rollout carrying out the plans in some
+    /// order): -log sum over them of pi(a | s_t). The policy learns which pairs the plans
+    /// take, never an order among the UAVs.
+    Plans,
+}
+
+impl ImitationLoss {
+    pub const ALL: [ImitationLoss; 2] = [ImitationLoss::Step, ImitationLoss::Plans];
+
+    /// Its name in training files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ImitationLoss::Step => "step",
+            ImitationLoss::Plans => "plans",
         }
     }
 }
@@ -154,6 +183,7 @@ impl Default for TrainConfig {
             init_from: None,
             imitate: None,
             imitate_order: ImitationOrder::Gain,
+            imitate_loss: ImitationLoss::Step,
         }
     }
 }

@@ -14,7 +14,7 @@ pub mod task;
 pub mod window;
 
 pub use config::{
-    Advantage, Baseline, ImitationOrder, Keep, LrSchedule, NetworkConfig, TrainConfig,
+    Advantage, Baseline, ImitationLoss, ImitationOrder, Keep, LrSchedule, NetworkConfig, TrainConfig,
     TrainPrecision,
 };
 pub use curve::{CURVE_HEADER, CurveError, CurvePoint, open_curve, read_curve};

@@ -13,7 +13,11 @@
 //! With `imitate` (behaviour cloning from a teacher's steps, see [`crate::rollout`]) every
 //! step's delta is 1: the actor descends the teacher's steps' cross-entropy,
 //! -sum log pi(a_t | s_t) / episodes, and the behaviour gap is that cross-entropy per step
-//! (the records hold a log-probability of 0 for the teacher's steps).
+//! (the records hold a log-probability of 0 for the teacher's steps). With `imitate_loss =
+//! "plans"` it is the cross-entropy of the set of the plans' next steps instead,
+//! -sum log sum_{a in H_t} pi(a | s_t) / episodes, where H_t holds, per UAV, its next step in
+//! the rollout from t on ([`plan_heads`]): a rollout carries out the teacher's plans, so
+//! these are the plans' next steps, and any of them carries them on.
 //!
 //! The log-probabilities are recomputed here with gradient, batch norm in training mode,
 //! over all the update's live states of one scale at once (in chunks of at most
@@ -32,7 +36,7 @@ use rand_chacha::ChaCha8Rng;
 use tch::{Device, Kind, Tensor};
 use uav_model::sim::{FEATURES, Record};
 
-use uav_plan::{Advantage, Baseline, TrainConfig, episodes_per_update};
+use uav_plan::{Advantage, Baseline, ImitationLoss, TrainConfig, episodes_per_update};
 
 use crate::policy::{Policy, sizes_in_order};
 use crate::state::TrainState;
@@ -64,6 +68,28 @@ struct Rows {
     discount: Vec<f32>,
     advantage: Vec<f32>,
     behaviour: Vec<f32>,
+    /// With `imitate_loss = "plans"`: each row's plans' next steps ([`plan_heads`]).
+    heads: Vec<Vec<i64>>,
+}
+
+/// Per (step t, rollout k) of `rec`, at `t * R + k`: the step each UAV takes next in rollout
+/// k from step t on (the step at t among them), as flat pairs in UAV order.
+fn plan_heads(rec: &Record) -> Vec<Vec<i64>> {
+    let (r, v) = (rec.shape.rollouts, rec.shape.n_targets as i32);
+    let actions = rec.actions();
+    let mut out = vec![Vec::new(); rec.steps * r];
+    for k in 0..r {
+        let mut next: Vec<Option<i64>> = vec![None; rec.shape.n_uavs];
+        for t in (0..rec.steps).rev() {
+            let a = actions[t * r + k];
+            if a < 0 {
+                continue;
+            }
+            next[(a / v) as usize] = Some(a as i64);
+            out[t * r + k] = next.iter().flatten().copied().collect();
+        }
+    }
+    out
 }
 
 /// The rows of `records` where the rollout still had a choice to make (action >= 0) and
@@ -76,7 +102,9 @@ fn rows_of(records: &[&Record], keep: &[bool], config: &TrainConfig) -> Rows {
         discount: Vec::new(),
         advantage: Vec::new(),
         behaviour: Vec::new(),
+        heads: Vec::new(),
     };
+    let plans = config.imitate.is_some() && config.imitate_loss == ImitationLoss::Plans;
     let mut live = 0;
     for rec in records {
         let r = rec.shape.rollouts;
@@ -96,6 +124,7 @@ fn rows_of(records: &[&Record], keep: &[bool], config: &TrainConfig) -> Rows {
                 (0..rec.steps * r).map(|i| per_rollout[i % r]).collect()
             }
         };
+        let mut heads = if plans { plan_heads(rec) } else { Vec::new() };
         for t in 0..rec.steps {
             for k in 0..r {
                 let a = actions[t * r + k];
@@ -105,6 +134,9 @@ fn rows_of(records: &[&Record], keep: &[bool], config: &TrainConfig) -> Rows {
                 live += 1;
                 if !keep[live - 1] {
                     continue;
+                }
+                if plans {
+                    out.heads.push(std::mem::take(&mut heads[t * r + k]));
                 }
                 out.actions.push(a as i64);
                 out.returns.push(g[t * r + k]);
@@ -302,6 +334,19 @@ pub fn update(
             t(&rows.behaviour),
         );
         let actions = Tensor::from_slice(&rows.actions).to_device(device);
+        // With `imitate_loss = "plans"`, each row's plans' next steps as a mask.
+        let heads = (!rows.heads.is_empty()).then(|| {
+            let mut dense = vec![0u8; total * u * v];
+            for (row, heads) in rows.heads.iter().enumerate() {
+                for &a in heads {
+                    dense[row * u * v + a as usize] = 1;
+                }
+            }
+            Tensor::from_slice(&dense)
+                .view([total as i64, (u * v) as i64])
+                .to_kind(Kind::Bool)
+                .to_device(device)
+        });
         let chunk = (CHUNK_PAIRS / (u * v)).max(1);
         let mut start = 0;
         while start < total {
@@ -312,6 +357,13 @@ pub fn update(
             let log_pi = lp
                 .gather(1, &part(&actions).view([-1, 1]), false)
                 .squeeze_dim(1);
+            // What the actor raises: the step's log-probability, or the plans' next steps'.
+            let log_target = match &heads {
+                Some(h) => lp
+                    .masked_fill(&part(h).logical_not(), f64::NEG_INFINITY)
+                    .logsumexp([1], false),
+                None => log_pi.shallow_clone(),
+            };
             let p = lp.exp();
             let entropy =
                 -(&p * lp.masked_fill(&lp.isinf(), 0.0)).sum_dim_intlist(1, false, Kind::Float);
@@ -324,19 +376,19 @@ pub fn update(
             });
             let coef = match (&config.imitate, config.baseline, value) {
                 // Behaviour cloning: every teacher step weighs 1.
-                (Some(_), ..) => log_pi.ones_like().detach(),
+                (Some(_), ..) => log_target.ones_like().detach(),
                 (None, Baseline::None, _) => part(&discount) * part(&g),
                 (None, Baseline::Critic, Some(value)) => part(&discount) * (part(&g) - value),
                 (None, Baseline::Shared, _) => part(&adv),
                 (None, Baseline::Critic, None) => unreachable!("the critic's value"),
             };
-            let actor = -(coef * &log_pi).sum(Kind::Float) / n;
+            let actor = -(coef * &log_target).sum(Kind::Float) / n;
             let ent = entropy.sum(Kind::Float) / live_steps;
             let loss = &actor - &ent * config.entropy;
             loss.backward();
             loss_sum += loss.double_value(&[]);
             entropy_sum += ent.double_value(&[]);
-            gap_sum += (part(&behaviour) - log_pi.detach())
+            gap_sum += (part(&behaviour) - log_target.detach())
                 .sum(Kind::Float)
                 .double_value(&[]);
             start += len as usize;
@@ -384,6 +436,42 @@ pub fn update(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_steps_plan_heads_are_each_uavs_next_step_from_it_on() {
+        use uav_model::generator::{GeneratorConfig, generate};
+        use uav_model::sim::RecordBuf;
+        for seed in 0..4 {
+            let s = generate(&GeneratorConfig::paper(6, 4), seed);
+            let buf = RecordBuf::played_at_random(&s, 3, seed);
+            let rec = buf.record();
+            let (r, v) = (3, 4);
+            let heads = plan_heads(&rec);
+            let actions = rec.actions();
+            for t in 0..rec.steps {
+                for k in 0..r {
+                    let a = actions[t * r + k];
+                    let h = &heads[t * r + k];
+                    if a < 0 {
+                        assert!(h.is_empty());
+                        continue;
+                    }
+                    // By brute force: each UAV's first step in the rollout from t on.
+                    let mut want: Vec<i64> = (0..6)
+                        .filter_map(|i| {
+                            (t..rec.steps)
+                                .map(|u| actions[u * r + k])
+                                .find(|&b| b >= 0 && b / v == i)
+                                .map(i64::from)
+                        })
+                        .collect();
+                    want.sort();
+                    assert_eq!(h, &want, "seed {seed}, step {t}, rollout {k}");
+                    assert!(h.contains(&i64::from(a)));
+                }
+            }
+        }
+    }
 
     #[test]
     fn to_go_advantages_leave_out_the_rewards_before_the_step() {

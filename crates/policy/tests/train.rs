@@ -627,3 +627,57 @@ fn an_rl_teacher_decodes_with_the_weights_in_training() {
         }
     }
 }
+
+#[test]
+fn imitating_the_plans_learns_their_next_steps_and_bounds_the_steps_loss() {
+    use uav_plan::{ImitationLoss, ImitationOrder};
+    use uav_policy::rollout::play_chunk;
+    tch::set_num_threads(1);
+    let step = TrainConfig {
+        episodes_per_update: 4,
+        scales: vec![(10, 3), (20, 6)],
+        baseline: Baseline::None,
+        lr_policy: 1e-2,
+        imitate: Some("greedy+polish".into()),
+        imitate_order: ImitationOrder::Policy,
+        ..TrainConfig::default()
+    };
+    let plans = TrainConfig {
+        imitate_loss: ImitationLoss::Plans,
+        ..step.clone()
+    };
+    let policy = Policy::seeded(tiny(), Device::Cpu, 1);
+    let records = play_chunk(&policy, &plans, 0..4);
+    // The same records either way: the loss changes what is learned, not what is played.
+    let steps_played: Vec<_> = play_chunk(&policy, &step, 0..4)
+        .iter()
+        .map(|r| r.record().actions().to_vec())
+        .collect();
+    let views: Vec<_> = records.iter().map(|r| r.record()).collect();
+    for (rec, played) in views.iter().zip(&steps_played) {
+        assert_eq!(rec.actions(), played.as_slice());
+    }
+    // At the same weights, any of the next steps is at least as likely as the one taken.
+    let twin = Policy::seeded(tiny(), Device::Cpu, 1);
+    let mut at_step = TrainState::new(&twin, &step);
+    let by_step = uav_policy::learn::update(&twin, &step, &mut at_step, &views);
+    let mut state = TrainState::new(&policy, &plans);
+    let first = uav_policy::learn::update(&policy, &plans, &mut state, &views);
+    assert!(first.behaviour_gap > 0.0);
+    assert!(
+        first.behaviour_gap < by_step.behaviour_gap,
+        "the plans' cross-entropy {} against the steps' {}",
+        first.behaviour_gap,
+        by_step.behaviour_gap
+    );
+    let mut last = first.clone();
+    for _ in 0..30 {
+        last = uav_policy::learn::update(&policy, &plans, &mut state, &views);
+    }
+    assert!(
+        last.behaviour_gap < 0.5 * first.behaviour_gap,
+        "cross-entropy of the plans' next steps per step {} -> {}",
+        first.behaviour_gap,
+        last.behaviour_gap
+    );
+}

@@ -318,8 +318,12 @@ impl std::fmt::Display for Plan<'_> {
             writeln!(
                 f,
                 "  imitates {teacher} (steps by {}): the rollouts carry out its solutions, the \
-                 actor learns their cross-entropy",
-                c.imitate_order.as_str()
+                 actor learns the cross-entropy of {}",
+                c.imitate_order.as_str(),
+                match c.imitate_loss {
+                    uav_plan::ImitationLoss::Step => "the steps taken",
+                    uav_plan::ImitationLoss::Plans => "any of the plans' next steps",
+                }
             )?;
         }
         let scales: Vec<String> = c

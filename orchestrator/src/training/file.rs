@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use uav_model::DistanceModel;
 use uav_model::generator::{Layout, PMode};
 use uav_plan::{
-    Advantage, Baseline, ImitationOrder, Keep, LrSchedule, NetworkConfig, TrainConfig,
+    Advantage, Baseline, ImitationLoss, ImitationOrder, Keep, LrSchedule, NetworkConfig, TrainConfig,
     TrainPrecision,
 };
 
@@ -88,6 +88,10 @@ pub struct TrainFile {
     /// the largest marginal return) or "policy" (the policy's favourite).
     #[serde(default)]
     pub imitate_order: ImitationOrder,
+    /// With `imitate`: what the actor learns, "step" (default: the step taken) or "plans"
+    /// (any of the teacher's next steps).
+    #[serde(default)]
+    pub imitate_loss: ImitationLoss,
     /// Output folder for the curve and the checkpoint (`train --out` or the experiment's
     /// run folder otherwise).
     #[serde(default)]
@@ -287,6 +291,7 @@ impl TrainFile {
             init_from: self.init_from.clone().filter(|p| !p.as_os_str().is_empty()),
             imitate,
             imitate_order: self.imitate_order,
+            imitate_loss: self.imitate_loss,
         };
         Ok((config, self.network))
     }
