@@ -3,12 +3,25 @@
 use std::sync::atomic::AtomicBool;
 
 use tch::Device;
+use uav_model::Scenario;
+use uav_model::sim::{Env, Pair, Record};
 use uav_plan::{CURVE_HEADER, Keep, LrSchedule};
 use uav_policy::Baseline;
 use uav_policy::train::{PlayHere, Validation, best_beside, train_checkpointed};
 use uav_policy::{NetworkConfig, Policy, TrainConfig, TrainPrecision, TrainState, train};
 
 static GO_ON: AtomicBool = AtomicBool::new(false);
+
+/// The environment after the steps of `rec` (one rollout) on `s`.
+fn replayed<'a>(s: &'a Scenario, rec: &Record) -> Env<'a> {
+    let v = s.n_targets() as i32;
+    let mut env = Env::new(s);
+    for &a in rec.actions() {
+        let (uav, target) = ((a / v) as usize, (a % v) as usize);
+        env.step(Pair { uav, target }).unwrap();
+    }
+    env
+}
 
 fn tiny() -> NetworkConfig {
     NetworkConfig {
@@ -545,7 +558,6 @@ fn imitation_plays_the_teachers_steps_and_learns_them() {
 
 #[test]
 fn imitation_in_the_policy_s_order_carries_out_the_teachers_plans() {
-    use uav_model::sim::{Env, Pair};
     use uav_plan::{ImitationOrder, Task};
     use uav_policy::rollout::play_chunk;
     use uav_solvers::Teacher;
@@ -566,12 +578,7 @@ fn imitation_in_the_policy_s_order_carries_out_the_teachers_plans() {
         let s = task.scenario();
         let solution = teacher.solution(&s, task.scenario_seed).unwrap();
         let rec = rec.record();
-        let v = task.scale.1 as i32;
-        let mut env = Env::new(&s);
-        for &a in rec.actions() {
-            let (uav, target) = ((a / v) as usize, (a % v) as usize);
-            env.step(Pair { uav, target }).unwrap();
-        }
+        let env = replayed(&s, &rec);
         assert!(env.is_done() && rec.log_probs().iter().all(|&l| l == 0.0));
         for (plan, done) in solution.plans.iter().zip(&env.solution().plans) {
             assert_eq!(
@@ -614,15 +621,7 @@ fn an_rl_teacher_decodes_with_the_weights_in_training() {
             let s = task.scenario();
             let own = decode(&policy, &s, Decoding::Greedy, task.scenario_seed);
             let rec = rec.record();
-            let v = task.scale.1;
-            let mut env = uav_model::sim::Env::new(&s);
-            for &a in rec.actions() {
-                let pair = uav_model::sim::Pair {
-                    uav: a as usize / v,
-                    target: a as usize % v,
-                };
-                env.step(pair).unwrap();
-            }
+            let env = replayed(&s, &rec);
             assert_eq!(env.solution(), own, "policy {seed}, task {k}");
         }
     }

@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 use uav_model::DistanceModel;
 use uav_model::generator::{Layout, PMode};
 use uav_plan::{
-    Advantage, Baseline, ImitationLoss, ImitationOrder, Keep, LrSchedule, NetworkConfig, TrainConfig,
-    TrainPrecision,
+    Advantage, Baseline, ImitationLoss, ImitationOrder, Keep, LrSchedule, NetworkConfig,
+    TrainConfig, TrainPrecision,
 };
 
 /// The `[fleet]` section of a training file.
@@ -479,6 +479,12 @@ mod tests {
         // An RL method is decoded by the learning policy itself.
         let own = read("own.toml", 1, "imitate = \"rl-greedy+polish\"\n").unwrap();
         assert_eq!(own.imitate.as_deref(), Some("rl-greedy+polish"));
+        assert_eq!(own.imitate_loss, ImitationLoss::Step);
+        let set = "imitate = \"greedy+polish\"\nimitate_loss = \"plans\"\n";
+        assert_eq!(
+            read("plans.toml", 1, set).unwrap().imitate_loss,
+            ImitationLoss::Plans
+        );
         assert_eq!(read("plain.toml", 8, "").unwrap().imitate, None);
         // "" trains by Algorithm 1, also over a base file's teacher.
         assert_eq!(
@@ -497,6 +503,12 @@ mod tests {
                 8,
                 "imitate = \"greedy\"\n",
                 "key `samples_per_instance`",
+            ),
+            (
+                "loss.toml",
+                1,
+                "imitate = \"greedy\"\nimitate_loss = \"set\"\n",
+                "key `imitate_loss`",
             ),
         ] {
             let err = format!("{:#}", read(name, samples, imitate).unwrap_err());
