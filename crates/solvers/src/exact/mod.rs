@@ -419,8 +419,9 @@ fn solve(s: &Scenario, config: &ExactConfig) -> Result<(Solution, Bounds), Strin
         .map_or(total_value, |b| total_value - b.surviving);
     // Greedy improved by the neighbourhood search (a tenth of the time limit, at most 10 s)
     // is the incumbent the MILP starts from; the search stops once it meets the bound. Where
-    // it does not, the best solution over the bound's attack sets, if better, and the search
-    // from it (each again a tenth, at most 10 s).
+    // it does not, the start over the bound's attack sets (`LagrangeBound::start`: the
+    // rounded primal or the whole restricted master), if better, and the search from it
+    // (each again a tenth, at most 10 s).
     let warm = Duration::from_secs_f64((0.1 * config.time_limit_s).clamp(0.0, 10.0));
     let r = config.rel_gap;
     // The surviving value at which `closed` holds.
