@@ -117,8 +117,8 @@ pub(super) fn rounded(
     for ((j, _), w) in sets {
         kept[*j] |= whole(*w);
     }
-    // Twice: the targets whose whole set shares a UAV with a split target's set are freed,
-    // then those whose set shares one with a freed target's set.
+    // [`RINGS`] times: the targets whose whole set shares a UAV with a free target's set
+    // are freed (the split targets are free from the start).
     let mut shared = vec![false; s.n_uavs()];
     for _ in 0..RINGS {
         for ((j, set), w) in sets {
