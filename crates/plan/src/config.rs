@@ -84,8 +84,6 @@ pub enum ImitationOrder {
 }
 
 impl ImitationOrder {
-    pub const ALL: [ImitationOrder; 2] = [ImitationOrder::Gain, ImitationOrder::Policy];
-
     /// Its name in training files.
     pub fn as_str(self) -> &'static str {
         match self {
@@ -107,18 +105,6 @@ pub enum ImitationLoss {
     /// order): -log sum over them of pi(a | s_t). The policy learns which pairs the plans
     /// take, never an order among the UAVs.
     Plans,
-}
-
-impl ImitationLoss {
-    pub const ALL: [ImitationLoss; 2] = [ImitationLoss::Step, ImitationLoss::Plans];
-
-    /// Its name in training files.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ImitationLoss::Step => "step",
-            ImitationLoss::Plans => "plans",
-        }
-    }
 }
 
 /// The number format a learning pass computes in.

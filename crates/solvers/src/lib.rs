@@ -268,11 +268,20 @@ impl Default for SolverOptions {
 
 /// The solver of a method name that needs no policy (`greedy`, `ga+polish`, ...).
 pub fn by_name(name: &str, options: &SolverOptions) -> Result<Box<dyn Solver>, BuildError> {
+    by_name_with(name, options, &NoPolicy)
+}
+
+/// The solver of any method name, its RL decoders built by `rl`.
+pub fn by_name_with(
+    name: &str,
+    options: &SolverOptions,
+    rl: &dyn BuildRl,
+) -> Result<Box<dyn Solver>, BuildError> {
     let method: Method = name.parse().map_err(|e: UnknownMethod| BuildError {
         method: name.to_string(),
         message: e.to_string(),
     })?;
-    method.build(options, &NoPolicy)
+    method.build(options, rl)
 }
 
 /// A solve, timed and verified.

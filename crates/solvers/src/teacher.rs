@@ -13,7 +13,7 @@
 //! ([`greedy_step`]): the decision process only stops when no pair is feasible, and an
 //! attack left over only adds to E.
 //!
-//! A [`Teacher`] is any method, built like every other ([`Method::build`]): a classical one,
+//! A [`Teacher`] is any method, built like every other ([`crate::by_name_with`]): a classical one,
 //! or an RL decoder over the policy being trained (self-improvement), `+polish` or not.
 
 use std::time::Duration;
@@ -22,7 +22,7 @@ use uav_model::sim::{Env, Pair};
 use uav_model::{Scenario, Solution};
 
 use crate::greedy::largest_gain;
-use crate::{BuildError, BuildRl, Method, SolveError, Solver, SolverOptions, greedy_step};
+use crate::{BuildError, BuildRl, SolveError, Solver, SolverOptions, by_name_with, greedy_step};
 
 /// A solution being carried out, one step at a time.
 #[derive(Debug, Clone)]
@@ -95,16 +95,12 @@ impl Teacher {
     /// The teacher of method `name` (`greedy+polish`, `rl-greedy+polish`, ...), its RL
     /// decoders built by `rl`, its search given [`TEACHER_BUDGET`].
     pub fn named(name: &str, rl: &dyn BuildRl) -> Result<Teacher, BuildError> {
-        let method: Method = name.parse().map_err(|e| BuildError {
-            method: name.to_string(),
-            message: format!("{e}"),
-        })?;
         let options = SolverOptions {
             polish_budget: TEACHER_BUDGET,
             ..SolverOptions::default()
         };
         Ok(Teacher {
-            solver: method.build(&options, rl)?,
+            solver: by_name_with(name, &options, rl)?,
         })
     }
 
