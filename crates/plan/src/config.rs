@@ -343,6 +343,16 @@ mod tests {
     }
 
     #[test]
+    fn an_advantage_has_one_name_in_files_and_curves() {
+        for a in Advantage::ALL {
+            assert_eq!(
+                serde_json::to_string(&a).unwrap(),
+                format!("\"{}\"", a.as_str())
+            );
+        }
+    }
+
+    #[test]
     fn a_precision_has_one_name_in_files_curves_and_flags() {
         for p in TrainPrecision::ALL {
             assert_eq!(
@@ -374,10 +384,22 @@ pub enum Advantage {
     /// change (pure noise in its gradient), and still has a baseline that its action does
     /// not change but through its own share of the mean, as the raw one.
     ToGo,
+    /// Self-labeling: the task's best rollout (the largest E, the first of a tie) weighs 1
+    /// and the others 0, so the actor descends the cross-entropy of the best of its own
+    /// samples (Corsini et al. 2024, "self-labeling"), and the learning pass skips the
+    /// other rollouts' steps. It sharpens the policy towards its best sample: the loss has
+    /// no negative weights, and with more rollouts per task the label is better while the
+    /// pass costs the same.
+    Best,
 }
 
 impl Advantage {
-    pub const ALL: [Advantage; 3] = [Advantage::Raw, Advantage::PerTask, Advantage::ToGo];
+    pub const ALL: [Advantage; 4] = [
+        Advantage::Raw,
+        Advantage::PerTask,
+        Advantage::ToGo,
+        Advantage::Best,
+    ];
 
     /// Its name in training files and curves.
     pub fn as_str(self) -> &'static str {
@@ -385,6 +407,7 @@ impl Advantage {
             Advantage::Raw => "raw",
             Advantage::PerTask => "per-task",
             Advantage::ToGo => "to-go",
+            Advantage::Best => "best",
         }
     }
 }

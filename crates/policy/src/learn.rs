@@ -5,7 +5,9 @@
 //! mean E of its task's rollouts with the shared baseline (with `advantage = "per-task"`
 //! divided by the std of the task's E and by its UAVs, so that every task weighs alike;
 //! with `"to-go"`, per step, the rollout's return from the step on minus the mean of its
-//! task's rollouts' returns from the same step on).
+//! task's rollouts' returns from the same step on; with `"best"`, 1 for the task's best
+//! rollout and 0 for the others, whose steps the pass then skips: self-labeling, the
+//! cross-entropy of the best of the policy's own samples).
 //! The actor descends -sum gamma^t delta log pi(a_t | s_t) / episodes minus `entropy`
 //! times the mean entropy of the policy over the steps; the critic descends
 //! sum (G_t - v(s_t))^2 / episodes.
@@ -157,6 +159,10 @@ fn advantages(e: &[f64], n_uavs: usize, how: Advantage) -> Vec<f64> {
     let scale = match how {
         // To-go advantages are per step (`to_go_advantages`); per rollout they are the raw.
         Advantage::Raw | Advantage::ToGo => 1.0,
+        Advantage::Best => {
+            let best = best_rollout(e);
+            return (0..e.len()).map(|k| f64::from(k == best)).collect();
+        }
         Advantage::PerTask => {
             let std = (e.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / r).sqrt();
             // Rollouts that all score the same (up to rounding) teach nothing.
@@ -168,6 +174,26 @@ fn advantages(e: &[f64], n_uavs: usize, how: Advantage) -> Vec<f64> {
         }
     };
     e.iter().map(|x| (x - mean) * scale).collect()
+}
+
+/// The rollout with the largest of the E `e`, the first of a tie.
+fn best_rollout(e: &[f64]) -> usize {
+    (0..e.len()).fold(0, |best, k| if e[k] > e[best] { k } else { best })
+}
+
+/// Per live row of `records` (record, step, rollout order), whether it is a step of its
+/// task's best rollout ([`best_rollout`]): the rows `advantage = "best"` learns from.
+fn best_rows(records: &[&Record]) -> Vec<bool> {
+    let mut out = Vec::new();
+    for rec in records {
+        let (r, best) = (rec.shape.rollouts, best_rollout(rec.effectiveness()));
+        for (i, &a) in rec.actions().iter().enumerate() {
+            if a >= 0 {
+                out.push(i % r == best);
+            }
+        }
+    }
+    out
 }
 
 /// The to-go advantage of every (step t, rollout k) of a task with `r` rollouts whose
@@ -292,9 +318,18 @@ pub fn update(
         .collect();
     // The rows each scale's pass takes, drawn scale by scale from the update's stream.
     let mut rng = update_stream(config, (state.episode / episodes_per_update(config)) as u64);
+    // With `advantage = "best"` the other rollouts weigh 0: their rows are left out.
     let keeps: Vec<Vec<bool>> = groups
         .iter()
-        .map(|g| kept_rows(live_rows(g), config, &mut rng))
+        .map(|g| {
+            let mut keep = kept_rows(live_rows(g), config, &mut rng);
+            if config.advantage == Advantage::Best {
+                for (k, b) in keep.iter_mut().zip(best_rows(g)) {
+                    *k &= b;
+                }
+            }
+            keep
+        })
         .collect();
     // The entropy bonus and the behaviour gap are averaged over the kept steps; the sums
     // of the actor and the critic are weighted by 1 / step_fraction.
@@ -484,6 +519,13 @@ mod tests {
             &a[..2],
             advantages(&[6.0, 5.0], 2, Advantage::Raw).as_slice()
         );
+    }
+
+    #[test]
+    fn the_best_advantage_weighs_the_first_best_rollout_alone() {
+        let a = advantages(&[1.0, 3.0, 3.0, 2.0], 4, Advantage::Best);
+        assert_eq!(a, vec![0.0, 1.0, 0.0, 0.0]);
+        assert_eq!(advantages(&[5.0; 3], 3, Advantage::Best), [1.0, 0.0, 0.0]);
     }
 
     #[test]

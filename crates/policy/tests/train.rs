@@ -680,3 +680,53 @@ fn imitating_the_plans_learns_their_next_steps_and_bounds_the_steps_loss() {
         last.behaviour_gap
     );
 }
+
+#[test]
+fn self_labeling_learns_the_steps_of_each_task_s_best_rollout_only() {
+    use uav_policy::learn::update;
+    use uav_policy::rollout::play_chunk;
+    tch::set_num_threads(1);
+    let config = TrainConfig {
+        episodes_per_update: 12,
+        samples_per_instance: 4,
+        scales: vec![(10, 3), (5, 6)],
+        baseline: Baseline::Shared,
+        advantage: uav_plan::Advantage::Best,
+        lr_policy: 1e-2,
+        seed: 5,
+        ..TrainConfig::default()
+    };
+    let policy = Policy::seeded(tiny(), Device::Cpu, 5);
+    let records = play_chunk(&policy, &config, 0..3);
+    let views: Vec<_> = records.iter().map(|r| r.record()).collect();
+    // By hand: the live steps of each task's best rollout (the first of a tie).
+    let best_steps: usize = views
+        .iter()
+        .map(|rec| {
+            let e = rec.effectiveness();
+            let best = (0..e.len())
+                .find(|&k| e.iter().all(|&x| x <= e[k]))
+                .unwrap();
+            let r = rec.shape.rollouts;
+            (0..rec.steps)
+                .filter(|t| rec.actions()[t * r + best] >= 0)
+                .count()
+        })
+        .sum();
+    let mut state = TrainState::new(&policy, &config);
+    let first = update(&policy, &config, &mut state, &views);
+    assert_eq!(first.steps, best_steps, "only the best rollouts' steps");
+    assert!(first.loss > 0.0, "a cross-entropy: {}", first.loss);
+    // Learning the same records again and again makes the best rollouts likelier.
+    let mut last = first.clone();
+    for _ in 0..30 {
+        last = update(&policy, &config, &mut state, &views);
+    }
+    assert_eq!(last.steps, best_steps);
+    assert!(
+        last.loss < 0.5 * first.loss,
+        "the best rollouts' cross-entropy fell: {} to {}",
+        first.loss,
+        last.loss
+    );
+}

@@ -38,7 +38,8 @@ pub struct TrainFile {
     pub baseline: Baseline,
     /// The shared baseline's advantages: raw (E minus its task's mean), per-task (divided by
     /// the std of the task's E and by its UAVs, so every scale of a mixed update weighs
-    /// alike) or to-go (per step: the return from the step on minus its task's mean).
+    /// alike), to-go (per step: the return from the step on minus its task's mean) or best
+    /// (self-labeling: each task's best rollout weighs 1, the others 0).
     #[serde(default)]
     pub advantage: Advantage,
     #[serde(default = "one")]
@@ -252,6 +253,11 @@ impl TrainFile {
                 "scales the shared baseline's advantages: it needs baseline = \"shared\"",
             ),
             (
+                self.advantage == Advantage::Best && self.samples_per_instance < 2,
+                "advantage",
+                "\"best\" learns each task's best rollout: it needs samples_per_instance >= 2",
+            ),
+            (
                 !(self.step_fraction > 0.0 && self.step_fraction <= 1.0),
                 "step_fraction",
                 "must be in (0, 1]",
@@ -374,6 +380,30 @@ mod tests {
         .unwrap();
         let err = format!("{:#}", TrainFile::read(&cycle).unwrap_err());
         assert!(err.contains("cycle"), "{err}");
+    }
+
+    #[test]
+    fn the_best_rollout_needs_rollouts_to_choose_from() {
+        let dir = tempfile::tempdir().unwrap();
+        let base = write(
+            dir.path(),
+            "base.toml",
+            &small("shared", "scales = [\"10x3\"]\n"),
+        );
+        let best = |samples: usize| {
+            let text = format!(
+                "base = {:?}\nadvantage = \"best\"\nsamples_per_instance = {samples}\n",
+                base.display().to_string()
+            );
+            let path = write(dir.path(), "best.toml", &text);
+            TrainFile::read(&path)
+        };
+        assert_eq!(best(4).unwrap().advantage, Advantage::Best);
+        let err = format!("{:#}", best(1).unwrap_err());
+        assert!(
+            err.contains("best.toml") && err.contains("key `advantage`"),
+            "{err}"
+        );
     }
 
     #[test]
