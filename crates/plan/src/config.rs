@@ -67,6 +67,39 @@ pub struct TrainConfig {
     /// What the actor learns of a teacher's steps.
     #[serde(default)]
     pub imitate_loss: ImitationLoss,
+    /// Which statistics the policy's batch norm normalizes with in the learning pass.
+    #[serde(default)]
+    pub batch_norm: BatchNormStats,
+}
+
+/// The statistics a learning pass's batch norm normalizes the policy's activations with.
+/// Play, validation and decoding always use the running statistics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BatchNormStats {
+    /// Each pass chunk's own (training-mode batch norm, which also updates the running
+    /// statistics): the paper's network. The function that learns is then not quite the
+    /// one that played: on the default mixed policy, the played actions' log-probability
+    /// is 0.4 (10x3) to 3.2 (50x10) lower per step in the pass than in play.
+    #[default]
+    Batch,
+    /// The running statistics, frozen (the scales and shifts still learn): the pass learns
+    /// exactly the policy that plays, as in fine-tuning a network with batch norm. For a
+    /// run that starts from trained weights (`init_from`): from random weights the
+    /// statistics would stay at their start.
+    Running,
+}
+
+impl BatchNormStats {
+    pub const ALL: [BatchNormStats; 2] = [BatchNormStats::Batch, BatchNormStats::Running];
+
+    /// Its name in training files and the run's summary.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            BatchNormStats::Batch => "batch",
+            BatchNormStats::Running => "running",
+        }
+    }
 }
 
 /// Which of the next steps of a teacher's solution (one per UAV with a planned target left,
@@ -170,6 +203,7 @@ impl Default for TrainConfig {
             imitate: None,
             imitate_order: ImitationOrder::Gain,
             imitate_loss: ImitationLoss::Step,
+            batch_norm: BatchNormStats::Batch,
         }
     }
 }
@@ -343,11 +377,17 @@ mod tests {
     }
 
     #[test]
-    fn an_advantage_has_one_name_in_files_and_curves() {
+    fn an_advantage_and_a_batch_norm_have_one_name_in_files_and_summaries() {
         for a in Advantage::ALL {
             assert_eq!(
                 serde_json::to_string(&a).unwrap(),
                 format!("\"{}\"", a.as_str())
+            );
+        }
+        for b in BatchNormStats::ALL {
+            assert_eq!(
+                serde_json::to_string(&b).unwrap(),
+                format!("\"{}\"", b.as_str())
             );
         }
     }

@@ -14,8 +14,8 @@ pub mod task;
 pub mod window;
 
 pub use config::{
-    Advantage, Baseline, ImitationLoss, ImitationOrder, Keep, LrSchedule, NetworkConfig,
-    TrainConfig, TrainPrecision,
+    Advantage, Baseline, BatchNormStats, ImitationLoss, ImitationOrder, Keep, LrSchedule,
+    NetworkConfig, TrainConfig, TrainPrecision,
 };
 pub use curve::{CURVE_HEADER, CurveError, CurvePoint, open_curve, read_curve};
 pub use fleet_plan::{FleetPlan, RemotePlan};

@@ -21,11 +21,12 @@
 //! the rollout from t on ([`plan_heads`]): a rollout carries out the teacher's plans, so
 //! these are the plans' next steps, and any of them carries them on.
 //!
-//! The log-probabilities are recomputed here with gradient, batch norm in training mode,
-//! over all the update's live states of one scale at once (in chunks of at most
-//! [`CHUNK_PAIRS`] state-pairs, whose gradients add up). The records are read where they
-//! lie (shared memory, in the fleet) and copied once, live rows only, into the batch
-//! ([`stack_states`]).
+//! The log-probabilities are recomputed here with gradient, batch norm in training mode
+//! (with `batch_norm = "running"`: on the running statistics, as in play, so that the pass
+//! learns exactly the policy that played), over all the update's live states of one scale
+//! at once (in chunks of at most [`CHUNK_PAIRS`] state-pairs, whose gradients add up). The
+//! records are read where they lie (shared memory, in the fleet) and copied once, live rows
+//! only, into the batch ([`stack_states`]).
 //!
 //! With `step_fraction` q < 1 the pass learns from a random share of the live steps: each is
 //! kept with probability q, drawn from the update's own stream ([`kept_rows`]), and the
@@ -38,7 +39,9 @@ use rand_chacha::ChaCha8Rng;
 use tch::{Device, Kind, Tensor};
 use uav_model::sim::{FEATURES, Record};
 
-use uav_plan::{Advantage, Baseline, ImitationLoss, TrainConfig, episodes_per_update};
+use uav_plan::{
+    Advantage, Baseline, BatchNormStats, ImitationLoss, TrainConfig, episodes_per_update,
+};
 
 use crate::policy::{Policy, sizes_in_order};
 use crate::state::TrainState;
@@ -348,6 +351,8 @@ pub fn update(
         Some(c) => (&c.net, &c.critic),
         None => (&policy.net, &policy.critic),
     };
+    // Batch norm on each chunk's statistics (training mode), or on the running ones.
+    let batch_stats = config.batch_norm == BatchNormStats::Batch;
     let (mut loss_sum, mut critic_sum, mut entropy_sum, mut gap_sum) = (0.0, 0.0, 0.0, 0.0);
     for ((&(u, v), group), keep) in scales.iter().zip(&groups).zip(&keeps) {
         let rows = rows_of(group, keep, config);
@@ -388,7 +393,7 @@ pub fn update(
             let len = chunk.min(total - start) as i64;
             let s = start as i64;
             let part = |t: &Tensor| t.narrow(0, s, len);
-            let lp = net.log_probs(&part(&x), &part(&mask), true);
+            let lp = net.log_probs(&part(&x), &part(&mask), batch_stats);
             let log_pi = lp
                 .gather(1, &part(&actions).view([-1, 1]), false)
                 .squeeze_dim(1);

@@ -730,3 +730,66 @@ fn self_labeling_learns_the_steps_of_each_task_s_best_rollout_only() {
         last.loss
     );
 }
+
+#[test]
+fn with_running_batch_norm_statistics_the_pass_learns_the_policy_that_played() {
+    use uav_policy::learn::update;
+    use uav_policy::rollout::play_chunk;
+    tch::set_num_threads(1);
+    let batch = TrainConfig {
+        episodes_per_update: 8,
+        samples_per_instance: 4,
+        scales: vec![(10, 3), (5, 6)],
+        baseline: Baseline::Shared,
+        lr_policy: 0.0,
+        seed: 6,
+        ..TrainConfig::default()
+    };
+    let running = TrainConfig {
+        batch_norm: uav_plan::BatchNormStats::Running,
+        ..batch.clone()
+    };
+    let policy = Policy::seeded(tiny(), Device::Cpu, 6);
+    let records = play_chunk(&policy, &batch, 0..2);
+    let views: Vec<_> = records.iter().map(|r| r.record()).collect();
+    let before = policy.flat_weights();
+    // The played log-probabilities, recomputed: equal on the running statistics, not on
+    // the pass's own.
+    let same = update(
+        &policy,
+        &running,
+        &mut TrainState::new(&policy, &running),
+        &views,
+    );
+    assert!(same.behaviour_gap.abs() < 1e-5, "{}", same.behaviour_gap);
+    assert_eq!(
+        policy.flat_weights(),
+        before,
+        "the statistics stay as they were"
+    );
+    let other = update(
+        &policy,
+        &batch,
+        &mut TrainState::new(&policy, &batch),
+        &views,
+    );
+    assert!(other.behaviour_gap.abs() > 1e-3, "{}", other.behaviour_gap);
+    assert_ne!(
+        policy.flat_weights(),
+        before,
+        "training mode moves the statistics"
+    );
+    // And it learns: a step with a learning rate moves the weights.
+    let now = policy.flat_weights();
+    let learning = TrainConfig {
+        lr_policy: 1e-2,
+        ..running
+    };
+    update(
+        &policy,
+        &learning,
+        &mut TrainState::new(&policy, &learning),
+        &views,
+    );
+    assert_ne!(policy.flat_weights(), now);
+}

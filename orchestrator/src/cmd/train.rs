@@ -304,7 +304,7 @@ impl std::fmt::Display for Plan<'_> {
         writeln!(
             f,
             "  Adam {} (policy), {} (critic), {} schedule; baseline {} ({} advantages), entropy {}, \
-             {} precision, step fraction {}",
+             {} precision, step fraction {}, batch norm on {} statistics",
             c.lr_policy,
             c.lr_critic,
             c.lr_schedule.name(),
@@ -312,7 +312,8 @@ impl std::fmt::Display for Plan<'_> {
             c.advantage.as_str(),
             c.entropy,
             c.precision.as_str(),
-            c.step_fraction
+            c.step_fraction,
+            c.batch_norm.as_str()
         )?;
         if let Some(teacher) = &c.imitate {
             writeln!(

@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 use uav_model::DistanceModel;
 use uav_model::generator::{Layout, PMode};
 use uav_plan::{
-    Advantage, Baseline, ImitationLoss, ImitationOrder, Keep, LrSchedule, NetworkConfig,
-    TrainConfig, TrainPrecision,
+    Advantage, Baseline, BatchNormStats, ImitationLoss, ImitationOrder, Keep, LrSchedule,
+    NetworkConfig, TrainConfig, TrainPrecision,
 };
 
 /// The `[fleet]` section of a training file.
@@ -93,6 +93,11 @@ pub struct TrainFile {
     /// (any of the teacher's next steps).
     #[serde(default)]
     pub imitate_loss: ImitationLoss,
+    /// The statistics of the policy's batch norm in the learning pass: "batch" (default:
+    /// each pass chunk's own, training mode) or "running" (the running statistics, frozen,
+    /// as in play: the pass learns exactly the policy that played; needs `init_from`).
+    #[serde(default)]
+    pub batch_norm: BatchNormStats,
     /// Output folder for the curve and the checkpoint (`train --out` or the experiment's
     /// run folder otherwise).
     #[serde(default)]
@@ -243,6 +248,16 @@ impl TrainFile {
             ),
             (self.play_chunk == 0, "play_chunk", "must be at least 1"),
             (
+                self.batch_norm == BatchNormStats::Running
+                    && self
+                        .init_from
+                        .as_ref()
+                        .is_none_or(|p| p.as_os_str().is_empty()),
+                "batch_norm",
+                "\"running\" freezes the start's statistics: it needs `init_from` (trained \
+                 weights)",
+            ),
+            (
                 imitate.is_some() && self.samples_per_instance != 1,
                 "samples_per_instance",
                 "must be 1 with `imitate`: every rollout of a task plays the same teacher steps",
@@ -298,6 +313,7 @@ impl TrainFile {
             imitate,
             imitate_order: self.imitate_order,
             imitate_loss: self.imitate_loss,
+            batch_norm: self.batch_norm,
         };
         Ok((config, self.network))
     }
@@ -380,6 +396,31 @@ mod tests {
         .unwrap();
         let err = format!("{:#}", TrainFile::read(&cycle).unwrap_err());
         assert!(err.contains("cycle"), "{err}");
+    }
+
+    #[test]
+    fn running_batch_norm_statistics_need_a_trained_start() {
+        let dir = tempfile::tempdir().unwrap();
+        let running = |start: &str| {
+            let text = small(
+                "shared",
+                &format!("scales = [\"10x3\"]\nbatch_norm = \"running\"\n{start}"),
+            );
+            TrainFile::read(&write(dir.path(), "running.toml", &text))
+        };
+        let file = running("init_from = \"checkpoints/p.safetensors\"\n").unwrap();
+        assert_eq!(file.batch_norm, BatchNormStats::Running);
+        let err = format!("{:#}", running("").unwrap_err());
+        assert!(
+            err.contains("running.toml") && err.contains("key `batch_norm`"),
+            "{err}"
+        );
+        let text = small("shared", "scales = [\"10x3\"]\nbatch_norm = \"frozen\"\n");
+        let err = format!(
+            "{:#}",
+            TrainFile::read(&write(dir.path(), "typo.toml", &text)).unwrap_err()
+        );
+        assert!(err.contains("typo.toml") && err.contains("frozen"), "{err}");
     }
 
     #[test]
