@@ -364,13 +364,15 @@ mod tests {
         assert_eq!(LrSchedule::named("linear", 7), None);
     }
 
+    /// Files (serde) write `x` as `name`.
+    fn assert_serde_name(x: &impl Serialize, name: &str) {
+        assert_eq!(serde_json::to_string(x).unwrap(), format!("\"{name}\""));
+    }
+
     #[test]
     fn a_baseline_has_one_name_in_files_curves_and_flags() {
         for b in Baseline::ALL {
-            assert_eq!(
-                serde_json::to_string(&b).unwrap(),
-                format!("\"{}\"", b.as_str())
-            );
+            assert_serde_name(&b, b.as_str());
             assert_eq!(b.as_str().parse::<Baseline>(), Ok(b));
         }
         assert!("oracle".parse::<Baseline>().unwrap_err().contains("oracle"));
@@ -379,26 +381,17 @@ mod tests {
     #[test]
     fn an_advantage_and_a_batch_norm_have_one_name_in_files_and_summaries() {
         for a in Advantage::ALL {
-            assert_eq!(
-                serde_json::to_string(&a).unwrap(),
-                format!("\"{}\"", a.as_str())
-            );
+            assert_serde_name(&a, a.as_str());
         }
         for b in BatchNormStats::ALL {
-            assert_eq!(
-                serde_json::to_string(&b).unwrap(),
-                format!("\"{}\"", b.as_str())
-            );
+            assert_serde_name(&b, b.as_str());
         }
     }
 
     #[test]
     fn a_precision_has_one_name_in_files_curves_and_flags() {
         for p in TrainPrecision::ALL {
-            assert_eq!(
-                serde_json::to_string(&p).unwrap(),
-                format!("\"{}\"", p.as_str())
-            );
+            assert_serde_name(&p, p.as_str());
             assert_eq!(p.as_str().parse::<TrainPrecision>(), Ok(p));
         }
         assert!("f16".parse::<TrainPrecision>().unwrap_err().contains("f16"));

@@ -7,7 +7,7 @@
 use tch::Device;
 use uav_model::effectiveness;
 use uav_model::generator::{GeneratorConfig, generate};
-use uav_policy::learn::stack_states;
+use uav_policy::learn::stack_live_states;
 use uav_policy::rollout::play_chunk;
 use uav_policy::{Decoding, Policy, Precision, TrainConfig, decode};
 
@@ -42,11 +42,7 @@ fn main() {
                 let bufs = play_chunk(&policy, &config, round * 4..round * 4 + 4);
                 let records: Vec<_> = bufs.iter().map(|b| b.record()).collect();
                 let refs: Vec<_> = records.iter().collect();
-                let live = refs
-                    .iter()
-                    .map(|r| r.actions().iter().filter(|&&a| a >= 0).count())
-                    .sum();
-                let (x, mask) = stack_states(&refs, &vec![true; live], Device::Cpu);
+                let (x, mask) = stack_live_states(&refs, Device::Cpu);
                 let _ = policy.net.log_probs(&x, &mask, true);
             }
         });

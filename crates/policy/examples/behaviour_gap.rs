@@ -6,7 +6,7 @@
 use tch::{Device, Tensor};
 use uav_model::DistanceModel;
 use uav_model::generator::PMode;
-use uav_policy::learn::{stack_states, update};
+use uav_policy::learn::{stack_live_states, update};
 use uav_policy::rollout::play_chunk;
 use uav_policy::{Baseline, Policy, Precision, TrainConfig, TrainState};
 
@@ -45,9 +45,8 @@ fn main() {
                 }
             }
         }
-        let keep = vec![true; actions.len()];
         let refs: Vec<_> = views.iter().collect();
-        let (x, mask) = stack_states(&refs, &keep, Device::Cpu);
+        let (x, mask) = stack_live_states(&refs, Device::Cpu);
         let index = Tensor::from_slice(&actions).view([-1, 1]);
         let gap = |train: bool| {
             let lp = tch::no_grad(|| policy.net.log_probs(&x, &mask, train))

@@ -298,6 +298,12 @@ pub fn stack_states(records: &[&Record], keep: &[bool], device: Device) -> (Tens
     (x, mask)
 }
 
+/// Every live state of `records` (all of one N_U x N_V) as one batch: [`stack_states`] with
+/// every row kept.
+pub fn stack_live_states(records: &[&Record], device: Device) -> (Tensor, Tensor) {
+    stack_states(records, &vec![true; live_rows(records)], device)
+}
+
 /// Computes the update's losses from `records`, back-propagates them and steps both
 /// optimizers.
 pub fn update(
