@@ -225,15 +225,24 @@ fn live_rows(records: &[&Record]) -> usize {
         .sum()
 }
 
-/// Which of an update's `live` rows the learning pass takes: all with `step_fraction` 1,
-/// else each with probability `step_fraction`, drawn from `rng`.
-fn kept_rows(live: usize, config: &TrainConfig, rng: &mut ChaCha8Rng) -> Vec<bool> {
-    if config.step_fraction >= 1.0 {
-        return vec![true; live];
+/// Which of the live rows of `records` the learning pass takes: all with `step_fraction` 1,
+/// else each with probability `step_fraction`, drawn from `rng`; with `advantage = "best"`
+/// only those of each task's best rollout ([`best_rows`]: the others weigh 0).
+fn kept_rows(records: &[&Record], config: &TrainConfig, rng: &mut ChaCha8Rng) -> Vec<bool> {
+    let live = live_rows(records);
+    let mut keep = if config.step_fraction >= 1.0 {
+        vec![true; live]
+    } else {
+        (0..live)
+            .map(|_| rng.random::<f64>() < config.step_fraction)
+            .collect()
+    };
+    if config.advantage == Advantage::Best {
+        for (k, b) in keep.iter_mut().zip(best_rows(records)) {
+            *k &= b;
+        }
     }
-    (0..live)
-        .map(|_| rng.random::<f64>() < config.step_fraction)
-        .collect()
+    keep
 }
 
 /// The stream update `update` draws its kept rows from: it follows from the seed and the
@@ -327,18 +336,9 @@ pub fn update(
         .collect();
     // The rows each scale's pass takes, drawn scale by scale from the update's stream.
     let mut rng = update_stream(config, (state.episode / episodes_per_update(config)) as u64);
-    // With `advantage = "best"` the other rollouts weigh 0: their rows are left out.
     let keeps: Vec<Vec<bool>> = groups
         .iter()
-        .map(|g| {
-            let mut keep = kept_rows(live_rows(g), config, &mut rng);
-            if config.advantage == Advantage::Best {
-                for (k, b) in keep.iter_mut().zip(best_rows(g)) {
-                    *k &= b;
-                }
-            }
-            keep
-        })
+        .map(|g| kept_rows(g, config, &mut rng))
         .collect();
     // The entropy bonus and the behaviour gap are averaged over the kept steps; the sums
     // of the actor and the critic are weighted by 1 / step_fraction.

@@ -195,6 +195,14 @@ impl TrainFile {
         Ok(file)
     }
 
+    /// The checkpoint the run starts from: `init_from`, where it names one (`""` starts from
+    /// random weights, also over a base file's start).
+    fn start(&self) -> Option<&Path> {
+        self.init_from
+            .as_deref()
+            .filter(|p| !p.as_os_str().is_empty())
+    }
+
     /// The trainer's configuration and the network's shape, checked.
     pub fn config(&self) -> Result<(TrainConfig, NetworkConfig), String> {
         let parse = |key: &str, list: &[String]| {
@@ -248,11 +256,7 @@ impl TrainFile {
             ),
             (self.play_chunk == 0, "play_chunk", "must be at least 1"),
             (
-                self.batch_norm == BatchNormStats::Running
-                    && self
-                        .init_from
-                        .as_ref()
-                        .is_none_or(|p| p.as_os_str().is_empty()),
+                self.batch_norm == BatchNormStats::Running && self.start().is_none(),
                 "batch_norm",
                 "\"running\" freezes the start's statistics: it needs `init_from` (trained \
                  weights)",
@@ -309,7 +313,7 @@ impl TrainFile {
             precision: self.precision,
             step_fraction: self.step_fraction,
             // "" starts from random weights, also over a base file's checkpoint.
-            init_from: self.init_from.clone().filter(|p| !p.as_os_str().is_empty()),
+            init_from: self.start().map(Path::to_path_buf),
             imitate,
             imitate_order: self.imitate_order,
             imitate_loss: self.imitate_loss,
