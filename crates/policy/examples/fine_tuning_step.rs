@@ -7,7 +7,7 @@ use tch::{Device, Kind};
 use uav_model::DistanceModel;
 use uav_model::generator::PMode;
 use uav_plan::{Advantage, BatchNormStats};
-use uav_policy::learn::{stack_live_states, update};
+use uav_policy::learn::{entropy_per_row, stack_live_states, update};
 use uav_policy::rollout::play_chunk;
 use uav_policy::{Baseline, Policy, Precision, TrainConfig, TrainState};
 
@@ -42,12 +42,7 @@ fn main() {
             let (x, mask) = stack_live_states(&refs, Device::Cpu);
             let entropy = |p: &Policy| {
                 let lp = tch::no_grad(|| p.net.log_probs(&x, &mask, false));
-                let h = -(lp.exp() * lp.masked_fill(&lp.isinf(), 0.0)).sum_dim_intlist(
-                    1,
-                    false,
-                    Kind::Float,
-                );
-                h.mean(Kind::Float).double_value(&[])
+                entropy_per_row(&lp).mean(Kind::Float).double_value(&[])
             };
             let mut row = format!(
                 "| {} | {lr:e} | {:.3} |",

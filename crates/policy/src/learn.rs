@@ -313,6 +313,12 @@ pub fn stack_live_states(records: &[&Record], device: Device) -> (Tensor, Tensor
     stack_states(records, &vec![true; live_rows(records)], device)
 }
 
+/// The entropy of each row's distribution, given its log-probabilities `lp` (`[rows,
+/// pairs]`, -inf where masked, which adds 0).
+pub fn entropy_per_row(lp: &Tensor) -> Tensor {
+    -(lp.exp() * lp.masked_fill(&lp.isinf(), 0.0)).sum_dim_intlist(1, false, Kind::Float)
+}
+
 /// Computes the update's losses from `records`, back-propagates them and steps both
 /// optimizers.
 pub fn update(
@@ -410,9 +416,7 @@ pub fn update(
                     .logsumexp([1], false),
                 None => log_pi.shallow_clone(),
             };
-            let p = lp.exp();
-            let entropy =
-                -(&p * lp.masked_fill(&lp.isinf(), 0.0)).sum_dim_intlist(1, false, Kind::Float);
+            let entropy = entropy_per_row(&lp);
             let value = (config.baseline == Baseline::Critic).then(|| {
                 let value = critic.value(&part(&x), true).to_kind(Kind::Float);
                 let critic_loss = (part(&g) - &value).square().sum(Kind::Float) / n;
