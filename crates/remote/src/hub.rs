@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 use uav_fleet::{Heartbeat, WeightsHeader};
 use uav_plan::FleetPlan;
-use zenoh::handlers::FifoChannelHandler;
+use zenoh::handlers::{FifoChannel, FifoChannelHandler};
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::CongestionControl;
 use zenoh::query::{Query, Queryable};
@@ -30,6 +30,29 @@ pub enum Join {
 
 /// How often the newest weights are put again, for a worker that missed them.
 const REPUT: Duration = Duration::from_secs(1);
+
+/// The fewest episodes Zenoh may queue for the learner between two of its looks.
+///
+/// Zenoh's default subscriber queue holds 256 samples; when it is full, Zenoh's receiving
+/// task blocks until the learner drains it, and the sender's TCP stream with it. The learner
+/// looks once a tick (1 ms), and 10x3 episodes cross the veth pair of `bench transport
+/// --namespaces` at about 250 a millisecond. With 256 the wire carried 0.63 GB/s at 10x3
+/// and a remote episode cost the learner 2.2x a local one; with 1024 to 8192, 1.5 GB/s and
+/// 1.7-1.9x (`results/bench/README.md`).
+pub const MIN_EPISODE_QUEUE: usize = 1024;
+
+/// How many episodes the learner's subscription queues: every episode that may be
+/// outstanding at once (`outstanding`, the plan's window and replays), so no burst of a
+/// run's own episodes ever blocks Zenoh, and at least [`MIN_EPISODE_QUEUE`]. Its memory is
+/// bounded: that many messages of at most the run's largest record each.
+pub fn episode_queue_len(outstanding: usize) -> usize {
+    outstanding.max(MIN_EPISODE_QUEUE)
+}
+
+/// The queue the learner subscribes to episodes with ([`episode_queue_len`]).
+pub fn episode_queue(outstanding: usize) -> FifoChannel {
+    FifoChannel::new(episode_queue_len(outstanding))
+}
 
 pub struct RemoteHub {
     _session: Session,
@@ -73,6 +96,7 @@ impl RemoteHub {
             .map_err(z("declaring the join queryable"))?;
         let episodes = session
             .declare_subscriber(keys::EPISODES)
+            .with(episode_queue(plan.outstanding_tasks()))
             .wait()
             .map_err(z("subscribing to episodes"))?;
         let heartbeats = session
@@ -182,5 +206,17 @@ impl RemoteHub {
     /// Counts a message that decoded but does not fit the run (its task or shape).
     pub fn count_malformed(&mut self) {
         self.malformed += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_episode_queue_holds_every_outstanding_episode_and_never_less_than_its_floor() {
+        assert_eq!(episode_queue_len(0), MIN_EPISODE_QUEUE);
+        assert_eq!(episode_queue_len(64), MIN_EPISODE_QUEUE);
+        assert_eq!(episode_queue_len(5000), 5000);
     }
 }

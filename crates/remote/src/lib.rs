@@ -26,7 +26,7 @@ mod secret;
 pub mod session;
 pub mod wire;
 
-pub use hub::{Join, RemoteHub};
+pub use hub::{Join, MIN_EPISODE_QUEUE, RemoteHub, episode_queue, episode_queue_len};
 pub use link::{Joined, RemoteBeats, RemoteLink};
 pub use pool::{PooledWords, RecordPool};
 pub use secret::Secret;

@@ -102,37 +102,6 @@ impl PerStep {
         }
     }
 
-    /// What each word of a rollout's block is to the residual: a pair's own feature
-    /// ([`PLAIN`]), a first pair's UAV-own or target-own feature ([`UAV_FIRST`],
-    /// [`TARGET_FIRST`]: the others of its UAV or target are XORed with it), or one of
-    /// those others (the index of its first pair's word).
-    fn roles(&self) -> Vec<u32> {
-        let nv = self.n_targets;
-        let mut roles = Vec::with_capacity(self.block);
-        for uav in 0..self.n_uavs {
-            for target in 0..nv {
-                roles.extend((0..FEATURES).map(|f| {
-                    if UAV_FEATURES.contains(&f) {
-                        if target == 0 {
-                            UAV_FIRST
-                        } else {
-                            (uav * nv * FEATURES + f) as u32
-                        }
-                    } else if TARGET_FEATURES.contains(&f) {
-                        if uav == 0 {
-                            TARGET_FIRST
-                        } else {
-                            (target * FEATURES + f) as u32
-                        }
-                    } else {
-                        PLAIN
-                    }
-                }));
-            }
-        }
-        roles
-    }
-
     fn sections(&self, steps: usize) -> Sections {
         let actions = 2 * self.rows;
         let n = steps * self.rows;
@@ -301,12 +270,6 @@ fn spread(byte: u8) -> [u8; 8] {
     (((x + 0x7f7f_7f7f_7f7f_7f7f) >> 7) & 0x0101_0101_0101_0101).to_le_bytes()
 }
 
-/// The roles of a word of the residual ([`PerStep::roles`]) that are not an index: a record
-/// of 2^32 - 3 feature words a rollout or more would need 16 GiB for one step.
-const PLAIN: u32 = u32::MAX;
-const UAV_FIRST: u32 = u32::MAX - 1;
-const TARGET_FIRST: u32 = u32::MAX - 2;
-
 /// A compact record's sections, for a record's readers.
 pub(super) struct Read<'a> {
     words: &'a [u32],
@@ -346,61 +309,62 @@ impl<'a> Read<'a> {
     }
 
     /// Visits each played step's features and masks, expanded into buffers of one step. The
-    /// features follow the residual word by word: a changed word of a pair's own feature is
-    /// itself, one of a UAV's or target's own features past the first pair is XORed with the
-    /// first pair's word, and a first pair's changed word is XORed into its UAV's or
-    /// target's others.
+    /// features follow the residual word by word, in the ascending order it keeps them: a
+    /// changed word of a pair's own feature is itself, one of a UAV's or target's own
+    /// features past the first pair is XORed with the first pair's word (already this
+    /// step's: it comes before), and a change of a first pair's word is XORed into its UAV's
+    /// or target's others (each the residual XOR that word, so the change carries over).
     pub(super) fn states(&self, mut visit: impl FnMut(usize, &[f32], &[u8])) {
         let w = self.words;
-        // The residual as the record keeps it, and the features it stands for.
-        let mut residual = Vec::with_capacity(self.per.features);
-        let mut features = Vec::new();
+        let mut features = Vec::with_capacity(self.per.features);
         let mut mask = vec![0u8; self.per.pairs];
-        let roles = if self.steps > 1 {
-            self.per.roles()
-        } else {
-            Vec::new()
-        };
+        let (nu, nv) = (self.per.n_uavs, self.per.n_targets);
+        let row = nv * FEATURES;
         let mut at = self.sections.features;
         for t in 0..self.steps {
             if t == 0 {
                 let block = &w[at..at + self.per.block];
-                (0..self.per.rows).for_each(|_| residual.extend_from_slice(block));
+                (0..self.per.rows).for_each(|_| features.extend_from_slice(block));
                 at += self.per.block;
             }
             let k = w[at] as usize;
             let (index, value) = (&w[at + 1..at + 1 + k], &w[at + 1 + k..at + 1 + 2 * k]);
             if t == 0 {
                 for (&i, &v) in index.iter().zip(value) {
-                    residual[i as usize] = v;
+                    features[i as usize] = v;
                 }
-                features.extend_from_slice(&residual);
                 self.per.residual(&mut features);
             } else {
-                let (nu, nv) = (self.per.n_uavs, self.per.n_targets);
-                let row = nv * FEATURES;
-                let mut base = 0;
+                // The block and the UAV row of the word at hand, moved on as the ascending
+                // indices pass them.
+                let (mut base, mut uav_start, mut uav) = (0, 0, 0);
                 for (&i, &v) in index.iter().zip(value) {
                     let i = i as usize;
                     while i >= base + self.per.block {
                         base += self.per.block;
+                        (uav_start, uav) = (base, 0);
                     }
-                    residual[i] = v;
-                    match roles[i - base] {
-                        PLAIN => features[i] = v,
-                        UAV_FIRST => {
-                            features[i] = v;
+                    while i >= uav_start + row {
+                        uav_start += row;
+                        uav += 1;
+                    }
+                    let (target, f) = ((i - uav_start) / FEATURES, (i - uav_start) % FEATURES);
+                    if UAV_FEATURES.contains(&f) && target > 0 {
+                        features[i] = v ^ features[uav_start + f];
+                    } else if TARGET_FEATURES.contains(&f) && uav > 0 {
+                        features[i] = v ^ features[base + target * FEATURES + f];
+                    } else {
+                        let change = features[i] ^ v;
+                        features[i] = v;
+                        if UAV_FEATURES.contains(&f) {
                             for j in (1..nv).map(|k| i + k * FEATURES) {
-                                features[j] = residual[j] ^ v;
+                                features[j] ^= change;
                             }
-                        }
-                        TARGET_FIRST => {
-                            features[i] = v;
+                        } else if TARGET_FEATURES.contains(&f) {
                             for j in (1..nu).map(|k| i + k * row) {
-                                features[j] = residual[j] ^ v;
+                                features[j] ^= change;
                             }
                         }
-                        first => features[i] = v ^ residual[base + first as usize],
                     }
                 }
             }

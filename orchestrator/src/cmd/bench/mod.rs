@@ -11,7 +11,10 @@
 //!   Zenoh TCP rows (the remote workers' path, `over_zenoh.rs`: compact episodes, held as
 //!   the learner holds them) come with the checksum mode: on loopback, and with
 //!   `--namespaces` between two network namespaces. A second table times the learner's
-//!   read of an episode's states, from the whole record and from its compact form.
+//!   read of an episode's states, from the whole record and from its compact form. With
+//!   `--rounds N`, a third table measures a local and a remote episode's cost to the
+//!   learner back to back N times and gives each round's ratio, the median and the range
+//!   (`rounds.rs`).
 //! - `bench train`: training throughput of `orchestrator train` with 0 (single process), 1,
 //!   2, ... workers, and the scaling efficiency.
 //!
@@ -27,6 +30,7 @@ mod csv;
 mod decode;
 mod measure;
 mod over_zenoh;
+mod rounds;
 mod update;
 
 use std::io::{Read, Write};
@@ -84,6 +88,14 @@ struct TransportArgs {
     /// by the bench), a Zenoh receiver process in one and a sender in the other.
     #[arg(long)]
     namespaces: bool,
+    /// Then N paired rounds per scale: a local and a remote episode's cost to the learner
+    /// (received and read) measured back to back, their ratio and the wire rate each round,
+    /// with the median and range (between the namespaces with `--namespaces`).
+    #[arg(long, default_value_t = 0)]
+    rounds: usize,
+    /// Also write the paired rounds here as CSV.
+    #[arg(long)]
+    rounds_csv: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -263,6 +275,10 @@ fn zenoh_episodes(rec: &RecordBuf, n: usize) -> usize {
 
 fn transport(a: TransportArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.rollouts >= 1, "--rollouts {}: at least 1", a.rollouts);
+    anyhow::ensure!(
+        a.rounds > 0 || a.rounds_csv.is_none(),
+        "--rounds-csv: there are no paired rounds to write without --rounds N"
+    );
     let mut rows = vec![
         "scale,rollouts,bytes_per_episode,wire_bytes_per_episode,mode,path,episodes,seconds,episodes_per_s,gb_per_s,wire_gb_per_s,receiver_us_per_episode"
             .to_string(),
@@ -276,8 +292,7 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
             parse_scale(s).with_context(|| format!("--scales: `{s}` is not a scale like 10x3"))?;
         let rec = episode(u, v, a.rollouts, 1);
         let record_bytes = (rec.shape.words() * 8) as f64;
-        // Large records: fewer of them, so each path runs a second or more.
-        let n = (a.episodes * 30_000 / (rec.shape.words() * 8).max(1)).clamp(500, a.episodes);
+        let n = episodes_for(&rec, a.episodes);
         let n_zenoh = zenoh_episodes(&rec, n);
         let mb = record_bytes / 1e6;
         for (mode, integrity) in [("transport", false), ("with-checksum", true)] {
@@ -319,7 +334,19 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
         }
     }
     csv::write_csv(a.csv.as_deref(), &rows)?;
-    read_states(&a.scales, a.rollouts)
+    read_states(&a.scales, a.rollouts)?;
+    if a.rounds > 0 {
+        let rows =
+            rounds::paired_rounds(&a.scales, a.rollouts, a.episodes, a.rounds, a.namespaces)?;
+        csv::write_csv(a.rounds_csv.as_deref(), &rows)?;
+    }
+    Ok(())
+}
+
+/// Episodes the iceoryx2 and socket rows send of `rec`: `episodes`, fewer for large
+/// records, so each path runs a second or more.
+fn episodes_for(rec: &RecordBuf, episodes: usize) -> usize {
+    (episodes * 30_000 / (rec.shape.words() * 8).max(1)).clamp(500, episodes)
 }
 
 /// What a held episode costs the learner when it learns from it: every step's state copied
@@ -334,28 +361,8 @@ fn read_states(scales: &[String], rollouts: usize) -> anyhow::Result<()> {
     for s in scales {
         let (u, v) = parse_scale(s).with_context(|| format!("--scales: `{s}`"))?;
         let rec = episode(u, v, rollouts, 1);
-        let words = rec.record().compact();
-        uav_model::sim::Record::from_compact(rec.shape, rec.steps, &words)?;
-        let n = (2_000_000_000 / (rec.shape.words() * 8)).clamp(200, 200_000);
-        for form in ["whole", "compact"] {
-            let (mut xs, mut ms) = (Vec::new(), Vec::new());
-            let start = Instant::now();
-            for _ in 0..n {
-                xs.clear();
-                ms.clear();
-                // The view the learner takes of a held episode at each update.
-                let record = match form {
-                    "whole" => rec.record(),
-                    _ => uav_model::sim::Record::from_checked_compact(rec.shape, rec.steps, &words),
-                };
-                record.states(|_, f, m| {
-                    xs.extend_from_slice(f);
-                    ms.extend_from_slice(m);
-                });
-                std::hint::black_box((&xs, &ms));
-            }
-            let us = start.elapsed().as_secs_f64() / n as f64 * 1e6;
-            println!("| {s} | {form} | {us:.1} |");
+        for (form, compact) in [("whole", false), ("compact", true)] {
+            println!("| {s} | {form} | {:.1} |", rounds::read_us(&rec, compact)?);
         }
     }
     Ok(())

@@ -40,8 +40,9 @@ const HELD: usize = 64;
 /// looks at its inputs (`FleetRollouts::gather`, one `FleetNode::tick` of 1 ms).
 const LOOK: Duration = Duration::from_millis(1);
 
-/// Receives `n` episodes on `endpoint` as the learner does: it takes every message that has
-/// arrived (`try_recv`, as `RemoteHub::episodes`), decoding and checking each, and sleeps
+/// Receives `n` episodes on `endpoint` as the learner does: subscribed with the learner's
+/// queue (`uav_remote::episode_queue`), it takes every message that has arrived
+/// (`try_recv`, as `RemoteHub::episodes`), decoding and checking each, and sleeps
 /// [`LOOK`] when there is none, so Zenoh's threads queue what arrives in between and no
 /// message wakes the receiving thread. It holds the episodes in windows of [`HELD`]. The
 /// first window only fills the pool of buffers: the clock starts with the message after it,
@@ -58,6 +59,7 @@ fn receive(
     let session = session::listen(endpoint, secret, users)?;
     let sub = session
         .declare_subscriber(keys::EPISODES)
+        .with(uav_remote::episode_queue(HELD))
         .wait()
         .map_err(|e| anyhow::anyhow!("subscribing: {e}"))?;
     ready();
