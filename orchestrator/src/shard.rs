@@ -4,8 +4,12 @@
 //! shard takes the same jobs. Training job i goes to shard i mod N: with N at least the
 //! number of training jobs T, each training job is a shard of its own. The solve stage is
 //! split into work items (one job, or the repeats an RL decoder solves as one batch) in
-//! instance order; item j goes to shard T + j mod (N - T) when N > T, so the solve jobs
-//! have shards of their own, and to shard j mod N otherwise.
+//! instance order, and dealt round the solve shards (shards T.. when N > T, all N
+//! otherwise), each instance's first item one shard further on than the instance's
+//! before. A grid's instances each have the same methods in the same order, so a plain
+//! round would give a method the same shard at every instance whenever the methods are a
+//! multiple of the shards: `quick.toml`'s 4 shards had every exact solve in two of them
+//! (10 and 2), and each is a process of its own.
 
 use std::collections::HashMap;
 use std::fmt;
@@ -44,20 +48,39 @@ impl Shard {
     pub fn has_train(&self, i: usize) -> bool {
         i % self.count == self.index
     }
-
-    /// Whether solve work item `j` is this shard's, with `train` training jobs.
-    pub fn has_solve_item(&self, j: usize, train: usize) -> bool {
-        solve_shard(j, train, self.count) == self.index
-    }
 }
 
-/// The shard of solve work item `j` among `count` shards, with `train` training jobs.
-fn solve_shard(j: usize, train: usize, count: usize) -> usize {
-    if count > train {
-        train + j % (count - train)
-    } else {
-        j % count
+/// The shard of each solve work item among `count` shards, with `train` training jobs:
+/// round the solve shards in order, each instance starting one shard past the last one's
+/// start.
+pub fn item_shards(items: &[Vec<&SolveJob>], train: usize, count: usize) -> Vec<usize> {
+    let instances = items.iter().map(|item| item[0].instance.as_str());
+    shards_of_items(instances, train, count)
+}
+
+/// [`item_shards`] of the items whose first jobs' instances are `instances`, in order.
+fn shards_of_items<'a>(
+    instances: impl IntoIterator<Item = &'a str>,
+    train: usize,
+    count: usize,
+) -> Vec<usize> {
+    let (first, shards) = match count > train {
+        true => (train, count - train),
+        false => (0, count),
+    };
+    let mut out = Vec::new();
+    let (mut start, mut at) = (0, 0);
+    let mut last: Option<&str> = None;
+    for instance in instances {
+        if last.is_some_and(|l| l != instance) {
+            start += 1;
+            at = start;
+        }
+        last = Some(instance);
+        out.push(first + at % shards);
+        at += 1;
     }
+    out
 }
 
 /// The shards of `count` that hold at least one of the jobs `wanted` says are wanted
@@ -75,9 +98,13 @@ pub fn shards_with(
             shards[i % count] = true;
         }
     }
-    for (j, item) in work_items(&exp.solve, batch).iter().enumerate() {
+    let items = work_items(&exp.solve, batch);
+    for (item, shard) in items
+        .iter()
+        .zip(item_shards(&items, exp.train.len(), count))
+    {
         if item.iter().any(|job| wanted_solve(&job.id)) {
-            shards[solve_shard(j, exp.train.len(), count)] = true;
+            shards[shard] = true;
         }
     }
     (0..count).filter(|&s| shards[s]).collect()
@@ -130,11 +157,32 @@ mod tests {
         // 3 training jobs, 5 shards: jobs 0, 1, 2 in shards 0, 1, 2; solves in 3 and 4.
         let s = |index| Shard { index, count: 5 };
         assert!(s(1).has_train(1) && !s(1).has_train(2));
-        let solve: Vec<usize> = (0..6).map(|j| solve_shard(j, 3, 5)).collect();
+        let solve = shards_of_items(["a"; 6], 3, 5);
         assert_eq!(solve, [3, 4, 3, 4, 3, 4]);
-        // Fewer shards than training jobs: everything round-robin over all of them.
-        let solve: Vec<usize> = (0..4).map(|j| solve_shard(j, 3, 2)).collect();
-        assert_eq!(solve, [0, 1, 0, 1]);
+        // Fewer shards than training jobs: everything round over all of them.
+        assert_eq!(shards_of_items(["a"; 4], 3, 2), [0, 1, 0, 1]);
         assert!(Shard { index: 0, count: 2 }.has_train(2));
+    }
+
+    #[test]
+    fn a_method_at_the_same_place_in_every_instance_goes_round_all_shards() {
+        // 4 instances of 4 items each (4 methods), 4 shards: a plain round would give each
+        // method one shard; each instance starts one further on.
+        let instances = ["a", "b", "c", "d"].iter().flat_map(|&i| [i; 4]);
+        let shards = shards_of_items(instances, 0, 4);
+        assert_eq!(
+            shards,
+            [0, 1, 2, 3, 1, 2, 3, 0, 2, 3, 0, 1, 3, 0, 1, 2],
+            "each instance's items in order, one shard further on per instance"
+        );
+        for method in 0..4 {
+            let mut of_method: Vec<usize> = (0..4).map(|i| shards[4 * i + method]).collect();
+            of_method.sort();
+            assert_eq!(of_method, [0, 1, 2, 3], "method {method}");
+        }
+        // Each shard gets as many items as the others.
+        for shard in 0..4 {
+            assert_eq!(shards.iter().filter(|&&s| s == shard).count(), 4);
+        }
     }
 }

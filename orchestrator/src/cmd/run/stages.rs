@@ -20,7 +20,7 @@ use super::item::solve_item;
 use crate::experiment::{Experiment, PolicySource, SolveJob, TrainJob};
 use crate::export::{Replace, export};
 use crate::jobs::{Done, JobLog, Record, used_policies};
-use crate::shard::{Shard, work_items};
+use crate::shard::{Shard, item_shards, work_items};
 use crate::training::{Ended, Runner, train_to_total};
 
 /// A stage stopped by Ctrl-C.
@@ -55,13 +55,15 @@ fn folder_name(id: &str) -> String {
 impl Stages<'_> {
     /// This process's solve work items, their done jobs left out.
     fn solve_items(&self) -> Vec<Vec<&SolveJob>> {
-        work_items(&self.exp.solve, self.batch)
+        let items = work_items(&self.exp.solve, self.batch);
+        let shards = match self.shard {
+            Some(s) => item_shards(&items, self.exp.train.len(), s.count),
+            None => Vec::new(),
+        };
+        items
             .into_iter()
             .enumerate()
-            .filter(|(j, _)| {
-                self.shard
-                    .is_none_or(|s| s.has_solve_item(*j, self.exp.train.len()))
-            })
+            .filter(|(j, _)| self.shard.is_none_or(|s| shards[*j] == s.index))
             .map(|(_, item)| {
                 item.into_iter()
                     .filter(|job| !self.done.solve.contains_key(&job.id))
