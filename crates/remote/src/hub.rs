@@ -38,7 +38,7 @@ const REPUT: Duration = Duration::from_secs(1);
 /// looks once a tick (1 ms), and 10x3 episodes cross the veth pair of `bench transport
 /// --namespaces` at about 250 a millisecond. With 256 the wire carried 0.63 GB/s at 10x3
 /// and a remote episode cost the learner 2.2x a local one; with 1024 to 8192, 1.5 GB/s and
-/// 1.7-1.9x (`results/bench/README.md`).
+/// 0.9-1.9x (medians of three rounds, `results/bench/README.md`).
 pub const MIN_EPISODE_QUEUE: usize = 1024;
 
 /// How many episodes the learner's subscription queues: every episode that may be
