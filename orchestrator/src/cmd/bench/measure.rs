@@ -48,6 +48,25 @@ fn cpu_clock(clock: libc::clockid_t) -> f64 {
     t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
 }
 
+/// Episodes the iceoryx2 and socket rows send of `rec`: `episodes`, fewer for large
+/// records, so each path runs a second or more.
+pub fn episodes_for(rec: &RecordBuf, episodes: usize) -> usize {
+    (episodes * 30_000 / (rec.shape.words() * 8).max(1)).clamp(500, episodes)
+}
+
+/// Bytes a Zenoh row carries at the least.
+const ZENOH_WIRE_BYTES: usize = 512 << 20;
+
+/// Episodes a Zenoh row sends: `n`, or as many as carry [`ZENOH_WIRE_BYTES`] in their
+/// compact form if that is more. A Zenoh row is a throughput in the steady state, which its
+/// first messages are not (the TCP window opens, and Zenoh and the receiver's pool take
+/// their buffers). With the other paths' count, 500 episodes at 50x10 (2.2 MB whole, about
+/// 94 kB compact), a row lasted about 50 ms.
+pub fn zenoh_episodes(rec: &RecordBuf, n: usize) -> usize {
+    let wire = rec.record().compact().len() * 8;
+    n.max(ZENOH_WIRE_BYTES / wire.max(1))
+}
+
 pub fn tempfile_dir() -> anyhow::Result<PathBuf> {
     let dir = std::env::temp_dir().join(format!("uav-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;

@@ -19,8 +19,9 @@ use anyhow::Context;
 use uav_model::generator::parse_scale;
 use uav_model::sim::{Record, RecordBuf};
 
-use super::measure::{Measured, episode};
-use super::{over_iceoryx2, over_zenoh, zenoh_episodes};
+use super::measure::{Measured, episode, episodes_for, zenoh_episodes};
+use super::on_host::over_iceoryx2;
+use super::over_zenoh;
 
 /// One round's costs at one scale, µs an episode.
 struct Round {
@@ -119,7 +120,7 @@ pub fn paired_rounds(
         let (u, v) =
             parse_scale(s).with_context(|| format!("--scales: `{s}` is not a scale like 10x3"))?;
         let rec = episode(u, v, rollouts, 1);
-        let n = super::episodes_for(&rec, episodes);
+        let n = episodes_for(&rec, episodes);
         recs.push((s.as_str(), (n, zenoh_episodes(&rec, n)), rec));
     }
     let mut rows = vec![
