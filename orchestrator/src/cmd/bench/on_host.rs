@@ -78,12 +78,7 @@ pub fn over_iceoryx2(
         }
         receiver.join().expect("the receiver thread")
     })?;
-    Ok(Measured {
-        seconds: start.elapsed().as_secs_f64(),
-        bytes,
-        wire_bytes: bytes,
-        receiver_cpu: cpu,
-    })
+    Ok(measured(start, bytes, cpu))
 }
 
 const HEADER_BYTES: usize = 64;
@@ -134,10 +129,15 @@ pub fn over_socket(rec: &RecordBuf, n: usize, integrity: bool) -> anyhow::Result
         }
         receiver.join().expect("the receiver thread")
     })?;
-    Ok(Measured {
+    Ok(measured(start, bytes, cpu))
+}
+
+/// What an on-host path measured from `start`: its records are its messages.
+fn measured(start: Instant, bytes: u64, receiver_cpu: f64) -> Measured {
+    Measured {
         seconds: start.elapsed().as_secs_f64(),
         bytes,
         wire_bytes: bytes,
-        receiver_cpu: cpu,
-    })
+        receiver_cpu,
+    }
 }
