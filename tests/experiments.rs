@@ -413,6 +413,15 @@ fn a_grid_over_instance_files_reports_them_beside_the_published_table() {
     let want = [("exact", "solve"), ("greedy", "run"), ("vlsn", "run")];
     let want: Vec<(String, String)> = want.map(|(m, o)| (m.into(), o.into())).into();
     assert_eq!(scopes, want, "{csv}");
+    // Its process links the solvers and not libtorch, which alone maps about 140 MiB.
+    let peak = column("peak_rss_mib");
+    for line in csv.lines().skip(1) {
+        let c = csv_cells(line);
+        if c[method] == "exact" {
+            let mib: f64 = c[peak].parse().expect(line);
+            assert!(mib > 0.0 && mib < 64.0, "{line}");
+        }
+    }
     // vlsn's time is followed by its work; on an instance this small it ends on its own,
     // and only the search has any.
     assert!(cells[16].ends_with(" kicks, ended)"), "{row}");

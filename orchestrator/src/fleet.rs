@@ -10,14 +10,16 @@
 
 use std::io::Write;
 use std::os::unix::process::CommandExt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use uav_fleet::{FleetNode, Heartbeat, HeartbeatReceiver, Role, ServiceNames, cleanup_dead_nodes};
 use uav_plan::{FleetPlan, RunFolder};
+
+use crate::sibling::binary;
 
 /// How a fleet run ended.
 #[derive(Debug)]
@@ -71,18 +73,6 @@ impl WorkerProc {
             remote: self.child.is_none(),
         }
     }
-}
-
-fn binary(name: &str) -> anyhow::Result<PathBuf> {
-    let exe = std::env::current_exe().context("locating the orchestrator binary")?;
-    let path = exe.with_file_name(name);
-    if !path.exists() {
-        bail!(
-            "the `{name}` binary is not next to the orchestrator ({}): build it with `cargo build -p {name}` (same profile)",
-            path.display()
-        );
-    }
-    Ok(path)
 }
 
 /// A child that dies with this process, its stdout discarded and its stderr to `log`.
@@ -139,7 +129,7 @@ pub fn run_fleet(
     total_episodes: u64,
 ) -> anyhow::Result<FleetOutcome> {
     let _span = tracing::info_span!("fleet", run = %plan.run_id, workers = plan.workers).entered();
-    let (learner_bin, worker_bin) = (binary("learner")?, binary("worker")?);
+    let (learner_bin, worker_bin) = (binary("learner", "learner")?, binary("worker", "worker")?);
     let cleaned = cleanup_dead_nodes();
     if cleaned > 0 {
         tracing::info!(cleaned, "removed what dead nodes of an earlier run left");

@@ -13,6 +13,7 @@ mod manifest;
 mod progress;
 mod remote_workers;
 mod shard;
+mod sibling;
 mod slurm;
 mod training;
 
@@ -53,10 +54,6 @@ enum Command {
     Train(cmd::train::Args),
     /// Benchmarks of the fleet: transport (iceoryx2 against a socket), training throughput.
     Bench(cmd::bench::Args),
-    /// One solve job of a run, in a process of its own: its point (JSON) on standard input,
-    /// its row (JSON) on standard output. What `orchestrator run` starts for the exact solver.
-    #[command(hide = true)]
-    SolveJob,
 }
 
 fn main() -> ExitCode {
@@ -81,7 +78,6 @@ fn main() -> ExitCode {
         Command::Report(args) => cmd::report::run(args),
         Command::Train(args) => cmd::train::run(args),
         Command::Bench(args) => cmd::bench::run(args),
-        Command::SolveJob => cmd::run::solve_job(),
     };
     match result {
         Ok(code) => code,

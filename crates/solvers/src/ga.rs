@@ -28,7 +28,7 @@ use uav_model::{BUDGET_TOLERANCE_KM, Scenario, Solution};
 use crate::{SolveError, Solver};
 
 /// The GA's parameters; `Default` is what the tables use.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GaConfig {
     pub population: usize,
     pub generations: usize,

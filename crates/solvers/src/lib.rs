@@ -18,6 +18,7 @@
 //! reports pick up a new method from one registry line. The RL decoders of the policy crate
 //! implement the same trait and are built through [`method::BuildRl`].
 
+pub mod alone;
 pub mod exact;
 pub mod ga;
 mod greedy;
@@ -245,7 +246,7 @@ pub struct SolveError {
 }
 
 /// Settings of the methods that have any.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SolverOptions {
     pub ga: GaConfig,
     pub exact: ExactConfig,
@@ -305,7 +306,7 @@ pub struct Solved {
 
 impl Solved {
     /// A solve's outcome, checked, with its time and batch size.
-    fn of(scenario: &Scenario, outcome: Outcome, seconds: f64, batch: usize) -> Solved {
+    pub fn of(scenario: &Scenario, outcome: Outcome, seconds: f64, batch: usize) -> Solved {
         Solved {
             effectiveness: uav_model::effectiveness(scenario, &outcome.solution),
             violation: uav_model::check(scenario, &outcome.solution).err(),

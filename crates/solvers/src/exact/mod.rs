@@ -77,7 +77,7 @@ pub use tangents::{DEFAULT_TANGENT_ERROR, tangent_error_in_range};
 use tangents::{initial_tangents, new_tangent};
 
 /// Settings of the exact solver.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ExactConfig {
     /// Wall-clock limit of the whole solve, s.
     pub time_limit_s: f64,

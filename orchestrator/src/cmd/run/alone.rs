@@ -2,24 +2,26 @@
 //! the run's: the methods that prove bounds (the exact solver), whose memory is one of the
 //! things a run measures and grows with the instance.
 //!
-//! The run hands the job's resolved point, as JSON, to a child `orchestrator solve-job` on
-//! its standard input; the child rebuilds the job from it, solves it as the run would, and
-//! writes the row, as JSON, on its standard output. Its standard error is the run's. The
-//! child ignores SIGINT, so Ctrl-C lets it finish like any other job in progress, and it
-//! dies with the run's process.
+//! The run hands the job's method, settings, seed and instance to a child `uav-solve-alone`
+//! (`uav_solvers::alone`, built beside this program) on its standard input and reads the
+//! solve from its standard output. The child links the solvers and the problem model, not
+//! libtorch, so it starts in milliseconds and its own footprint is a few MiB. Its standard
+//! error is the run's. It ignores SIGINT, so Ctrl-C lets it finish like any other job in
+//! progress, and it dies with the run's process.
 
-use std::collections::HashMap;
-use std::io::{Read, Write};
+use std::io::Write;
 use std::os::unix::process::CommandExt;
-use std::process::{Command, ExitCode, Stdio};
+use std::process::{Command, Stdio};
 
 use anyhow::{Context, bail};
 use uav_report::SolveRow;
 use uav_report::frames::PEAK_OF_SOLVE;
+use uav_solvers::alone::{PROGRAM, Reply, Request};
 use uav_solvers::method::Base;
 
-use super::item::solve_item;
-use crate::experiment::{SolveJob, SolvePoint};
+use super::item::row;
+use crate::experiment::SolveJob;
+use crate::sibling::binary;
 
 /// Whether a job runs in a process of its own.
 pub fn runs_alone(job: &SolveJob) -> bool {
@@ -28,10 +30,16 @@ pub fn runs_alone(job: &SolveJob) -> bool {
 
 /// Solves `job` in a child process and returns its row.
 pub fn solve_alone(job: &SolveJob) -> anyhow::Result<SolveRow> {
-    let exe = std::env::current_exe().context("finding this program to start a solve")?;
-    let mut command = Command::new(&exe);
+    let program = binary(PROGRAM, "uav-solvers")?;
+    let scenario = job.scenario()?;
+    let request = Request::new(
+        &job.method().name(),
+        &job.solver_options(),
+        &scenario,
+        job.point.seed,
+    );
+    let mut command = Command::new(&program);
     command
-        .arg("solve-job")
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit());
@@ -46,14 +54,13 @@ pub fn solve_alone(job: &SolveJob) -> anyhow::Result<SolveRow> {
     }
     let mut child = command
         .spawn()
-        .with_context(|| format!("starting {} solve-job", exe.display()))?;
+        .with_context(|| format!("starting {}", program.display()))?;
     let pid = child.id();
-    let point = serde_json::to_vec(&job.point).expect("a point serializes");
     child
         .stdin
         .take()
         .expect("piped")
-        .write_all(&point)
+        .write_all(&serde_json::to_vec(&request).expect("a request serializes"))
         .context("handing the job to its process")?;
     let output = child
         .wait_with_output()
@@ -65,37 +72,11 @@ pub fn solve_alone(job: &SolveJob) -> anyhow::Result<SolveRow> {
         );
     }
     let text = String::from_utf8_lossy(&output.stdout);
-    let row: SolveRow = serde_json::from_str(text.trim())
-        .with_context(|| format!("reading the row its process wrote: `{}`", text.trim()))?;
-    if row.job != job.id {
-        bail!("its process solved job `{}` instead", row.job);
-    }
-    Ok(row)
-}
-
-/// `orchestrator solve-job`: one job's point from standard input, its row to standard
-/// output.
-pub fn solve_job() -> anyhow::Result<ExitCode> {
-    let mut input = String::new();
-    std::io::stdin()
-        .read_to_string(&mut input)
-        .context("reading the job from standard input")?;
-    let point: SolvePoint =
-        serde_json::from_str(&input).context("the job on standard input is not a solve point")?;
-    if point.uavs.is_none() || point.targets.is_none() {
-        bail!("the job on standard input is not resolved: it lacks `uavs` or `targets`");
-    }
-    let job = SolveJob::new(point);
-    if !runs_alone(&job) {
-        bail!(
-            "solve-job runs the methods that prove bounds, not `{}`",
-            job.method().name()
-        );
-    }
-    let mut rows = solve_item(&[&job], &HashMap::new(), &mut HashMap::new())
-        .with_context(|| format!("job {}", job.id))?;
-    let mut row = rows.pop().expect("one row per job");
+    let reply: Reply = serde_json::from_str(text.trim())
+        .with_context(|| format!("reading the solve its process wrote: `{}`", text.trim()))?;
+    let solved = reply.solved(&scenario)?;
+    let mut row = row(job, &scenario, solved);
+    row.peak_rss_mib = reply.peak_rss_mib;
     row.peak_rss_of = Some(PEAK_OF_SOLVE.into());
-    println!("{}", serde_json::to_string(&row)?);
-    Ok(ExitCode::SUCCESS)
+    Ok(row)
 }

@@ -9,6 +9,7 @@ use uav_model::{Scenario, swarm_cost};
 use uav_policy::PolicyCheckpoint;
 use uav_report::SolveRow;
 use uav_report::frames::PEAK_OF_RUN;
+use uav_solvers::alone::peak_rss_mib;
 use uav_solvers::{Solved, Solver, solve_timed_batch};
 
 use crate::experiment::{SolveJob, p_mode_name};
@@ -46,17 +47,8 @@ pub fn solve_item(
         .collect())
 }
 
-/// This process's peak resident memory (`VmHWM` of /proc/self/status), MiB, where the
-/// system tells it.
-fn peak_rss_mib() -> Option<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib / 1024.0)
-}
-
 /// A solve's row of the results.
-fn row(job: &SolveJob, scenario: &Scenario, solved: Solved) -> SolveRow {
+pub fn row(job: &SolveJob, scenario: &Scenario, solved: Solved) -> SolveRow {
     let p = &job.point;
     let cost = swarm_cost(scenario);
     SolveRow {

@@ -17,8 +17,6 @@ mod dry_run;
 mod item;
 mod stages;
 
-pub use alone::solve_job;
-
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
