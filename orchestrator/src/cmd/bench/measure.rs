@@ -3,7 +3,8 @@
 
 use std::path::PathBuf;
 
-use uav_model::generator::{GeneratorConfig, generate};
+use anyhow::Context;
+use uav_model::generator::{GeneratorConfig, generate, parse_scale};
 use uav_model::sim::RecordBuf;
 
 /// A real episode's record: `rollouts` rollouts of a random feasible policy on a paper
@@ -16,6 +17,21 @@ pub fn episode(u: usize, v: usize, rollouts: usize, seed: u64) -> RecordBuf {
     )
 }
 
+/// Each scale of `--scales` with its [`episode`] of `rollouts` rollouts (seed 1).
+pub fn scale_episodes(
+    scales: &[String],
+    rollouts: usize,
+) -> anyhow::Result<Vec<(String, RecordBuf)>> {
+    scales
+        .iter()
+        .map(|s| {
+            let (u, v) = parse_scale(s)
+                .with_context(|| format!("--scales: `{s}` is not a scale like 10x3"))?;
+            Ok((s.clone(), episode(u, v, rollouts, 1)))
+        })
+        .collect()
+}
+
 /// What one path measured: wall time (for Zenoh, from the first message to the last),
 /// bytes of records moved in that time, and the CPU time the receiving side spent (its
 /// thread; for the namespaces, its whole process).
@@ -26,6 +42,18 @@ pub struct Measured {
     /// whose messages hold only what the learner reads (`uav_remote::compact`).
     pub wire_bytes: u64,
     pub receiver_cpu: f64,
+}
+
+impl Measured {
+    /// How many of `rec`'s episodes the path carried.
+    pub fn episodes(&self, rec: &RecordBuf) -> f64 {
+        self.bytes as f64 / (rec.shape.words() * 8) as f64
+    }
+
+    /// The receiving side's CPU time per episode of `rec`, µs.
+    pub fn receiver_us(&self, rec: &RecordBuf) -> f64 {
+        self.receiver_cpu / self.episodes(rec) * 1e6
+    }
 }
 
 /// CPU seconds of the calling thread.

@@ -39,8 +39,9 @@ use std::process::{Command, ExitCode};
 
 use anyhow::{Context, bail};
 use uav_model::generator::parse_scale;
+use uav_model::sim::RecordBuf;
 
-use measure::{episode, episodes_for, tempfile_dir, zenoh_episodes};
+use measure::{episodes_for, scale_episodes, tempfile_dir, zenoh_episodes};
 use on_host::{over_iceoryx2, over_socket};
 
 #[derive(clap::Args)]
@@ -132,6 +133,7 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
         a.rounds > 0 || a.rounds_csv.is_none(),
         "--rounds-csv: there are no paired rounds to write without --rounds N"
     );
+    let recs = scale_episodes(&a.scales, a.rollouts)?;
     let mut rows = vec![
         "scale,rollouts,bytes_per_episode,wire_bytes_per_episode,mode,path,episodes,seconds,episodes_per_s,gb_per_s,wire_gb_per_s,receiver_us_per_episode"
             .to_string(),
@@ -140,22 +142,19 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
         "| scale | MB / episode | wire MB / episode | mode | path | episodes/s | GB/s of records | GB/s on the wire | receiver µs / episode | speed-up |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|");
-    for s in &a.scales {
-        let (u, v) =
-            parse_scale(s).with_context(|| format!("--scales: `{s}` is not a scale like 10x3"))?;
-        let rec = episode(u, v, a.rollouts, 1);
+    for (s, rec) in &recs {
         let record_bytes = (rec.shape.words() * 8) as f64;
-        let n = episodes_for(&rec, a.episodes);
-        let n_zenoh = zenoh_episodes(&rec, n);
+        let n = episodes_for(rec, a.episodes);
+        let n_zenoh = zenoh_episodes(rec, n);
         let mb = record_bytes / 1e6;
         for (mode, integrity) in [("transport", false), ("with-checksum", true)] {
             let mut paths = vec![
-                ("iceoryx2", over_iceoryx2(&rec, n, s, integrity)?),
-                ("unix-socket", over_socket(&rec, n, integrity)?),
+                ("iceoryx2", over_iceoryx2(rec, n, s, integrity)?),
+                ("unix-socket", over_socket(rec, n, integrity)?),
             ];
             // Zenoh's episodes always carry their checksum, as the remote workers send them.
             if integrity {
-                paths.push(("zenoh-tcp-loopback", over_zenoh::loopback(&rec, n_zenoh)?));
+                paths.push(("zenoh-tcp-loopback", over_zenoh::loopback(rec, n_zenoh)?));
                 if a.namespaces {
                     paths.push((
                         "zenoh-tcp-namespaces",
@@ -165,12 +164,12 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
             }
             let socket_seconds = paths[1].1.seconds / paths[1].1.bytes as f64;
             for (path, m) in &paths {
-                let episodes = m.bytes as f64 / record_bytes;
+                let episodes = m.episodes(rec);
                 let eps = episodes / m.seconds;
                 let gbs = m.bytes as f64 / m.seconds / 1e9;
                 let wire_gbs = m.wire_bytes as f64 / m.seconds / 1e9;
                 let wire = m.wire_bytes as f64 / episodes;
-                let cpu_us = m.receiver_cpu / episodes * 1e6;
+                let cpu_us = m.receiver_us(rec);
                 let speedup = socket_seconds / (m.seconds / m.bytes as f64);
                 println!(
                     "| {s} | {mb:.3} | {:.3} | {mode} | {path} | {eps:.0} | {gbs:.2} | {wire_gbs:.2} | {cpu_us:.1} | {speedup:.1}x |",
@@ -187,10 +186,9 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
         }
     }
     csv::write_csv(a.csv.as_deref(), &rows)?;
-    read_states(&a.scales, a.rollouts)?;
+    read_states(&recs)?;
     if a.rounds > 0 {
-        let rows =
-            rounds::paired_rounds(&a.scales, a.rollouts, a.episodes, a.rounds, a.namespaces)?;
+        let rows = rounds::paired_rounds(&recs, a.episodes, a.rounds, a.namespaces)?;
         csv::write_csv(a.rounds_csv.as_deref(), &rows)?;
     }
     Ok(())
@@ -201,15 +199,13 @@ fn transport(a: TransportArgs) -> anyhow::Result<()> {
 /// lies in shared memory, and from its compact form, as a remote one is held. Each read
 /// takes the view the learner takes at each update; a compact record's words were checked
 /// once, as they arrived (the Zenoh rows count that).
-fn read_states(scales: &[String], rollouts: usize) -> anyhow::Result<()> {
+fn read_states(recs: &[(String, RecordBuf)]) -> anyhow::Result<()> {
     println!();
     println!("| scale | record | µs / episode, states into a batch |");
     println!("|---|---|---|");
-    for s in scales {
-        let (u, v) = parse_scale(s).with_context(|| format!("--scales: `{s}`"))?;
-        let rec = episode(u, v, rollouts, 1);
+    for (s, rec) in recs {
         for (form, compact) in [("whole", false), ("compact", true)] {
-            println!("| {s} | {form} | {:.1} |", rounds::read_us(&rec, compact)?);
+            println!("| {s} | {form} | {:.1} |", rounds::read_us(rec, compact)?);
         }
     }
     Ok(())

@@ -15,11 +15,9 @@
 
 use std::time::Instant;
 
-use anyhow::Context;
-use uav_model::generator::parse_scale;
 use uav_model::sim::{Record, RecordBuf};
 
-use super::measure::{Measured, episode, episodes_for, zenoh_episodes};
+use super::measure::{episodes_for, zenoh_episodes};
 use super::on_host::over_iceoryx2;
 use super::over_zenoh;
 
@@ -39,8 +37,15 @@ impl Round {
 /// The learner's read of one held episode's states (every step's features and mask copied
 /// into a batch), µs, from the whole record or from its compact form.
 pub fn read_us(rec: &RecordBuf, compact: bool) -> anyhow::Result<f64> {
-    let words = rec.record().compact();
-    Record::from_compact(rec.shape, rec.steps, &words)?;
+    // The compact form, checked once as it is on arrival; the whole record needs none.
+    let words = match compact {
+        true => {
+            let words = rec.record().compact();
+            Record::from_compact(rec.shape, rec.steps, &words)?;
+            Some(words)
+        }
+        false => None,
+    };
     let n = (2_000_000_000 / (rec.shape.words() * 8)).clamp(200, 200_000);
     let (mut xs, mut ms) = (Vec::new(), Vec::new());
     let start = Instant::now();
@@ -48,9 +53,9 @@ pub fn read_us(rec: &RecordBuf, compact: bool) -> anyhow::Result<f64> {
         xs.clear();
         ms.clear();
         // The view the learner takes of a held episode at each update.
-        let record = match compact {
-            false => rec.record(),
-            true => Record::from_checked_compact(rec.shape, rec.steps, &words),
+        let record = match &words {
+            None => rec.record(),
+            Some(words) => Record::from_checked_compact(rec.shape, rec.steps, words),
         };
         record.states(|_, f, m| {
             xs.extend_from_slice(f);
@@ -59,11 +64,6 @@ pub fn read_us(rec: &RecordBuf, compact: bool) -> anyhow::Result<f64> {
         std::hint::black_box((&xs, &ms));
     }
     Ok(start.elapsed().as_secs_f64() / n as f64 * 1e6)
-}
-
-fn per_episode_us(m: &Measured, rec: &RecordBuf) -> f64 {
-    let episodes = m.bytes as f64 / (rec.shape.words() * 8) as f64;
-    m.receiver_cpu / episodes * 1e6
 }
 
 fn round(
@@ -78,8 +78,8 @@ fn round(
         false => over_zenoh::loopback(rec, n_zenoh)?,
     };
     Ok(Round {
-        local_us: per_episode_us(&local, rec) + read_us(rec, false)?,
-        remote_us: per_episode_us(&remote, rec) + read_us(rec, true)?,
+        local_us: local.receiver_us(rec) + read_us(rec, false)?,
+        remote_us: remote.receiver_us(rec) + read_us(rec, true)?,
         wire_gb_per_s: remote.wire_bytes as f64 / remote.seconds / 1e9,
     })
 }
@@ -101,12 +101,11 @@ fn range(xs: &[f64]) -> (f64, f64) {
     (lo, hi)
 }
 
-/// Runs `rounds` paired rounds per scale (the scales taken in turn within each round, so
-/// a slow spell of the machine falls on every scale alike), prints each round and the
-/// summary, and returns the CSV rows.
+/// Runs `rounds` paired rounds for each scale's episode (the scales taken in turn within
+/// each round, so a slow spell of the machine falls on every scale alike), prints each
+/// round and the summary, and returns the CSV rows.
 pub fn paired_rounds(
-    scales: &[String],
-    rollouts: usize,
+    scale_episodes: &[(String, RecordBuf)],
     episodes: usize,
     rounds: usize,
     namespaces: bool,
@@ -115,14 +114,13 @@ pub fn paired_rounds(
         true => "zenoh-tcp-namespaces",
         false => "zenoh-tcp-loopback",
     };
-    let mut recs = Vec::new();
-    for s in scales {
-        let (u, v) =
-            parse_scale(s).with_context(|| format!("--scales: `{s}` is not a scale like 10x3"))?;
-        let rec = episode(u, v, rollouts, 1);
-        let n = episodes_for(&rec, episodes);
-        recs.push((s.as_str(), (n, zenoh_episodes(&rec, n)), rec));
-    }
+    let recs: Vec<_> = scale_episodes
+        .iter()
+        .map(|(s, rec)| {
+            let n = episodes_for(rec, episodes);
+            (s.as_str(), (n, zenoh_episodes(rec, n)), rec)
+        })
+        .collect();
     let mut rows = vec![
         "scale,rollouts,path,round,local_us_per_episode,remote_us_per_episode,ratio,wire_gb_per_s"
             .to_string(),
@@ -146,7 +144,8 @@ pub fn paired_rounds(
                 r.wire_gb_per_s
             );
             rows.push(format!(
-                "{s},{rollouts},{path},{k},{:.3},{:.3},{:.4},{:.4}",
+                "{s},{},{path},{k},{:.3},{:.3},{:.4},{:.4}",
+                rec.shape.rollouts,
                 r.local_us,
                 r.remote_us,
                 r.ratio(),
