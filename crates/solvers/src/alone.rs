@@ -65,10 +65,10 @@ pub struct Reply {
 impl Reply {
     /// The reply as a solve of `scenario`, checked there ([`Solved::of`]). An error where the
     /// process's E is not the one found here: it would have solved another instance.
-    pub fn solved(&self, scenario: &Scenario) -> Result<Solved, AloneError> {
+    pub fn solved(self, scenario: &Scenario) -> Result<Solved, AloneError> {
         let outcome = Outcome {
-            solution: Solution::new(self.plans.clone()),
-            bounds: self.bounds.clone(),
+            solution: Solution::new(self.plans),
+            bounds: self.bounds,
             search: self.search,
         };
         let solved = Solved::of(scenario, outcome, self.seconds, 1);
@@ -143,6 +143,7 @@ mod tests {
     fn a_served_request_gives_the_solve_of_this_process() {
         let scenario = generate(&GeneratorConfig::paper(6, 3), 11);
         let reply = serve(&request("exact", &scenario)).unwrap();
+        assert!(reply.peak_rss_mib.is_some_and(|m| m > 0.0));
         let solved = reply.solved(&scenario).unwrap();
         let here = solve_timed(
             by_name("exact", &SolverOptions::default())
@@ -159,7 +160,6 @@ mod tests {
             here.bounds.map(|b| b.upper)
         );
         assert!(solved.feasible());
-        assert!(reply.peak_rss_mib.is_some_and(|m| m > 0.0));
     }
 
     #[test]

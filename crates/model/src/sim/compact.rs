@@ -337,21 +337,20 @@ impl<'a> Read<'a> {
             } else {
                 // The block and the UAV row of the word at hand, moved on as the ascending
                 // indices pass them.
-                let (mut base, mut uav_start, mut uav) = (0, 0, 0);
+                let (mut base, mut uav_start) = (0, 0);
                 for (&i, &v) in index.iter().zip(value) {
                     let i = i as usize;
                     while i >= base + self.per.block {
                         base += self.per.block;
-                        (uav_start, uav) = (base, 0);
+                        uav_start = base;
                     }
                     while i >= uav_start + row {
                         uav_start += row;
-                        uav += 1;
                     }
                     let (target, f) = ((i - uav_start) / FEATURES, (i - uav_start) % FEATURES);
                     if UAV_FEATURES.contains(&f) && target > 0 {
                         features[i] = v ^ features[uav_start + f];
-                    } else if TARGET_FEATURES.contains(&f) && uav > 0 {
+                    } else if TARGET_FEATURES.contains(&f) && uav_start > base {
                         features[i] = v ^ features[base + target * FEATURES + f];
                     } else {
                         let change = features[i] ^ v;

@@ -74,9 +74,9 @@ pub fn solve_alone(job: &SolveJob) -> anyhow::Result<SolveRow> {
     let text = String::from_utf8_lossy(&output.stdout);
     let reply: Reply = serde_json::from_str(text.trim())
         .with_context(|| format!("reading the solve its process wrote: `{}`", text.trim()))?;
-    let solved = reply.solved(&scenario)?;
-    let mut row = row(job, &scenario, solved);
-    row.peak_rss_mib = reply.peak_rss_mib;
+    let peak_rss_mib = reply.peak_rss_mib;
+    let mut row = row(job, &scenario, reply.solved(&scenario)?);
+    row.peak_rss_mib = peak_rss_mib;
     row.peak_rss_of = Some(PEAK_OF_SOLVE.into());
     Ok(row)
 }
