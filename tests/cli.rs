@@ -657,3 +657,94 @@ fn the_default_checkpoint_solves_every_scale_of_the_suite_feasibly() {
         );
     }
 }
+
+#[test]
+fn calibrate_writes_a_copy_with_statistics_per_scale_and_never_over_the_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let policy =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../checkpoints/policy-10x3.safetensors");
+    let copy = dir.path().join("calibrated.safetensors");
+    let calibrate = |out: &Path, more: &[&str]| {
+        let mut args = vec![
+            "calibrate",
+            p(&policy),
+            "--out",
+            p(out),
+            "--scales",
+            "4x3,5x6",
+            "--instances",
+            "2",
+            "--rollouts",
+            "2",
+        ];
+        args.extend(more);
+        orchestrator(&args)
+    };
+    let o = calibrate(&copy, &[]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(text(&o.stdout).contains("statistics for 2 scales"));
+    let names: Vec<String> = tch::Tensor::read_safetensors(&copy)
+        .unwrap()
+        .into_iter()
+        .map(|(n, _)| n)
+        .filter(|n| n.starts_with("scale_statistics."))
+        .collect();
+    // 2 scales x 8 batch norms x (mean, variance).
+    assert_eq!(names.len(), 32, "{names:?}");
+    assert!(
+        names
+            .iter()
+            .any(|n| n.starts_with("scale_statistics.5x6.trunk.stack1."))
+    );
+    // The same calibration again gives the same file; it replaces one only when asked.
+    let before = std::fs::read(&copy).unwrap();
+    let o = calibrate(&copy, &[]);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("--force"), "{}", text(&o.stderr));
+    let o = calibrate(&copy, &["--force"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert_eq!(std::fs::read(&copy).unwrap(), before);
+    // The calibrated copy decodes.
+    let inst = dir.path().join("inst");
+    let o = orchestrator(&[
+        "generate",
+        "--uavs",
+        "5",
+        "--targets",
+        "6",
+        "--seed",
+        "3",
+        "--out",
+        p(&inst),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let o = orchestrator(&[
+        "solve",
+        "--method",
+        "rl-greedy",
+        "--checkpoint",
+        p(&copy),
+        "--out",
+        p(&dir.path().join("sol")),
+        p(&inst.join("5x6-s3.json")),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    // Never over the checkpoint itself, and a bad scale names its flag.
+    let o = calibrate(&policy, &["--force"]);
+    assert!(!o.status.success());
+    assert!(text(&o.stderr).contains("is the checkpoint being calibrated"));
+    let o = orchestrator(&[
+        "calibrate",
+        p(&policy),
+        "--out",
+        p(&copy),
+        "--scales",
+        "4by3",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        text(&o.stderr).contains("--scales: `4by3`"),
+        "{}",
+        text(&o.stderr)
+    );
+}

@@ -52,6 +52,8 @@ enum Command {
     Report(cmd::report::Args),
     /// Train the attention policy (REINFORCE, with or without the critic) from a TOML file.
     Train(cmd::train::Args),
+    /// A copy of a policy with batch-norm statistics of its own for each scale.
+    Calibrate(cmd::calibrate::Args),
     /// Benchmarks of the fleet: transport (iceoryx2 against a socket), training throughput.
     Bench(cmd::bench::Args),
 }
@@ -78,6 +80,7 @@ fn main() -> ExitCode {
         Command::Report(args) => cmd::report::run(args),
         Command::Train(args) => cmd::train::run(args),
         Command::Bench(args) => cmd::bench::run(args),
+        Command::Calibrate(args) => cmd::calibrate::run(args),
     };
     match result {
         Ok(code) => code,

@@ -13,6 +13,7 @@ pub mod network;
 pub mod policy;
 pub mod rollout;
 pub mod state;
+pub mod statistics;
 pub mod throughput;
 pub mod train;
 

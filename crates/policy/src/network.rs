@@ -101,11 +101,59 @@ fn batch_norm(p: nn::Path, h: i64) -> nn::BatchNorm {
     nn::batch_norm1d(p, h, cfg)
 }
 
-/// Batch norm over the last axis of any tensor.
-fn bn(layer: &nn::BatchNorm, x: &Tensor, train: bool) -> Tensor {
+/// The statistics a batch norm normalizes with.
+#[derive(Clone, Copy)]
+pub enum Norm<'a> {
+    /// The batch's own (training mode): the learning pass. Updates the running ones.
+    Batch,
+    /// The running statistics of the layers (evaluation mode).
+    Running,
+    /// Given statistics, one (mean, variance) per batch norm in [`PolicyNet::norm_names`]'
+    /// order (evaluation mode): a scale's own ([`crate::statistics`]).
+    Given(&'a [(Tensor, Tensor)]),
+    /// The batch's own, written into these (mean, unbiased variance) tensors in place,
+    /// in the same order; the layers' running statistics are left alone.
+    Record(&'a [(Tensor, Tensor)]),
+}
+
+impl From<bool> for Norm<'_> {
+    fn from(train: bool) -> Self {
+        if train { Norm::Batch } else { Norm::Running }
+    }
+}
+
+/// The epsilon of every batch norm here (tch's default, which the layers are built with).
+const BN_EPS: f64 = 1e-5;
+
+/// Batch norm over the last axis of any tensor; `index` is the layer's place in the
+/// network's order of batch norms.
+fn bn(layer: &nn::BatchNorm, x: &Tensor, norm: Norm, index: usize) -> Tensor {
     let shape = x.size();
     let h = *shape.last().unwrap();
-    layer.forward_t(&x.reshape([-1, h]), train).reshape(shape)
+    let flat = x.reshape([-1, h]);
+    // Momentum 1: where the batch's statistics are recorded, the given tensors become them.
+    let with = |mean: &Tensor, var: &Tensor, training: bool| {
+        flat.batch_norm(
+            layer.ws.as_ref(),
+            layer.bs.as_ref(),
+            Some(mean),
+            Some(var),
+            training,
+            1.0,
+            BN_EPS,
+            false,
+        )
+    };
+    let out = match norm {
+        Norm::Batch => layer.forward_t(&flat, true),
+        Norm::Running => layer.forward_t(&flat, false),
+        Norm::Given(stats) => {
+            let (mean, var) = &stats[index];
+            with(&mean.to_kind(x.kind()), &var.to_kind(x.kind()), false)
+        }
+        Norm::Record(stats) => with(&stats[index].0, &stats[index].1, true),
+    };
+    out.reshape(shape)
 }
 
 impl CommunicationLayer {
@@ -119,10 +167,11 @@ impl CommunicationLayer {
         }
     }
 
-    fn forward_t(&self, e: &Tensor, train: bool) -> Tensor {
-        let z = bn(&self.bn1, &(e + self.attention.forward(e)), train);
+    /// `first` is the place of `bn1` in the network's order of batch norms.
+    fn forward_norm(&self, e: &Tensor, norm: Norm, first: usize) -> Tensor {
+        let z = bn(&self.bn1, &(e + self.attention.forward(e)), norm, first);
         let ff = self.ff2.forward(&self.ff1.forward(&z).relu());
-        bn(&self.bn2, &(&z + ff), train)
+        bn(&self.bn2, &(&z + ff), norm, first + 1)
     }
 }
 
@@ -155,21 +204,39 @@ impl Trunk {
     }
 
     pub fn forward_t(&self, x: &Tensor, train: bool) -> Tensor {
+        self.forward_norm(x, train.into())
+    }
+
+    pub fn forward_norm(&self, x: &Tensor, norm: Norm) -> Tensor {
         let (b, u, v, _) = x.size4().expect("[batch, uavs, targets, features]");
         let mut e = self.embedding.forward(x);
         let h = e.size()[3];
-        for (agent_wise, task_wise) in &self.stacks {
+        for (k, (agent_wise, task_wise)) in self.stacks.iter().enumerate() {
             // Among UAVs, for each target: sets of U.
             let per_target = e.permute([0, 2, 1, 3]).reshape([b * v, u, h]);
             e = agent_wise
-                .forward_t(&per_target, train)
+                .forward_norm(&per_target, norm, 4 * k)
                 .view([b, v, u, h])
                 .permute([0, 2, 1, 3]);
             // Among targets, for each UAV: sets of V.
             let per_uav = e.reshape([b * u, v, h]);
-            e = task_wise.forward_t(&per_uav, train).view([b, u, v, h]);
+            e = task_wise
+                .forward_norm(&per_uav, norm, 4 * k + 2)
+                .view([b, u, v, h]);
         }
         e
+    }
+
+    /// The names of the batch norms (below the trunk's path) in the order [`Norm::Given`]
+    /// takes their statistics.
+    fn norm_names(&self) -> Vec<String> {
+        (0..self.stacks.len())
+            .flat_map(|k| {
+                ["agent_wise", "task_wise"]
+                    .into_iter()
+                    .flat_map(move |side| ["bn1", "bn2"].map(|bn| format!("stack{k}.{side}.{bn}")))
+            })
+            .collect()
     }
 }
 
@@ -191,10 +258,15 @@ impl PolicyNet {
     /// Logits `[B, U * V]` with infeasible pairs at -inf. `mask` is `[B, U * V]` bool, true =
     /// feasible; a row with no feasible pair is left unmasked (a finished episode).
     pub fn logits(&self, x: &Tensor, mask: &Tensor, train: bool) -> Tensor {
+        self.logits_norm(x, mask, train.into())
+    }
+
+    /// [`PolicyNet::logits`] with the batch norms' statistics chosen by `norm`.
+    pub fn logits_norm(&self, x: &Tensor, mask: &Tensor, norm: Norm) -> Tensor {
         let b = x.size()[0];
         let raw = self
             .head
-            .forward(&self.trunk.forward_t(x, train))
+            .forward(&self.trunk.forward_norm(x, norm))
             .view([b, -1]);
         let any = mask.any_dim(1, true);
         let keep = mask.logical_or(&any.logical_not());
@@ -203,7 +275,21 @@ impl PolicyNet {
 
     /// Log-probabilities `[B, U * V]` (log-softmax over all pairs).
     pub fn log_probs(&self, x: &Tensor, mask: &Tensor, train: bool) -> Tensor {
-        self.logits(x, mask, train).log_softmax(-1, Kind::Float)
+        self.log_probs_norm(x, mask, train.into())
+    }
+
+    pub fn log_probs_norm(&self, x: &Tensor, mask: &Tensor, norm: Norm) -> Tensor {
+        self.logits_norm(x, mask, norm).log_softmax(-1, Kind::Float)
+    }
+
+    /// The policy's batch norms' variable names (`trunk.stack0.agent_wise.bn1`, ...), in
+    /// the order [`Norm::Given`] and [`Norm::Record`] take their statistics.
+    pub fn norm_names(&self) -> Vec<String> {
+        self.trunk
+            .norm_names()
+            .into_iter()
+            .map(|n| format!("trunk.{n}"))
+            .collect()
     }
 }
 

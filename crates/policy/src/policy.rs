@@ -3,7 +3,8 @@
 //! A checkpoint is one `.safetensors` file: the policy's tensors under `policy.`, the
 //! critic's under `critic.` (PyTorch-style dotted names, batch-norm running statistics
 //! included) and the network sizes as the int64 tensor `config` = [hidden, stacks, heads,
-//! ff], so `safetensors.torch.load_file` opens it as it is.
+//! ff], so `safetensors.torch.load_file` opens it as it is. A calibrated checkpoint also
+//! has batch-norm statistics per scale under `scale_statistics.` ([`crate::statistics`]).
 
 use std::path::Path;
 
@@ -13,7 +14,8 @@ use tch::{Device, Kind, Tensor, nn};
 use uav_model::sim::{Env, EnvBatch, FEATURES, FeatureScale, Pair};
 
 use crate::hardware::native_bf16;
-use crate::network::{CriticNet, NetworkConfig, PolicyNet};
+use crate::network::{CriticNet, NetworkConfig, Norm, PolicyNet};
+use crate::statistics::{self, ScaleStatistics};
 use uav_plan::TrainPrecision;
 
 /// Errors of the policy crate.
@@ -38,6 +40,9 @@ pub struct Policy {
     precision: Precision,
     /// A bfloat16 copy of `net` for inference, made by [`Policy::set_precision`].
     half: Option<(nn::VarStore, PolicyNet)>,
+    /// The batch-norm statistics inference uses at these scales instead of the running
+    /// ones ([`crate::statistics`]); empty unless calibrated.
+    pub scale_statistics: ScaleStatistics,
 }
 
 /// The number format of inference (training is always f32).
@@ -86,6 +91,7 @@ impl Policy {
             critic,
             precision: Precision::F32,
             half: None,
+            scale_statistics: ScaleStatistics::new(),
         }
     }
 
@@ -128,6 +134,14 @@ impl Policy {
     pub fn decoding_copy(&self) -> Result<Policy, PolicyError> {
         let mut copy = Policy::new(self.config, self.device);
         copy.policy_vs.copy(&self.policy_vs)?;
+        copy.scale_statistics = self
+            .scale_statistics
+            .iter()
+            .map(|(&scale, layers)| {
+                let layers = layers.iter().map(|(m, v)| (m.copy(), v.copy())).collect();
+                (scale, layers)
+            })
+            .collect();
         copy.set_precision(self.precision)?;
         Ok(copy)
     }
@@ -170,7 +184,8 @@ impl Policy {
     }
 
     /// Log-probabilities `[B, U * V]` in f32 for decoding: evaluation mode, no gradient, in
-    /// the chosen precision.
+    /// the chosen precision, normalized with the statistics of the states' scale where the
+    /// policy has them ([`Policy::scale_statistics`]), else with the running ones.
     pub fn infer_log_probs(&self, x: &Tensor, mask: &Tensor) -> Tensor {
         let half = self.uses_bf16(x.size()[..3].iter().product::<i64>());
         self.infer_log_probs_in(x, mask, half)
@@ -184,9 +199,15 @@ impl Policy {
     /// [`Policy::infer_log_probs`] in the number format given: bfloat16 when `bf16` (and
     /// a bfloat16 copy exists), else f32.
     pub fn infer_log_probs_in(&self, x: &Tensor, mask: &Tensor, bf16: bool) -> Tensor {
+        let size = x.size();
+        let scale = (size[1] as usize, size[2] as usize);
+        let norm = match self.scale_statistics.get(&scale) {
+            Some(stats) => Norm::Given(stats),
+            None => Norm::Running,
+        };
         tch::no_grad(|| match &self.half {
-            Some((_, half)) if bf16 => half.log_probs(&x.to_kind(Kind::BFloat16), mask, false),
-            _ => self.net.log_probs(x, mask, false),
+            Some((_, half)) if bf16 => half.log_probs_norm(&x.to_kind(Kind::BFloat16), mask, norm),
+            _ => self.net.log_probs_norm(x, mask, norm),
         })
     }
 
@@ -243,6 +264,10 @@ impl Policy {
                     .map(|(n, t)| (format!("{prefix}.{n}"), t.to_device(Device::Cpu))),
             );
         }
+        named.extend(statistics::named(
+            &self.scale_statistics,
+            &self.net.norm_names(),
+        ));
         named.extend(
             extra
                 .into_iter()
@@ -277,7 +302,7 @@ impl Policy {
                 sizes.len()
             )));
         };
-        let policy = Policy::new(
+        let mut policy = Policy::new(
             NetworkConfig {
                 hidden,
                 stacks,
@@ -303,6 +328,9 @@ impl Policy {
             }
             Ok(())
         })?;
+        let norm_names = policy.net.norm_names();
+        policy.scale_statistics =
+            statistics::from_named(&tensors, &norm_names, hidden, device).map_err(err)?;
         Ok(policy)
     }
 }

@@ -50,14 +50,18 @@ impl TrainState {
     ) -> Result<(Policy, Self), PolicyError> {
         Ok(match resume_from {
             Some(path) => {
-                let policy = Policy::load(path, device)?;
+                let mut policy = Policy::load(path, device)?;
+                policy.scale_statistics.clear();
                 let state = TrainState::resume(&policy, config, path)?;
                 (policy, state)
             }
             None => {
                 let policy = match &config.init_from {
                     Some(path) => {
-                        let policy = Policy::load(path, device)?;
+                        let mut policy = Policy::load(path, device)?;
+                        // Calibrated for the weights as they are: the first update makes
+                        // them stale, and play must be what the learning pass recomputes.
+                        policy.scale_statistics.clear();
                         if policy.config != network {
                             return Err(PolicyError::Checkpoint {
                                 path: path.display().to_string(),

@@ -6,7 +6,9 @@ use tch::{Device, Kind, Tensor, nn};
 use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::sim::{Env, FEATURES, FeatureScale};
 use uav_model::{Scenario, check, effectiveness};
+use uav_policy::network::Norm;
 use uav_policy::policy::{probabilities, state_tensors};
+use uav_policy::statistics::{Calibration, calibrate};
 use uav_policy::{Decoding, NetworkConfig, Policy, Precision, decode, decode_batch, native_bf16};
 
 fn small() -> NetworkConfig {
@@ -185,6 +187,60 @@ fn checkpoint_round_trip_gives_identical_logits() {
     assert!(
         e.contains("bogus.safetensors") && e.contains("config"),
         "{e}"
+    );
+}
+
+#[test]
+fn a_scale_s_own_statistics_normalize_its_states_and_travel_with_the_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("calibrated.safetensors");
+    let mut p = Policy::seeded(small(), Device::Cpu, 5);
+    let calibration = Calibration {
+        instances: 2,
+        rollouts: 2,
+        ..Calibration::default()
+    };
+    let stats = calibrate(&p, (6, 3), &calibration);
+    p.scale_statistics.insert((6, 3), stats);
+    let (x, mask) = random_state(2, 6, 3);
+    let (y, mask_y) = random_state(2, 5, 3);
+    // At 6x3 inference uses that scale's statistics, at 5x3 the running ones.
+    let calibrated = p.infer_log_probs(&x, &mask);
+    let given = p
+        .net
+        .log_probs_norm(&x, &mask, Norm::Given(&p.scale_statistics[&(6, 3)]));
+    assert!(calibrated.equal(&given));
+    assert!(!calibrated.allclose(&p.net.log_probs(&x, &mask, false), 1e-4, 1e-4, false));
+    assert!(
+        p.infer_log_probs(&y, &mask_y)
+            .equal(&p.net.log_probs(&y, &mask_y, false))
+    );
+    // The checkpoint and a decoding copy keep them; decoding differs from the uncalibrated
+    // policy's only through them.
+    p.save(&path).unwrap();
+    let q = Policy::load(&path, Device::Cpu).unwrap();
+    assert_eq!(q.scale_statistics.keys().collect::<Vec<_>>(), vec![&(6, 3)]);
+    assert!(q.infer_log_probs(&x, &mask).equal(&calibrated));
+    let copy = p.decoding_copy().unwrap();
+    assert!(copy.infer_log_probs(&x, &mask).equal(&calibrated));
+    let s = generate(&GeneratorConfig::paper(6, 3), 11);
+    let mut plain = Policy::load(&path, Device::Cpu).unwrap();
+    plain.scale_statistics.clear();
+    for policy in [&q, &plain] {
+        let solution = decode(policy, &s, Decoding::Sample(4), 3);
+        check(&s, &solution).unwrap();
+    }
+    // Training from it starts from the weights alone.
+    let config = uav_policy::TrainConfig {
+        init_from: Some(path.clone()),
+        ..uav_policy::TrainConfig::default()
+    };
+    let (trained, _) = uav_policy::TrainState::start(&config, small(), Device::Cpu, None).unwrap();
+    assert!(trained.scale_statistics.is_empty());
+    assert!(
+        trained
+            .infer_log_probs(&x, &mask)
+            .equal(&plain.infer_log_probs(&x, &mask))
     );
 }
 
