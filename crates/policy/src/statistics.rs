@@ -5,11 +5,12 @@
 //! checkpoint carries are one momentum average over all the scales a mixed run trained on,
 //! which no scale's pass ever normalized with. Calibration re-estimates them for each scale
 //! alone: the policy plays generated training instances of that scale (every p mode and
-//! distance model in turn, the training tasks' own generator and rollouts), and one
-//! evaluation pass over a random share of those states, of at most [`CHUNK_PAIRS`] (state,
-//! pair) rows as a learning chunk, records each batch norm's mean and variance in turn (a
-//! layer's batch is normalized with its own statistics before the next layer sees it, as
-//! in the learning pass).
+//! distance model in turn, the training tasks' own generator and rollouts). Those states go
+//! through evaluation passes of at most [`CHUNK_PAIRS`] (state, pair) rows, as learning
+//! chunks, in a seeded random order; each pass records every batch norm's mean and
+//! variance in turn (a layer's batch is normalized with its own statistics before the next
+//! layer sees it, as in the learning pass), and a scale's statistics are the mean over its
+//! passes: what a running average over the learning chunks of that scale alone would be.
 //!
 //! A checkpoint stores them as `scale_statistics.{U}x{V}.{batch norm}.running_mean` and
 //! `.running_var`; inference ([`crate::Policy::infer_log_probs`]) takes the statistics of
@@ -43,7 +44,7 @@ pub type ScaleStatistics = BTreeMap<(usize, usize), Statistics>;
 pub const PREFIX: &str = "scale_statistics";
 
 /// How a scale's statistics are estimated.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Calibration {
     /// Generated instances per scale: the p modes and distance models take turns over
     /// them, as over a training run's tasks.
@@ -53,8 +54,9 @@ pub struct Calibration {
     /// The instances' and the rollouts' seed (a training file's `seed`: instance k of the
     /// scale is the scenario seed `seed * 1000003 + k`, the same stream as training tasks).
     pub seed: u64,
-    /// The most (state, pair) rows the statistics come from; states are drawn at random
-    /// from those played where there are more.
+    /// The most (state, pair) rows of one recording pass, as of one learning chunk: the
+    /// played states go through in passes of this size, in a seeded random order, and
+    /// the statistics are the mean of the passes' batch statistics.
     pub max_pairs: usize,
 }
 
@@ -85,37 +87,45 @@ pub fn calibrate(policy: &Policy, scale: (usize, usize), calibration: &Calibrati
     let refs: Vec<_> = records.iter().collect();
     let (x, mask) = stack_live_states(&refs, Device::Cpu);
     let states = x.size()[0];
-    let keep = (calibration.max_pairs / (scale.0 * scale.1)).max(1) as i64;
-    let (x, mask) = if states > keep {
-        let mut order: Vec<i64> = (0..states).collect();
-        order.shuffle(&mut ChaCha8Rng::seed_from_u64(calibration.seed));
-        order.truncate(keep as usize);
-        order.sort_unstable();
-        let index = Tensor::from_slice(&order);
-        (x.index_select(0, &index), mask.index_select(0, &index))
-    } else {
-        (x, mask)
-    };
+    // The states in a seeded random order, cut into passes of at most `max_pairs` rows;
+    // the last, shorter pass is kept only where it is the only one.
+    let per_pass = ((calibration.max_pairs / (scale.0 * scale.1)).max(1) as i64).min(states.max(1));
+    let mut order: Vec<i64> = (0..states).collect();
+    order.shuffle(&mut ChaCha8Rng::seed_from_u64(calibration.seed));
+    let passes = (states / per_pass).max(1);
     let h = policy.config.hidden;
-    let statistics: Statistics = policy
-        .net
-        .norm_names()
-        .iter()
-        .map(|_| {
-            (
-                Tensor::zeros([h], (Kind::Float, policy.device)),
-                Tensor::ones([h], (Kind::Float, policy.device)),
-            )
-        })
-        .collect();
+    let fresh = || -> Statistics {
+        policy
+            .net
+            .norm_names()
+            .iter()
+            .map(|_| {
+                (
+                    Tensor::zeros([h], (Kind::Float, policy.device)),
+                    Tensor::zeros([h], (Kind::Float, policy.device)),
+                )
+            })
+            .collect()
+    };
+    let mut sum = fresh();
     tch::no_grad(|| {
-        let _ = policy.net.log_probs_norm(
-            &x.to_device(policy.device),
-            &mask.to_device(policy.device),
-            Norm::Record(&statistics),
-        );
+        for pass in order.chunks(per_pass as usize).take(passes as usize) {
+            let index = Tensor::from_slice(pass);
+            let recorded = fresh();
+            let _ = policy.net.log_probs_norm(
+                &x.index_select(0, &index).to_device(policy.device),
+                &mask.index_select(0, &index).to_device(policy.device),
+                Norm::Record(&recorded),
+            );
+            for ((mean, var), (m, v)) in sum.iter_mut().zip(&recorded) {
+                *mean += m;
+                *var += v;
+            }
+        }
     });
-    statistics
+    sum.into_iter()
+        .map(|(mean, var)| (mean / passes as f64, var / passes as f64))
+        .collect()
 }
 
 /// `statistics` as named tensors for a checkpoint (on the CPU).
@@ -221,6 +231,40 @@ mod tests {
     }
 
     #[test]
+    fn every_played_state_counts_whatever_the_pass_size() {
+        let policy = small();
+        let calibration = Calibration {
+            instances: 2,
+            rollouts: 2,
+            ..Calibration::default()
+        };
+        let one_pass = calibrate(
+            &policy,
+            (4, 3),
+            &Calibration {
+                max_pairs: usize::MAX,
+                ..calibration
+            },
+        );
+        // One state (12 rows) a pass: the first batch norm sees each state's rows alone
+        // (its input does not depend on another layer's normalization), and the mean of
+        // the passes' means is the mean over every row of one pass.
+        let per_state = calibrate(
+            &policy,
+            (4, 3),
+            &Calibration {
+                max_pairs: 12,
+                ..calibration
+            },
+        );
+        let (mean_all, var_all) = &one_pass[0];
+        let (mean_states, var_states) = &per_state[0];
+        assert!(mean_all.allclose(mean_states, 1e-4, 1e-5, false));
+        // The variance within a state is not the variance over the states.
+        assert!(!var_all.allclose(var_states, 1e-3, 1e-3, false));
+    }
+
+    #[test]
     fn statistics_round_trip_through_named_tensors_and_bad_names_are_refused() {
         let policy = small();
         let names = policy.net.norm_names();
@@ -244,7 +288,7 @@ mod tests {
         for ((m0, v0), (m1, v1)) in stats[&(4, 3)].iter().zip(&back[&(4, 3)]) {
             assert!(m0.equal(m1) && v0.equal(v1));
         }
-        let mut missing = tensors.clone();
+        let mut missing = named(&stats, &names);
         missing.pop();
         let e = from_named(&missing, &names, 16, Device::Cpu).unwrap_err();
         assert!(e.contains("missing tensor `scale_statistics.4x3."), "{e}");

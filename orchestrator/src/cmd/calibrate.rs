@@ -36,8 +36,8 @@ pub struct Args {
     /// whose instances are not the ones you evaluate on).
     #[arg(long, default_value_t = Calibration::default().seed)]
     seed: u64,
-    /// The most (state, pair) rows a scale's statistics come from (a random share of the
-    /// played states where there are more).
+    /// The most (state, pair) rows of one recording pass, as of a learning chunk: the
+    /// played states go through in passes of this size and the statistics are their mean.
     #[arg(long, default_value_t = Calibration::default().max_pairs)]
     max_pairs: usize,
     /// The precision the policy plays the instances in.
