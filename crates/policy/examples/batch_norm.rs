@@ -8,7 +8,7 @@
 use tch::Device;
 use uav_model::effectiveness;
 use uav_model::generator::{GeneratorConfig, generate};
-use uav_policy::statistics::{Calibration, calibrate};
+use uav_policy::calibrate::{Calibration, calibrate};
 use uav_policy::{Decoding, Policy, Precision, decode};
 
 fn main() {

@@ -5,6 +5,7 @@
 pub mod adam;
 pub mod allocator;
 pub mod bf16;
+pub mod calibrate;
 pub mod decode;
 pub mod denormal;
 pub mod hardware;

@@ -6,9 +6,9 @@ use tch::{Device, Kind, Tensor, nn};
 use uav_model::generator::{GeneratorConfig, generate};
 use uav_model::sim::{Env, FEATURES, FeatureScale};
 use uav_model::{Scenario, check, effectiveness};
+use uav_policy::calibrate::{Calibration, calibrate};
 use uav_policy::network::Norm;
 use uav_policy::policy::{probabilities, state_tensors};
-use uav_policy::statistics::{Calibration, calibrate};
 use uav_policy::{Decoding, NetworkConfig, Policy, Precision, decode, decode_batch, native_bf16};
 
 fn small() -> NetworkConfig {

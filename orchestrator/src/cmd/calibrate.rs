@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 use tch::Device;
 use uav_model::generator::Layout;
-use uav_policy::statistics::{Calibration, calibrate};
+use uav_policy::calibrate::{Calibration, calibrate};
 use uav_policy::{Policy, Precision};
 
 #[derive(clap::Args)]
