@@ -91,40 +91,21 @@ pub fn from_named(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::NetworkConfig;
-    use crate::Policy;
-    use crate::calibrate::{Calibration, calibrate};
-
-    fn small() -> Policy {
-        Policy::seeded(
-            NetworkConfig {
-                hidden: 16,
-                stacks: 1,
-                heads: 2,
-                ff: 32,
-            },
-            Device::Cpu,
-            3,
-        )
-    }
 
     #[test]
     fn statistics_round_trip_through_named_tensors_and_bad_names_are_refused() {
-        let policy = small();
-        let names = policy.net.norm_names();
+        let names: Vec<String> = ["trunk.stack0.agent_wise.bn1", "trunk.stack0.task_wise.bn2"]
+            .map(String::from)
+            .into();
+        let layer = |seed: i64| {
+            tch::manual_seed(seed);
+            (
+                Tensor::randn([16], (Kind::Float, Device::Cpu)),
+                Tensor::rand([16], (Kind::Float, Device::Cpu)),
+            )
+        };
         let mut stats = ScaleStatistics::new();
-        stats.insert(
-            (4, 3),
-            calibrate(
-                &policy,
-                (4, 3),
-                &Calibration {
-                    instances: 1,
-                    rollouts: 2,
-                    ..Calibration::default()
-                },
-            ),
-        );
+        stats.insert((4, 3), vec![layer(1), layer(2)]);
         let tensors = named(&stats, &names);
         assert_eq!(tensors.len(), 2 * names.len());
         let back = from_named(&tensors, &names, 16, Device::Cpu).unwrap();
