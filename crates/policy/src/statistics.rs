@@ -97,15 +97,15 @@ mod tests {
         let names: Vec<String> = ["trunk.stack0.agent_wise.bn1", "trunk.stack0.task_wise.bn2"]
             .map(String::from)
             .into();
-        let layer = |seed: i64| {
-            tch::manual_seed(seed);
-            (
-                Tensor::randn([16], (Kind::Float, Device::Cpu)),
-                Tensor::rand([16], (Kind::Float, Device::Cpu)),
-            )
+        // Distinct values in every tensor, so that a mix-up of layers or of mean and
+        // variance shows.
+        let layer = |first: f64| {
+            let values =
+                |from: f64| Tensor::linspace(from, from + 1.0, 16, (Kind::Float, Device::Cpu));
+            (values(first), values(first + 10.0))
         };
         let mut stats = ScaleStatistics::new();
-        stats.insert((4, 3), vec![layer(1), layer(2)]);
+        stats.insert((4, 3), vec![layer(1.0), layer(2.0)]);
         let tensors = named(&stats, &names);
         assert_eq!(tensors.len(), 2 * names.len());
         let back = from_named(&tensors, &names, 16, Device::Cpu).unwrap();
